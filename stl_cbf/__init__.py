@@ -1,0 +1,41 @@
+"""stl_cbf: control barrier functions that guarantee a Signal Temporal Logic spec from one expert.
+
+The method of Akella, Badithela, Murray and Ames, "Lipschitz Continuity of Signal Temporal Logic
+Robustness Measures: Synthesizing Control Barrier Functions from One Expert Demonstration":
+
+1. every STL formula has a robustness rho that is Lipschitz in the signal (Theorem 2);
+2. around one expert signal s with rho(s, 0) > 0, h(x, t) = rho(s, 0)^2 - L^2 ||x - s(t)||_Q^2 is a
+   time-varying CBF (Theorem 3, Eq. (barrier_function));
+3. a QP safety filter keeps h >= 0, and so the spec.
+
+This package is uploaded to the Robotarium (flattened into one file by ``rps_shim bundle``): it is
+Python 3.10 code, and importing it loads neither cvxpy, clarabel nor matplotlib, and never rps.
+"""
+
+from __future__ import annotations
+
+from stl_cbf.errors import (
+    BackendUnavailableError,
+    FilterError,
+    ScenarioError,
+    SignalError,
+    SpecificationError,
+    STLCBFError,
+    TubeError,
+)
+
+# --- BEGIN stl (formulas, robustness, Lipschitz bookkeeping) ---
+# --- END stl ---
+
+# --- BEGIN cbf (dynamics, input sets, expert tube, safety filter) ---
+# --- END cbf ---
+
+__all__ = [
+    "BackendUnavailableError",
+    "FilterError",
+    "STLCBFError",
+    "ScenarioError",
+    "SignalError",
+    "SpecificationError",
+    "TubeError",
+]

@@ -1,0 +1,35 @@
+"""Exceptions raised by stl_cbf: one base class, one subclass per kind of mistake.
+
+Every message names the value received and how to fix it. Library code raises these; it never uses
+``assert`` for user input.
+"""
+
+from __future__ import annotations
+
+
+class STLCBFError(Exception):
+    """Base class of every error stl_cbf raises on purpose."""
+
+
+class SpecificationError(STLCBFError, ValueError):
+    """An STL formula or interval that cannot be built (e.g. ``a > b``, negative bounds)."""
+
+
+class SignalError(STLCBFError, ValueError):
+    """A signal with the wrong shape, a non-finite sample, a bad ``dt``, or too short for a window."""
+
+
+class TubeError(STLCBFError, ValueError):
+    """An expert tube that cannot be built, e.g. an expert whose robustness rho(s, 0) is negative."""
+
+
+class FilterError(STLCBFError, ValueError):
+    """A safety filter configured with inconsistent shapes, a bad class-K function, or no backend."""
+
+
+class BackendUnavailableError(STLCBFError, ImportError):
+    """An optional solver backend (cvxpy/Clarabel, cvxopt) is not installed."""
+
+
+class ScenarioError(STLCBFError, ValueError):
+    """Invalid parameters of the maze scenario (seed, grid, speeds, schedule)."""
