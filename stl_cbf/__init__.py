@@ -28,14 +28,31 @@ from stl_cbf.errors import (
 # --- END stl ---
 
 # --- BEGIN cbf (dynamics, input sets, expert tube, safety filter) ---
+# isort: split
+from stl_cbf.dynamics import ControlAffine, SingleIntegrator, Unicycle
+from stl_cbf.input_sets import BoxInputSet, InputSet, PolytopeInputSet, WheelSpeedLimit
+from stl_cbf.safety_filter import CBFFilter, FilterResult, FilterStatus
+from stl_cbf.tube import ExpertTube
+
 # --- END cbf ---
 
 __all__ = [
     "BackendUnavailableError",
+    "BoxInputSet",
+    "CBFFilter",
+    "ControlAffine",
+    "ExpertTube",
     "FilterError",
+    "FilterResult",
+    "FilterStatus",
+    "InputSet",
+    "PolytopeInputSet",
     "STLCBFError",
     "ScenarioError",
     "SignalError",
+    "SingleIntegrator",
     "SpecificationError",
     "TubeError",
+    "Unicycle",
+    "WheelSpeedLimit",
 ]

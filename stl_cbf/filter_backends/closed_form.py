@@ -1,0 +1,68 @@
+"""Exact closed-form backend: halfspace projection and, with input limits, active-set geometry.
+
+For m = 2 (the unicycle) everything is plain float arithmetic:
+
+* ``halfspace``: u = w + max(0, c - a . w) a (a is a unit vector);
+* ``qp``: let p = proj_U(w). If a . p >= c, p is optimal (it is optimal over the larger set U).
+  Otherwise the halfspace is active at the optimum, which is then the projection of w onto the
+  chord U ∩ {a . u = c}: with q the foot of w on the line and d its direction, u = q + t* d with
+  t* = clip(0, [t_lo, t_hi]) (Cyrus–Beck clipping of the line by U's edges). This enumerates the
+  active sets of the 2-D problem: interior, one edge of U, the line, the line and an edge.
+
+For other m it uses the exact active-set enumeration of
+:func:`stl_cbf.input_sets.enumerate_active_sets`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stl_cbf.input_sets import enumerate_active_sets
+
+__all__ = ["Backend"]
+
+
+class Backend:
+    """Closed-form solutions (no solver, no numpy on the 2-D path)."""
+
+    name = "closed_form"
+
+    def __init__(self, m: int, input_set: object) -> None:
+        self.m = m
+        self.input_set = input_set
+        self._planar = m == 2
+
+    def halfspace(self, w: tuple, a: tuple, c: float) -> tuple:
+        gap = c - sum(ai * wi for ai, wi in zip(a, w, strict=False))
+        if gap <= 0.0:
+            return tuple(w)
+        return tuple(wi + gap * ai for wi, ai in zip(w, a, strict=False))
+
+    def project(self, w: tuple) -> tuple:
+        if self._planar:
+            return self.input_set.project2(w[0], w[1])
+        return tuple(float(v) for v in self.input_set.project(np.array(w)))
+
+    def qp(self, w: tuple, a: tuple, c: float) -> tuple:
+        U = self.input_set
+        if not self._planar:
+            G = np.vstack([U._An, -np.array(a)[None, :]])
+            r = np.concatenate([U._bn, [-c]])
+            u = enumerate_active_sets(G, r, np.array(w, dtype=float))
+            if u is None:  # only on rounding at the feasibility boundary: take the best vertex
+                u = U.vertices[int(np.argmax(U.vertices @ np.array(a)))]
+            return tuple(float(v) for v in u)
+        w0, w1 = w
+        a0, a1 = a
+        p0, p1 = U.project2(w0, w1)
+        if a0 * p0 + a1 * p1 >= c:
+            return p0, p1
+        gap = c - (a0 * w0 + a1 * w1)
+        q0, q1 = w0 + gap * a0, w1 + gap * a1
+        d0, d1 = -a1, a0
+        chord = U.chord2(q0, q1, d0, d1)
+        if chord is None:  # only on rounding at the feasibility boundary: take the best vertex
+            return max(U._verts, key=lambda v: a0 * v[0] + a1 * v[1])
+        lo, hi = chord
+        t = 0.0 if lo <= 0.0 <= hi else (lo if lo > 0.0 else hi)
+        return q0 + t * d0, q1 + t * d1

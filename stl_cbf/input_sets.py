@@ -1,0 +1,420 @@
+"""Input sets U = {u : A u <= b} for the safety filter, with exact projection and support function.
+
+* :class:`BoxInputSet` — lower <= u <= upper; the paper's U = [-0.2, 0.2] x [-pi/4, pi/4]
+  (Section V, after Eq. (eq:example_controller)) is ``BoxInputSet.paper()``.
+* :class:`WheelSpeedLimit` — the GRITSbot's per-wheel limit on a unicycle command (v, omega):
+  |v +- omega * d / 2| <= r * w_max, i.e. |v +- 0.055 omega| <= 0.2 m/s for w_max = 12.5 rad/s,
+  r = 0.016 m, d = 0.11 m. The paper's box breaks it at its corners (v = 0.2, omega = pi/4 needs
+  (0.2 + 0.055 pi/4) / 0.016 = 15.2 rad/s on one wheel).
+* ``box & wheel`` — a :class:`PolytopeInputSet`, the intersection (here a hexagon).
+
+Every set is a non-empty bounded polytope. Each one answers, exactly:
+
+* ``project(u)`` — argmin_{w in U} ||w - u||;
+* ``support(a)`` — max_{w in U} a . w (the filter uses it to decide exactly whether the CBF
+  constraint can be met inside U);
+* ``contains(u, tol)``.
+
+Two-dimensional sets (every unicycle set) keep their vertices in counter-clockwise order and answer
+with plain float arithmetic (a few microseconds); higher-dimensional polytopes use an exact
+active-set enumeration (fine for a handful of constraints).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from stl_cbf.errors import FilterError
+
+__all__ = ["BoxInputSet", "InputSet", "PolytopeInputSet", "WheelSpeedLimit"]
+
+# Relative tolerance for "on the boundary" / "inside" decisions in vertex enumeration.
+_GEOMETRY_TOL = 1e-12
+
+
+def _as_matrix(A: object, b: object) -> tuple[np.ndarray, np.ndarray]:
+    A = np.array(A, dtype=float, ndmin=2)
+    b = np.array(b, dtype=float, ndmin=1)
+    if A.ndim != 2 or b.ndim != 1 or A.shape[0] != b.shape[0] or A.shape[0] == 0:
+        raise FilterError(
+            f"A has shape {A.shape} and b has shape {b.shape}; expected A (k, m) and b (k,), k >= 1"
+        )
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+        raise FilterError("A and b must be finite; got non-finite entries")
+    norms = np.linalg.norm(A, axis=1)
+    if np.any(norms == 0.0):
+        rows = np.flatnonzero(norms == 0.0).tolist()
+        raise FilterError(f"rows {rows} of A are zero; drop them (0 <= b is not a constraint)")
+    return A, b
+
+
+def enumerate_active_sets(
+    G: np.ndarray, r: np.ndarray, w: np.ndarray, tol: float = 1e-10
+) -> np.ndarray | None:
+    """Exact argmin ||u - w||^2 s.t. G u <= r by enumeration of active sets (KKT conditions).
+
+    For every set S of at most m linearly independent rows (smallest first), the candidate
+    u = w - G_S^T lam with G_S u = r_S is the optimum iff lam >= 0 and G u <= r. The QP is strictly
+    convex, so the first KKT point found is the unique solution. Cost: sum_{j<=m} C(k, j) small
+    solves — meant for a handful of constraints.
+
+    Args:
+        G: constraint matrix, shape (k, m).
+        r: right-hand side, shape (k,).
+        w: point to project, shape (m,).
+        tol: feasibility / dual-sign tolerance, scaled by the row norms.
+
+    Returns:
+        the solution, shape (m,), or None if the constraints are infeasible.
+    """
+    k, m = G.shape
+    scale = 1.0 + float(np.max(np.abs(r))) + float(np.max(np.abs(w)))
+    residual = G @ w - r
+    if np.all(residual <= tol * scale):
+        return w.copy()
+    order = range(k)
+    for size in range(1, min(m, k) + 1):
+        for subset in itertools.combinations(order, size):
+            GS = G[list(subset)]
+            gram = GS @ GS.T
+            if np.linalg.matrix_rank(gram) < size:
+                continue
+            lam = np.linalg.solve(gram, residual[list(subset)])
+            if np.any(lam < -tol * scale):
+                continue
+            u = w - GS.T @ lam
+            if np.all(G @ u - r <= tol * scale):
+                return u
+    return None
+
+
+class InputSet:
+    """A non-empty bounded polytope U = {u in R^m : A u <= b}.
+
+    Args:
+        A: constraint normals, shape (k, m).
+        b: offsets, shape (k,).
+
+    Raises:
+        FilterError: if the shapes disagree, an entry is not finite, a row of A is zero, or the
+            polytope is empty or unbounded.
+    """
+
+    def __init__(self, A: object, b: object) -> None:
+        self.A, self.b = _as_matrix(A, b)
+        self.m = self.A.shape[1]
+        # Normalized rows (unit normals) for geometry.
+        norms = np.linalg.norm(self.A, axis=1)
+        self._An = self.A / norms[:, None]
+        self._bn = self.b / norms
+        self.vertices = self._compute_vertices()  # (p, m)
+        if self.m == 2:
+            self._setup_planar()
+
+    # ----------------------------------------------------------------------------- geometry
+    def _compute_vertices(self) -> np.ndarray:
+        A, b, m = self._An, self._bn, self.m
+        scale = 1.0 + float(np.max(np.abs(b)))
+        if m == 1:
+            upper = [bi / ai for ai, bi in zip(A[:, 0], b, strict=False) if ai > 0]
+            lower = [bi / ai for ai, bi in zip(A[:, 0], b, strict=False) if ai < 0]
+            if not upper or not lower:
+                raise FilterError(f"input set {self!r} is unbounded; add lower and upper limits")
+            lo, hi = max(lower), min(upper)
+            if lo > hi + _GEOMETRY_TOL * scale:
+                raise FilterError(f"input set {self!r} is empty: lower {lo} > upper {hi}")
+            return np.array([[lo], [hi]]) if hi > lo else np.array([[lo]])
+        if not self._is_bounded():
+            raise FilterError(
+                f"input set {self!r} is unbounded; add constraints that limit every direction"
+            )
+        points = []
+        for subset in itertools.combinations(range(A.shape[0]), m):
+            AS = A[list(subset)]
+            if abs(np.linalg.det(AS)) < 1e-12:
+                continue
+            p = np.linalg.solve(AS, b[list(subset)])
+            if np.all(A @ p <= b + 1e-9 * scale):
+                points.append(p)
+        if not points:
+            raise FilterError(f"input set {self!r} is empty: no point satisfies A u <= b")
+        unique: list[np.ndarray] = []
+        for p in points:
+            if all(np.max(np.abs(p - q)) > 1e-9 * scale for q in unique):
+                unique.append(p)
+        vertices = np.array(unique)
+        if m == 2 and len(vertices) > 2:
+            center = vertices.mean(axis=0)
+            angles = np.arctan2(vertices[:, 1] - center[1], vertices[:, 0] - center[0])
+            vertices = vertices[np.argsort(angles)]
+        return vertices
+
+    def _is_bounded(self) -> bool:
+        """True iff {d : A d <= 0} = {0}, i.e. the unit normals positively span R^m."""
+        A, m = self._An, self.m
+        if m == 2:
+            angles = np.sort(np.arctan2(A[:, 1], A[:, 0]))
+            gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * math.pi]))
+            return bool(np.max(gaps) < math.pi - 1e-12)
+        # General m: bounded iff max over {A d <= 0, -1 <= d <= 1} of +-d_i is 0 for every i.
+        from scipy.optimize import linprog  # local import: only for m > 2 polytopes
+
+        for i in range(m):
+            for sign in (1.0, -1.0):
+                c = np.zeros(m)
+                c[i] = -sign
+                res = linprog(c, A_ub=A, b_ub=np.zeros(len(A)), bounds=[(-1, 1)] * m)
+                if res.status != 0 or -res.fun > 1e-9:
+                    return False
+        return True
+
+    def _setup_planar(self) -> None:
+        """Float tuples for the fast 2-D routines: halfspaces and counter-clockwise edges."""
+        self._half = tuple(
+            (float(a0), float(a1), float(bb))
+            for (a0, a1), bb in zip(self._An, self._bn, strict=False)
+        )
+        verts = [(float(p[0]), float(p[1])) for p in self.vertices]
+        edges = []
+        count = len(verts)
+        for i in range(count if count > 2 else count - 1):
+            x0, y0 = verts[i]
+            x1, y1 = verts[(i + 1) % count]
+            ex, ey = x1 - x0, y1 - y0
+            length2 = ex * ex + ey * ey
+            if length2 > 0.0:
+                edges.append((x0, y0, ex, ey, 1.0 / length2))
+        self._edges = tuple(edges)
+        self._verts = tuple(verts)
+        self._scale = 1.0 + max(abs(c) for p in verts for c in p)
+
+    # ----------------------------------------------------------------------------- queries
+    def contains(self, u: Sequence[float] | np.ndarray, tol: float = 1e-9) -> bool:
+        """True iff A u <= b + tol (row-normalized, i.e. tol is a distance in input units).
+
+        Args:
+            u: input, shape (m,).
+            tol: allowed violation, in input units.
+        """
+        u = np.asarray(u, dtype=float)
+        return bool(np.all(self._An @ u - self._bn <= tol))
+
+    def support(self, a: Sequence[float] | np.ndarray) -> float:
+        """Support function max_{w in U} a . w (attained at a vertex).
+
+        Args:
+            a: direction, shape (m,).
+
+        Returns:
+            the maximum of a . w over U.
+        """
+        if self.m == 2:
+            return self.support2(float(a[0]), float(a[1]))
+        return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
+
+    def support2(self, a0: float, a1: float) -> float:
+        """:meth:`support` for m = 2 with float arguments (no numpy)."""
+        return max(a0 * x + a1 * y for x, y in self._verts)
+
+    def project(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
+        """Euclidean projection argmin_{w in U} ||w - u||, exact.
+
+        Args:
+            u: point, shape (m,).
+
+        Returns:
+            the closest point of U, shape (m,).
+        """
+        if self.m == 2:
+            return np.array(self.project2(float(u[0]), float(u[1])))
+        w = np.asarray(u, dtype=float)
+        result = enumerate_active_sets(self._An, self._bn, w)
+        if result is None:  # pragma: no cover - the set was checked non-empty on construction
+            raise FilterError(f"input set {self!r} is empty")
+        return result
+
+    def project2(self, u0: float, u1: float) -> tuple[float, float]:
+        """:meth:`project` for m = 2 with float arguments: inside test, else nearest edge point."""
+        tol = 1e-12 * self._scale
+        for a0, a1, bb in self._half:
+            if a0 * u0 + a1 * u1 - bb > tol:
+                break
+        else:
+            return u0, u1
+        best = (math.inf, u0, u1)
+        for x0, y0, ex, ey, inv in self._edges:
+            s = ((u0 - x0) * ex + (u1 - y0) * ey) * inv
+            s = 0.0 if s < 0.0 else (1.0 if s > 1.0 else s)
+            px, py = x0 + s * ex, y0 + s * ey
+            d = (px - u0) * (px - u0) + (py - u1) * (py - u1)
+            if d < best[0]:
+                best = (d, px, py)
+        if not self._edges:  # a single point
+            return self._verts[0]
+        return best[1], best[2]
+
+    def chord2(self, p0: float, p1: float, d0: float, d1: float) -> tuple[float, float] | None:
+        """Interval [t_lo, t_hi] of the line p + t d inside U (m = 2), or None if it misses U.
+
+        Cyrus–Beck clipping against every halfspace.
+
+        Args:
+            p0, p1: a point of the line.
+            d0, d1: its direction.
+        """
+        lo, hi = -math.inf, math.inf
+        tol = 1e-12 * self._scale
+        for a0, a1, bb in self._half:
+            rate = a0 * d0 + a1 * d1
+            room = bb - (a0 * p0 + a1 * p1)
+            if abs(rate) <= 1e-15:
+                if room < -tol:
+                    return None
+                continue
+            t = room / rate
+            if rate > 0.0:
+                hi = min(hi, t)
+            else:
+                lo = max(lo, t)
+        if lo > hi:
+            if lo - hi <= tol:
+                mid = 0.5 * (lo + hi)
+                return mid, mid
+            return None
+        return lo, hi
+
+    # ----------------------------------------------------------------------------- algebra
+    def __and__(self, other: InputSet) -> InputSet:
+        """Intersection U1 & U2 = {u : A1 u <= b1, A2 u <= b2}."""
+        if not isinstance(other, InputSet):
+            return NotImplemented
+        if other.m != self.m:
+            raise FilterError(
+                f"cannot intersect input sets of dimension {self.m} and {other.m}; "
+                "both must constrain the same input vector"
+            )
+        return PolytopeInputSet(np.vstack([self.A, other.A]), np.concatenate([self.b, other.b]))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(A={self.A.tolist()}, b={self.b.tolist()})"
+
+
+class PolytopeInputSet(InputSet):
+    """A general polytope {u : A u <= b}; the type of an intersection ``U1 & U2``."""
+
+
+class BoxInputSet(InputSet):
+    """Box lower <= u <= upper.
+
+    Args:
+        lower: lower bounds, shape (m,).
+        upper: upper bounds, shape (m,), each >= the lower bound.
+
+    Raises:
+        FilterError: if the shapes disagree, a bound is not finite, or lower > upper.
+    """
+
+    def __init__(self, lower: Sequence[float], upper: Sequence[float]) -> None:
+        lo = np.array(lower, dtype=float, ndmin=1)
+        hi = np.array(upper, dtype=float, ndmin=1)
+        if lo.ndim != 1 or lo.shape != hi.shape:
+            raise FilterError(f"lower {lo.shape} and upper {hi.shape} must both have shape (m,)")
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise FilterError(f"box bounds must be finite; got lower={lo}, upper={hi}")
+        if np.any(lo > hi):
+            raise FilterError(f"box lower {lo.tolist()} exceeds upper {hi.tolist()}; swap them")
+        self.lower = lo
+        self.upper = hi
+        m = lo.shape[0]
+        eye = np.eye(m)
+        super().__init__(np.vstack([eye, -eye]), np.concatenate([hi, -lo]))
+        self._lo = tuple(float(v) for v in lo)
+        self._hi = tuple(float(v) for v in hi)
+
+    @classmethod
+    def paper(cls) -> BoxInputSet:
+        """The paper's U = [-0.2, 0.2] x [-pi/4, pi/4] (v [m/s], omega [rad/s])."""
+        return cls([-0.2, -math.pi / 4], [0.2, math.pi / 4])
+
+    def support(self, a: Sequence[float] | np.ndarray) -> float:
+        a = np.asarray(a, dtype=float)
+        return float(np.sum(np.where(a > 0, a * self.upper, a * self.lower)))
+
+    def support2(self, a0: float, a1: float) -> float:
+        lo, hi = self._lo, self._hi
+        return (a0 * hi[0] if a0 > 0 else a0 * lo[0]) + (a1 * hi[1] if a1 > 0 else a1 * lo[1])
+
+    def project(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
+        return np.clip(np.asarray(u, dtype=float), self.lower, self.upper)
+
+    def project2(self, u0: float, u1: float) -> tuple[float, float]:
+        lo, hi = self._lo, self._hi
+        return (
+            lo[0] if u0 < lo[0] else (hi[0] if u0 > hi[0] else u0),
+            lo[1] if u1 < lo[1] else (hi[1] if u1 > hi[1] else u1),
+        )
+
+    def __and__(self, other: InputSet) -> InputSet:
+        if isinstance(other, BoxInputSet) and other.m == self.m:
+            lo = np.maximum(self.lower, other.lower)
+            hi = np.minimum(self.upper, other.upper)
+            if np.any(lo > hi):
+                raise FilterError(f"the boxes {self!r} and {other!r} do not intersect")
+            return BoxInputSet(lo, hi)
+        return super().__and__(other)
+
+    def __repr__(self) -> str:
+        return f"BoxInputSet(lower={self.lower.tolist()}, upper={self.upper.tolist()})"
+
+
+class WheelSpeedLimit(InputSet):
+    """Per-wheel speed limit of a differential-drive robot, on unicycle commands u = (v, omega).
+
+    Wheel speeds are (v +- omega d / 2) / r, so the set is |v +- omega d / 2| <= r w_max
+    (a rhombus in the (v, omega) plane).
+
+    Args:
+        max_wheel_speed: w_max [rad/s]; default 12.5, the GRITSbot's.
+        wheel_radius: r [m]; default 0.016.
+        base_length: d, distance between the wheels [m]; default 0.11 (rps 2.1.0).
+
+    Raises:
+        FilterError: if a parameter is not a finite number > 0.
+    """
+
+    def __init__(
+        self,
+        max_wheel_speed: float = 12.5,  # [rad/s]
+        wheel_radius: float = 0.016,  # [m]
+        base_length: float = 0.11,  # [m]
+    ) -> None:
+        for name, value in (
+            ("max_wheel_speed", max_wheel_speed),
+            ("wheel_radius", wheel_radius),
+            ("base_length", base_length),
+        ):
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise FilterError(f"{name} = {value!r}: must be a finite number > 0")
+        self.max_wheel_speed = float(max_wheel_speed)
+        self.wheel_radius = float(wheel_radius)
+        self.base_length = float(base_length)
+        half = self.base_length / 2.0
+        v_max = self.wheel_radius * self.max_wheel_speed  # [m/s]
+        A = [[1.0, half], [1.0, -half], [-1.0, -half], [-1.0, half]]
+        super().__init__(A, [v_max] * 4)
+
+    def wheel_speeds(self, u: Sequence[float]) -> tuple[float, float]:
+        """(right, left) wheel speeds [rad/s] of the command u = (v, omega)."""
+        v, omega = float(u[0]), float(u[1])
+        half = self.base_length / 2.0
+        return (v + omega * half) / self.wheel_radius, (v - omega * half) / self.wheel_radius
+
+    def __repr__(self) -> str:
+        return (
+            f"WheelSpeedLimit(max_wheel_speed={self.max_wheel_speed}, "
+            f"wheel_radius={self.wheel_radius}, base_length={self.base_length})"
+        )

@@ -1,0 +1,251 @@
+"""The expert tube: a time-varying CBF from one expert signal (Section IV, Theorem 3).
+
+For a spec psi with Lipschitz constant L (Theorem 2, w.r.t. ||.||_Q on the norm window [0, T]) and
+an expert signal s with robustness rho = rho_psi(s, 0) >= 0,
+
+    h(x, t) = rho^2 - L^2 (x - s(t))^T Q (x - s(t))                  Eq. (eq:barrier_function)
+
+is a time-varying CBF, and any z with h(z(t), t) >= 0 on [0, T] satisfies psi (Theorem 3,
+thm:valid_tvcbf). The paper's example, Eq. (eq:example_barrier_filter), has L = 1 and
+Q = diag(1, 1, 0).
+
+Conventions (this module's, the paper is silent):
+
+* Time ``t`` is in seconds since the expert's first sample; sample k is at t = k dt.
+* s(t) is the piecewise-linear interpolation of the samples, and s_dot(t) is its RIGHT derivative:
+  on [k dt, (k+1) dt) it is (s_{k+1} - s_k) / dt, also at the knot t = k dt itself (the filter
+  holds its command over the step that starts at t, so the segment ahead is the relevant one).
+* Beyond the last sample, t >= (T - 1) dt, the tube holds the last sample: s(t) = s_{T-1},
+  s_dot(t) = 0. Times t < 0 are an error.
+* All coordinates are treated as Euclidean. Angle-valued coordinates should get zero weight in Q
+  (as in the paper) or be unwrapped by the caller.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from stl_cbf.errors import TubeError
+
+__all__ = ["ExpertTube"]
+
+
+def _weight_matrix(Q: object, n: int) -> np.ndarray:
+    """Validate Q: None (identity), a diagonal (n,), or a symmetric PSD (n, n) matrix."""
+    if Q is None:
+        return np.eye(n)
+    Q = np.asarray(Q, dtype=float)
+    if Q.shape == (n,):
+        Q = np.diag(Q)
+    if Q.shape != (n, n):
+        raise TubeError(f"Q has shape {Q.shape}; expected ({n}, {n}) or a diagonal ({n},)")
+    if not np.all(np.isfinite(Q)):
+        raise TubeError(f"Q = {Q.tolist()} is not finite")
+    if not np.allclose(Q, Q.T, rtol=0.0, atol=1e-12):
+        raise TubeError(f"Q = {Q.tolist()} is not symmetric; pass (Q + Q.T) / 2")
+    if np.min(np.linalg.eigvalsh(Q)) < -1e-12:
+        raise TubeError(f"Q = {Q.tolist()} is not positive semidefinite")
+    return Q
+
+
+class ExpertTube:
+    """h(x, t) = rho^2 - L^2 ||x - s(t)||_Q^2 around an expert signal, Eq. (eq:barrier_function).
+
+    Args:
+        expert_values: expert samples s_k = s(k dt), shape (T, n), T >= 1.
+        dt: sample period [s], > 0.
+        rho: the expert's robustness rho_psi(s, 0), >= 0.
+        lipschitz: L_psi >= 0, the Lipschitz constant of rho_psi w.r.t. ||.||_Q (Theorem 2).
+        Q: state weighting; None for the identity, a diagonal (n,), or a PSD matrix (n, n).
+        window: optional norm window (a, b) [s] of the spec, kept for reference (Theorem 3 needs
+            h >= 0 on it).
+
+    Raises:
+        TubeError: if rho < 0 (the expert violates the spec: no tube exists), or for a bad shape,
+            non-finite value, dt <= 0, L < 0, or a Q that is not symmetric PSD.
+    """
+
+    def __init__(
+        self,
+        expert_values: Any,
+        dt: float,
+        rho: float,
+        lipschitz: float,
+        Q: Any = None,
+        window: tuple[float, float] | None = None,
+    ) -> None:
+        values = np.array(expert_values, dtype=float)
+        if values.ndim == 1:
+            values = values[:, None]
+        if values.ndim != 2 or values.shape[0] < 1:
+            raise TubeError(f"expert_values has shape {values.shape}; expected (T, n) with T >= 1")
+        if not np.all(np.isfinite(values)):
+            raise TubeError("expert_values contains non-finite samples; the expert must be finite")
+        if not (isinstance(dt, (int, float, np.floating)) and math.isfinite(dt) and dt > 0):
+            raise TubeError(f"dt = {dt!r}: the sample period must be a finite number > 0 [s]")
+        rho = float(rho)
+        if not math.isfinite(rho):
+            raise TubeError(f"rho = {rho}: the expert's robustness must be finite")
+        if rho < 0:
+            raise TubeError(
+                f"the expert's robustness rho(s, 0) = {rho:.6g} is negative: the expert violates "
+                "the spec, so Theorem 3 gives no tube; query a new expert signal"
+            )
+        L = float(lipschitz)
+        if not (math.isfinite(L) and L >= 0):
+            raise TubeError(f"lipschitz = {lipschitz!r}: L must be a finite number >= 0")
+        self.values = values
+        self.values.setflags(write=False)
+        self.dt = float(dt)
+        self.rho = rho
+        self.lipschitz = L
+        self.n = values.shape[1]
+        self.Q = _weight_matrix(Q, self.n)
+        self.Q.setflags(write=False)
+        self.window = window
+        # Precomputed for speed: slopes between samples, L^2, and a diagonal Q as floats.
+        self._slopes = np.diff(values, axis=0) / self.dt if len(values) > 1 else values[:0]
+        self._rows = [tuple(float(v) for v in row) for row in values]
+        self._slope_rows = [tuple(float(v) for v in row) for row in self._slopes]
+        self._L2 = L * L
+        self._rho2 = rho * rho
+        diagonal = np.count_nonzero(self.Q - np.diag(np.diag(self.Q))) == 0
+        self._qdiag = tuple(float(v) for v in np.diag(self.Q)) if diagonal else None
+
+    # ------------------------------------------------------------------------- construction
+    @classmethod
+    def from_spec(cls, spec: Any, expert_signal: Any, Q: Any = None) -> ExpertTube:
+        """Build the tube of ``spec`` around ``expert_signal``.
+
+        rho = ``spec.robustness(expert_signal, 0)``; L and the norm window come from
+        ``spec.lipschitz_bound(Q)`` (Theorem 2).
+
+        Args:
+            spec: an STL formula of :mod:`stl_cbf.formulas`.
+            expert_signal: a :class:`stl_cbf.Signal` with samples (T, n) and period dt.
+            Q: state weighting as in :class:`ExpertTube` (None: identity).
+
+        Raises:
+            TubeError: if rho < 0, or the expert is shorter than the norm window [a, b] (then
+                h >= 0 on the window cannot be checked against the expert).
+        """
+        values = np.asarray(expert_signal.values, dtype=float)
+        n = values.shape[1] if values.ndim == 2 else 1
+        Qm = _weight_matrix(Q, n)
+        bound = spec.lipschitz_bound(Qm)
+        a, b = (float(w) for w in bound.window)
+        dt = float(expert_signal.dt)
+        duration = (len(values) - 1) * dt  # time of the last sample [s]
+        if math.isinf(b) or b > duration + 1e-9 * max(1.0, b):
+            needed = "an unbounded window" if math.isinf(b) else f"{math.ceil(b / dt - 1e-9) + 1}"
+            raise TubeError(
+                f"the expert ({len(values)} samples, last at t = {duration:g} s) is shorter than "
+                f"the norm window [{a:g}, {b:g}] s of {spec}; it needs {needed} samples at "
+                f"dt = {dt:g} s: query a longer expert"
+            )
+        rho = float(spec.robustness(expert_signal, 0))
+        return cls(values, dt, rho=rho, lipschitz=bound.constant, Q=Qm, window=(a, b))
+
+    # ----------------------------------------------------------------------------- queries
+    @property
+    def horizon(self) -> float:
+        """Time of the last expert sample, (T - 1) dt [s]; beyond it the tube holds s_{T-1}."""
+        return (len(self.values) - 1) * self.dt
+
+    def _segment(self, t: float) -> tuple[tuple[float, ...], tuple[float, ...] | None, float]:
+        """(s_k, slope_k or None, tau) with s(t) = s_k + tau * slope_k."""
+        t = float(t)
+        if not t >= -1e-9 * self.dt:  # also rejects NaN
+            raise TubeError(f"t = {t}: tube time must be >= 0 [s] (seconds since expert start)")
+        # The 1e-9 guard puts t = k dt (up to rounding) on segment k, as the right derivative needs.
+        k = int(t / self.dt + 1e-9) if t > 0.0 else 0
+        if k >= len(self._rows) - 1:
+            return self._rows[-1], None, 0.0
+        return self._rows[k], self._slope_rows[k], t - k * self.dt
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """s(t) and its right derivative s_dot(t) (see the module docstring for the rules).
+
+        Args:
+            t: time [s] since the expert's first sample, >= 0.
+
+        Returns:
+            ``(s(t) (n,), s_dot(t) (n,))``.
+        """
+        row, slope, tau = self._segment(t)
+        if slope is None:
+            return np.array(row), np.zeros(self.n)
+        return np.array([r + tau * d for r, d in zip(row, slope, strict=False)]), np.array(slope)
+
+    def _error(self, x: Any, t: float) -> tuple[list[float], tuple[float, ...] | None]:
+        row, slope, tau = self._segment(t)
+        if len(x) != self.n:
+            raise TubeError(f"x has {len(x)} entries; the expert has n = {self.n}")
+        if slope is None:
+            return [float(xi) - r for xi, r in zip(x, row, strict=False)], None
+        return [float(xi) - (r + tau * d) for xi, r, d in zip(x, row, slope, strict=False)], slope
+
+    def _weighted(self, e: list[float]) -> list[float]:
+        if self._qdiag is not None:
+            return [q * ei for q, ei in zip(self._qdiag, e, strict=False)]
+        return [float(v) for v in self.Q @ np.array(e)]
+
+    def value(self, x: Any, t: float) -> float:
+        """h(x, t) = rho^2 - L^2 (x - s(t))^T Q (x - s(t)), Eq. (eq:barrier_function).
+
+        Args:
+            x: state, shape (n,).
+            t: time [s] since the expert's first sample, >= 0.
+        """
+        e, _ = self._error(x, t)
+        qe = self._weighted(e)
+        return self._rho2 - self._L2 * sum(a * b for a, b in zip(e, qe, strict=False))
+
+    def gradient(self, x: Any, t: float) -> tuple[np.ndarray, float]:
+        """Partial derivatives of h.
+
+        dh/dx = -2 L^2 Q (x - s(t)) and dh/dt = 2 L^2 (x - s(t))^T Q s_dot(t) (right derivative).
+
+        Args:
+            x: state, shape (n,).
+            t: time [s], >= 0.
+
+        Returns:
+            ``(dh_dx (n,), dh_dt float)``.
+        """
+        _, dh_dx, dh_dt = self.evaluate(x, t)
+        return dh_dx, dh_dt
+
+    def evaluate(self, x: Any, t: float) -> tuple[float, np.ndarray, float]:
+        """h, dh/dx and dh/dt at once (one interpolation; what the filter calls).
+
+        Args:
+            x: state, shape (n,).
+            t: time [s], >= 0.
+
+        Returns:
+            ``(h float, dh_dx (n,), dh_dt float)``.
+        """
+        h, grad, dh_dt = self.evaluate_floats(x, t)
+        return h, np.array(grad), dh_dt
+
+    def evaluate_floats(self, x: Any, t: float) -> tuple[float, tuple[float, ...], float]:
+        """:meth:`evaluate` with dh/dx as a tuple of floats (no numpy; the filter's fast path)."""
+        e, slope = self._error(x, t)
+        qe = self._weighted(e)
+        L2 = self._L2
+        h = self._rho2 - L2 * sum(a * b for a, b in zip(e, qe, strict=False))
+        grad = tuple(-2.0 * L2 * v for v in qe)
+        dh_dt = (
+            0.0 if slope is None else 2.0 * L2 * sum(a * b for a, b in zip(qe, slope, strict=False))
+        )
+        return h, grad, dh_dt
+
+    def __repr__(self) -> str:
+        return (
+            f"ExpertTube(T={len(self.values)}, n={self.n}, dt={self.dt:g}, rho={self.rho:.6g}, "
+            f"L={self.lipschitz:g})"
+        )
