@@ -1,0 +1,273 @@
+"""Breadth-first search over free cells and the path distance P_⊙ of Section V.
+
+P_⊙ (Section V, Eq. (eq:lyapunov_difference)):
+
+1. find the shortest feasible path (in number of cells, 4-connected, through free cells) from the
+   cell of the reference start ``Π x0`` to a goal cell of the set ⊙ (G or H);
+2. record the centre ``c`` of that goal; ``P_⊙(w) = ||w - c||`` (Euclidean, [m]);
+3. ``ΔP_⊙(s, t) = P_⊙(Π x0) - P_⊙(Π s(t + 10))``.
+
+Choices the paper leaves open (also in the README ``maze`` block):
+
+* **Blocked cells** are the static obstacle cells plus the cells of the moving obstacles frozen at
+  the query time (:func:`frozen_obstacle_mask`): an obstacle blocks the cell it is in and every cell
+  whose square lies within ``clearance`` (default 0.03 m) of it, so a path never runs along the
+  centre line of a cell that an obstacle straddles. The expert plans with the same mask, so the goal
+  the expert heads for is the goal ``c`` of P_⊙. The start cell is never blocked.
+* **Tie-break** between goals at the same number of cells: the smaller Euclidean distance
+  ``||Π x0 - g||``, then the smaller flat cell index (:func:`stl_cbf.maze.grid.cell_index`).
+  The BFS visits neighbours in the fixed order (+x, -x, +y, -y), so the path is deterministic.
+* **No feasible goal** (all goals of ⊙ cut off by frozen moving obstacles): P_⊙ falls back to the
+  nearest goal by a BFS over the static cells only, and ``feasible`` is False. (Environments from
+  :func:`stl_cbf.maze.environment.generate_environment` have every free cell reachable from every
+  other over static-free cells, so the fallback always exists there.)
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from stl_cbf.errors import ScenarioError
+from stl_cbf.maze.grid import (
+    CELL_CENTERS,
+    CELL_SIZE,
+    NEIGHBOR_INDICES,
+    NUM_CELLS,
+    cell_index,
+    cell_indices_of,
+    index_cell,
+)
+
+OBSTACLE_CELL_CLEARANCE = 0.03  # [m] a frozen obstacle this close to a cell's square blocks it too
+
+
+def bfs(start: int, blocked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """4-connected breadth-first search over the unblocked cells from one start cell.
+
+    Args:
+        start: flat index of the start cell (searched even if ``blocked[start]``).
+        blocked: (40,) bool, True for cells that cannot be entered.
+
+    Returns:
+        ``(dist, parent)``: (40,) int arrays; ``dist[i]`` is the number of moves from ``start`` to
+        cell ``i`` (-1 if unreachable), ``parent[i]`` the previous cell on one shortest path (-1 at
+        the start and for unreachable cells).
+    """
+    blocked = np.asarray(blocked, dtype=bool)
+    if blocked.shape != (NUM_CELLS,):
+        raise ScenarioError(f"blocked mask of shape {blocked.shape}: expected ({NUM_CELLS},)")
+    start = int(start)
+    if not 0 <= start < NUM_CELLS:
+        raise ScenarioError(f"start cell index {start} is outside 0..{NUM_CELLS - 1}")
+    free = (~blocked).tolist()
+    dist = [-1] * NUM_CELLS
+    parent = [-1] * NUM_CELLS
+    dist[start] = 0
+    queue = deque((start,))
+    while queue:
+        i = queue.popleft()
+        d = dist[i] + 1
+        for j in NEIGHBOR_INDICES[i]:
+            if dist[j] < 0 and free[j]:
+                dist[j] = d
+                parent[j] = i
+                queue.append(j)
+    return np.array(dist), np.array(parent)
+
+
+def reconstruct_path(parent: np.ndarray, goal: int) -> list[int]:
+    """Flat cell indices from the BFS start to ``goal`` (inclusive) by following ``parent``."""
+    path = [int(goal)]
+    while parent[path[-1]] >= 0:
+        path.append(int(parent[path[-1]]))
+    path.reverse()
+    return path
+
+
+def static_mask(static_cells) -> np.ndarray:
+    """(40,) bool mask of the given ``(column, row)`` cells."""
+    mask = np.zeros(NUM_CELLS, dtype=bool)
+    for cell in static_cells:
+        mask[cell_index(cell)] = True
+    return mask
+
+
+def frozen_obstacle_mask(
+    obstacles: np.ndarray | None, clearance: float = OBSTACLE_CELL_CLEARANCE
+) -> np.ndarray:
+    """Cells blocked by moving obstacles frozen at their current positions.
+
+    Each obstacle blocks the cell containing it and every cell whose closed square is within
+    ``clearance`` of it (Chebyshev distance; at most 4 cells when it sits on a cell corner).
+
+    Args:
+        obstacles: (M, 2) positions [m] (or None / empty for no moving obstacles).
+        clearance: [m] >= 0.
+
+    Returns:
+        (40,) bool mask.
+    """
+    mask = np.zeros(NUM_CELLS, dtype=bool)
+    if obstacles is None:
+        return mask
+    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+    if obstacles.shape[0] == 0:
+        return mask
+    mask[cell_indices_of(obstacles)] = True
+    if clearance > 0:
+        # Chebyshev distance from each obstacle to each cell's square: (M, 40).
+        gap = np.abs(obstacles[:, None, :] - CELL_CENTERS[None, :, :]) - CELL_SIZE / 2
+        cheb = np.max(np.maximum(gap, 0.0), axis=-1)
+        mask |= np.any(cheb <= clearance, axis=0)
+    return mask
+
+
+@dataclass(frozen=True)
+class PathDistance:
+    """The path distance P_⊙ for one reference start ``x0`` and goal set ⊙ (Section V).
+
+    Attributes:
+        goal_cell: ``(column, row)`` of the selected goal.
+        center: (2,) its centre ``c`` [m].
+        cells: number of moves of the shortest path (0 if ``x0`` is in the goal cell).
+        path: flat cell indices from the start cell to the goal cell (inclusive).
+        p0: ``P_⊙(Π x0) = ||Π x0 - c||`` [m].
+        feasible: True if the goal is reachable with the frozen moving obstacles' cells blocked;
+            False if it comes from the static-only fallback.
+    """
+
+    goal_cell: tuple[int, int]
+    center: np.ndarray
+    cells: int
+    path: tuple[int, ...]
+    p0: float
+    feasible: bool
+
+    def value(self, w: np.ndarray) -> np.ndarray:
+        """``P_⊙(w) = ||w - c||`` for (..., 2) points ``w`` [m]; returns (...)."""
+        w = np.asarray(w, dtype=float)
+        return np.sqrt(np.sum((w[..., :2] - self.center) ** 2, axis=-1))
+
+    def difference(self, w_end: np.ndarray) -> np.ndarray:
+        """``ΔP_⊙ = P_⊙(Π x0) - P_⊙(w_end)`` (Eq. (eq:lyapunov_difference)), (..., 2) ``w_end``."""
+        return self.p0 - self.value(w_end)
+
+
+def select_goal(dist: np.ndarray, goal_indices, x0: np.ndarray) -> int | None:
+    """The goal with the fewest cells; ties by ``||Π x0 - g||`` then by flat index.
+
+    Args:
+        dist: (40,) BFS distances from :func:`bfs` (-1 = unreachable).
+        goal_indices: flat indices of the goal cells of ⊙.
+        x0: (2,) or (3,) reference start (only x, y are read).
+
+    Returns:
+        The flat index of the selected goal, or None if none is reachable.
+    """
+    x0 = np.asarray(x0, dtype=float)[:2]
+    best = None
+    best_key = None
+    for g in goal_indices:
+        d = int(dist[g])
+        if d < 0:
+            continue
+        key = (d, float(np.hypot(*(CELL_CENTERS[g] - x0))), int(g))
+        if best_key is None or key < best_key:
+            best, best_key = int(g), key
+    return best
+
+
+def path_distances(
+    x0: np.ndarray,
+    goal_sets,
+    static_cells=None,
+    obstacles: np.ndarray | None = None,
+    *,
+    blocked_static: np.ndarray | None = None,
+    clearance: float = OBSTACLE_CELL_CLEARANCE,
+) -> list[PathDistance]:
+    """Build P_⊙ for several goal sets ⊙ from one reference start (one BFS serves them all).
+
+    Args:
+        x0: (2,) or (3,) reference start ``x0`` (pose; only ``Π x0`` is used) [m].
+        goal_sets: sequence of goal sets, each a sequence of ``(column, row)`` cells (e.g. (G, H)).
+        static_cells: static obstacle cells (or give ``blocked_static`` directly).
+        obstacles: (M, 2) moving-obstacle positions frozen at the query time, or None.
+        blocked_static: (40,) bool static mask (overrides ``static_cells``).
+        clearance: see :func:`frozen_obstacle_mask`.
+
+    Returns:
+        One :class:`PathDistance` per goal set, in order.
+
+    Raises:
+        ScenarioError: a goal set is empty, or none of its goals is reachable even over
+            static-free cells.
+    """
+    if blocked_static is None:
+        blocked_static = static_mask(static_cells or ())
+    x0 = np.asarray(x0, dtype=float).reshape(-1)
+    if x0.size < 2 or not np.all(np.isfinite(x0[:2])):
+        raise ScenarioError(f"x0={x0!r}: expected a finite (2,) position or (3,) pose")
+    start = int(cell_indices_of(x0[:2]))
+    blocked = blocked_static | frozen_obstacle_mask(obstacles, clearance)
+    blocked[start] = False
+    dist, parent = bfs(start, blocked)
+    fallback = None
+    out = []
+    for goal_cells in goal_sets:
+        goal_indices = [cell_index(g) for g in goal_cells]
+        if not goal_indices:
+            raise ScenarioError("a goal set is empty: P_⊙ needs at least one goal cell")
+        goal = select_goal(dist, goal_indices, x0)
+        feasible = goal is not None
+        d, par = dist, parent
+        if not feasible:
+            if fallback is None:
+                free_static = blocked_static.copy()
+                free_static[start] = False
+                fallback = bfs(start, free_static)
+            d, par = fallback
+            goal = select_goal(d, goal_indices, x0)
+            if goal is None:
+                raise ScenarioError(
+                    f"no goal of {list(goal_cells)} is reachable from cell {index_cell(start)} "
+                    "even ignoring moving obstacles: the environment is disconnected"
+                )
+        center = CELL_CENTERS[goal].copy()
+        out.append(
+            PathDistance(
+                goal_cell=index_cell(goal),
+                center=center,
+                cells=int(d[goal]),
+                path=tuple(reconstruct_path(par, goal)),
+                p0=float(np.hypot(*(x0[:2] - center))),
+                feasible=feasible,
+            )
+        )
+    return out
+
+
+def path_distance(
+    x0: np.ndarray,
+    goal_cells,
+    static_cells=None,
+    obstacles: np.ndarray | None = None,
+    *,
+    blocked_static: np.ndarray | None = None,
+    clearance: float = OBSTACLE_CELL_CLEARANCE,
+) -> PathDistance:
+    """Build P_⊙ for the reference start ``x0`` and one goal set (Section V, steps 1-2).
+
+    Same arguments as :func:`path_distances` with a single goal set ``goal_cells``.
+    """
+    return path_distances(
+        x0,
+        (goal_cells,),
+        static_cells,
+        obstacles,
+        blocked_static=blocked_static,
+        clearance=clearance,
+    )[0]
