@@ -1,0 +1,236 @@
+"""Figure 3 of the paper (fig:sim_data), drawn from saved trial records only (never re-simulating).
+
+Six panels, laid out as in the paper (3 rows x 2 columns)::
+
+    rho(s,0) at every expert query        h(x(t),t) over time
+    rho(s,0), zoom on [0, 0.02]           h(x(t),t), zoom on [0, 0.02]
+    OA(x(t),t) over time                  P(x(t)) over time
+
+Simulation trials in red, hardware trials (the .npy records main.py writes on the testbed, read
+with ``TrialRecord.load``) in black. Written as PNG and PDF (line collections rasterized in the PDF
+to keep it small), with the Agg backend: no display needed.
+
+This module imports only numpy, matplotlib and ``stl_cbf.maze.record``; neither the simulator nor
+the trial loop.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from experiments.storage import atomic_write_with
+
+SIM_COLOR = "tab:red"
+HARDWARE_COLOR = "black"
+
+
+def load_records(
+    directory: Path | str, patterns: Sequence[str] = ("*.npz", "*.npy"), limit: int = 0
+):
+    """Every TrialRecord in ``directory`` (sorted by file name), at most ``limit`` (0 = all)."""
+    from stl_cbf.maze.record import TrialRecord
+
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise FileNotFoundError(f"{directory}: not a directory of trial records")
+    paths = sorted({p for pattern in patterns for p in directory.glob(pattern)})
+    paths = [p for p in paths if not p.name.startswith(".")]
+    if limit:
+        paths = paths[:limit]
+    return [TrialRecord.load(p) for p in paths]
+
+
+def campaign_records(campaign_dir: Path | str, limit: int = 0):
+    """The finished simulation records of a campaign directory (``trials/*.npz``)."""
+    from experiments.runner import TRIALS_DIR
+
+    return load_records(Path(campaign_dir) / TRIALS_DIR, patterns=("trial_*.npz",), limit=limit)
+
+
+def _runs(t: np.ndarray, y: np.ndarray) -> list[np.ndarray]:
+    """(M, 2) polylines of the finite stretches of y(t) (NaN breaks a line)."""
+    finite = np.isfinite(y) & np.isfinite(t)
+    if not finite.any():
+        return []
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], finite.astype(np.int8), [0]))))
+    return [np.column_stack((t[a:b], y[a:b])) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def _lines(ax, records, field: str, color: str, width: float, alpha: float) -> None:
+    from matplotlib.collections import LineCollection
+
+    segments = []
+    for record in records:
+        segments += _runs(np.asarray(record.t, float), np.asarray(getattr(record, field), float))
+    if segments:
+        ax.add_collection(
+            LineCollection(segments, colors=color, linewidths=width, alpha=alpha, rasterized=True)
+        )
+
+
+def _points(ax, records, color: str, size: float, alpha: float) -> None:
+    ts, rhos = [], []
+    for record in records:
+        query = np.asarray(record.query, bool)
+        ts.append(np.asarray(record.t, float)[query])
+        rhos.append(np.asarray(record.rho, float)[query])
+    if ts:
+        t, rho = np.concatenate(ts), np.concatenate(rhos)
+        ax.scatter(t, rho, s=size, c=color, alpha=alpha, linewidths=0, rasterized=True)
+
+
+def _t_max(groups) -> float:
+    ends = [float(r.t[-1]) for records in groups for r in records if len(r)]
+    return max(ends) if ends else 1.0
+
+
+def figure3(sim_records, hardware_records=(), zoom: float = 0.02, title: str | None = None):
+    """Draw the six panels of Figure 3.
+
+    Args:
+        sim_records: TrialRecords of the simulation trials (red).
+        hardware_records: TrialRecords of hardware trials (black), drawn on top.
+        zoom: Upper limit of the two magnified panels (the paper: 0.02).
+        title: Figure title (default: the trial counts).
+
+    Returns:
+        The matplotlib Figure (not shown; the caller saves it).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    sim_records, hardware_records = list(sim_records), list(hardware_records)
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True, layout="constrained")
+    (ax_rho, ax_h), (ax_rho_zoom, ax_h_zoom), (ax_oa, ax_p) = axes
+    groups = [
+        (sim_records, SIM_COLOR, 0.35, 0.6, 3.0),
+        (hardware_records, HARDWARE_COLOR, 0.8, 0.9, 5.0),
+    ]
+    for records, color, alpha, width, size in groups:
+        if not records:
+            continue
+        for ax in (ax_rho, ax_rho_zoom):
+            _points(ax, records, color, size, alpha)
+        for ax in (ax_h, ax_h_zoom):
+            _lines(ax, records, "h", color, width, alpha)
+        _lines(ax_oa, records, "oa", color, width, alpha)
+        _lines(ax_p, records, "path_distance", color, width, alpha)
+
+    t_max = _t_max([sim_records, hardware_records])
+    for ax in axes.flat:
+        ax.set_xlim(0.0, t_max)
+        ax.grid(True, linewidth=0.3, alpha=0.5)
+    for ax in (ax_rho, ax_h, ax_oa):
+        ax.autoscale(axis="y")
+        ax.axhline(0.0, color="0.3", linewidth=0.8, linestyle="--")
+    for ax in (ax_rho_zoom, ax_h_zoom):
+        ax.set_ylim(-0.05 * zoom, zoom)
+        ax.axhline(0.0, color="0.3", linewidth=0.8, linestyle="--")
+    ax_p.axhline(0.2, color="0.3", linewidth=0.8, linestyle=":")
+    ax_p.set_ylim(bottom=0.0)
+    ax_rho.set_ylabel(r"$\rho_\psi(s,0)$")
+    ax_rho_zoom.set_ylabel(r"$\rho_\psi(s,0)$ (zoom)")
+    ax_h.set_ylabel(r"$h^s_\psi(x(t),t)$")
+    ax_h_zoom.set_ylabel(r"$h^s_\psi(x(t),t)$ (zoom)")
+    ax_oa.set_ylabel(r"$OA(x(t),t)$ [m]")
+    ax_p.set_ylabel(r"$P_\odot(x(t))$ [m]")
+    ax_rho.set_title("expert robustness at every query")
+    ax_h.set_title("barrier function")
+    ax_oa.set_title("obstacle avoidance")
+    ax_p.set_title("path distance to the goal")
+    for ax in (ax_oa, ax_p):
+        ax.set_xlabel("time [s]")
+    for ax in (ax_rho, ax_h, ax_oa):
+        ax.relim()
+        ax.autoscale_view(scalex=False)
+    handles = [Line2D([], [], color=SIM_COLOR, label=f"simulation ({len(sim_records)} trials)")]
+    if hardware_records:
+        handles.append(
+            Line2D([], [], color=HARDWARE_COLOR, label=f"hardware ({len(hardware_records)} trials)")
+        )
+    fig.legend(handles=handles, loc="outside upper right", ncols=2, frameon=False)
+    fig.suptitle(
+        title
+        or f"Figure 3: {len(sim_records)} simulation trials"
+        + (f", {len(hardware_records)} hardware trials" if hardware_records else ""),
+        x=0.01,
+        ha="left",
+    )
+    return fig
+
+
+def save_figure(
+    fig, stem: Path | str, formats: Sequence[str] = ("png", "pdf"), dpi: int = 150
+) -> list[Path]:
+    """Save ``fig`` as ``stem.<format>`` for every format, each file written atomically."""
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    written = []
+    for fmt in formats:
+        path = stem.with_suffix(f".{fmt}")
+        atomic_write_with(path, lambda handle, fmt=fmt: fig.savefig(handle, format=fmt, dpi=dpi))
+        written.append(path)
+    return written
+
+
+def plot_campaign(
+    campaign_dir: Path | str,
+    hardware: Path | str | None = None,
+    out: Path | str | None = None,
+    zoom: float = 0.02,
+    formats: Sequence[str] = ("png", "pdf"),
+    dpi: int = 150,
+    max_trials: int = 0,
+) -> list[Path]:
+    """Draw Figure 3 of a campaign directory (plus optional hardware records) and save it.
+
+    Args:
+        campaign_dir: A directory written by ``python -m experiments run``.
+        hardware: A folder of hardware .npy records (main.py on the testbed), drawn in black.
+        out: Output stem (default ``<campaign_dir>/figures/fig3``).
+        zoom: Upper limit of the magnified panels.
+        formats: File formats.
+        dpi: Raster resolution.
+        max_trials: Draw at most this many simulation trials (0 = all).
+
+    Returns:
+        The files written.
+
+    Raises:
+        FileNotFoundError: If the campaign has no finished trial record.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    campaign_dir = Path(campaign_dir)
+    sim = campaign_records(campaign_dir, limit=max_trials)
+    if not sim:
+        raise FileNotFoundError(
+            f"{campaign_dir}: no finished trial records (trials/trial_*.npz); run "
+            "`python -m experiments run CONFIG --out DIR` first"
+        )
+    hw = load_records(hardware) if hardware is not None else []
+    name = campaign_dir.name
+    config_path = campaign_dir / "config.json"
+    if config_path.exists():
+        name = json.loads(config_path.read_text("utf-8"))["campaign"]["name"]
+    title = f"{name}: {len(sim)} simulation trials (red)" + (
+        f", {len(hw)} hardware trials (black)" if hw else ""
+    )
+    fig = figure3(sim, hw, zoom=zoom, title=title)
+    try:
+        stem = Path(out) if out is not None else campaign_dir / "figures" / "fig3"
+        if stem.suffix in (".png", ".pdf", ".svg"):
+            stem = stem.with_suffix("")
+        return save_figure(fig, stem, formats=formats, dpi=dpi)
+    finally:
+        plt.close(fig)
