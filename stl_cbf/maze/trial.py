@@ -1,0 +1,603 @@
+"""One maze trial of Section V, start to end: THE trial loop (main.py and the campaign call it).
+
+``run_trial(params, bindings)`` builds the environment E(seed), a Robotarium with N = 5 robots
+(robot 0 is the ego, robots 1..4 the moving obstacles) from the injected rps modules, and runs the
+standard rps loop until the final goal is reached or the time limit passes::
+
+    x = r.get_poses(); ...; r.set_velocities(np.arange(N), dxu); r.step()
+
+Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for one step):
+
+1. Basing signal B(t) from the schedule (``TrialParameters.basing``): ``"never"``, ``"at_time"``
+   (B = t >= basing_time) or ``"on_goal"`` (B turns true once a goal of G is reached). B selects
+   the goal set (False: G, True: the home cells H) of the spec psi, Eq. (eq:example_spec).
+2. Every ``expert_period`` = 0.25 s of experiment time (at the first step k with
+   floor(k dt / 0.25) larger than at step k - 1, so the mean period is exactly 0.25 s) the expert
+   is re-queried from the current state x(t_r): signal time reset to 0 and x0 = x(t_r) for the path
+   distance; moving obstacles frozen at t_r. A query with rho(s, 0) > 0 gives a new tube
+   h^s_psi(x, tau) = rho^2 - (x - s(tau))^T Q (x - s(tau)), Q = diag(1, 1, 0), tau = t - t_r,
+   Eq. (eq:example_barrier_filter).
+   Infeasible query (no path: the expert holds position) or rho(s, 0) <= 0: the previous tube
+   stays in force while it is still valid at the current state (h(x, tau) >= 0 and tau <= horizon);
+   otherwise there is no tube and the ego HOLDS (v = omega = 0) until a later query succeeds
+   (``filter_status`` = -1, h = NaN on those steps).
+3. Ego: u_v from the Lyapunov tracker (stl_cbf/maze/tracking.py) for s(tau), filtered by the CBF
+   filter with alpha(h) = 2 h, Eq. (eq:example_controller), and limited to U = [-0.2, 0.2] x
+   [-pi/4, pi/4] and the wheel-speed limit (so the Robotarium never counts an actuator event).
+4. Moving obstacles: the maze's moving-obstacle controller (rule 4 stop logic), with the rps
+   functions taken from the bindings.
+5. The run ends when the ego is within ``goal_tolerance`` of the centre of the current goal of the
+   final goal set (H if the schedule ever turns B on, else G), or at ``duration``.
+
+Everything is recorded in a TrialRecord (stl_cbf/maze/record.py); ``compute_time`` per step is the
+timing hook used by benchmarks/control_loop.py and the deploy preflight.
+
+stl_cbf never imports rps: the caller passes the modules in a RobotariumBindings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+import time
+from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from stl_cbf.errors import ScenarioError
+from stl_cbf.maze.record import HELD, TrialRecord
+from stl_cbf.maze.tracking import LyapunovTracker
+
+#: Robotarium time step [s] (rps TIME_STEP); used if the Robotarium object does not say.
+TIME_STEP = 0.033
+#: The paper's input box U = [-0.2, 0.2] x [-pi/4, pi/4] (Section V, "Implementation").
+V_MAX = 0.2  # [m/s]
+OMEGA_MAX = math.pi / 4  # [rad/s]
+#: rps 2.1.0 wheel model (robotarium.md §2.2): radius [m], base length [m], wheel cap [rad/s].
+WHEEL_RADIUS = 0.016
+BASE_LENGTH = 0.11
+MAX_WHEEL_VELOCITY = 12.5
+#: Fraction of the wheel cap the ego may use (rounding margin, so rps never counts an event).
+WHEEL_MARGIN = 0.99
+
+BASING_SCHEDULES = ("never", "at_time", "on_goal")
+FILTER_BACKENDS = ("closed_form", "cvxopt", "cvxpy")
+FILTER_MODES = ("project", "qp")
+
+
+@dataclass(frozen=True)
+class TrialParameters:
+    """All numbers of one maze trial; defaults are the paper's values (Section V).
+
+    Attributes:
+        env_seed: seed of the environment E(seed) and of every random choice of the trial.
+        duration: time limit [s] of the experiment (after the initialization phase).
+        expert_period: expert re-query period [s] (paper: 0.25).
+        horizon: expert horizon [s] (paper: 10; psi's windows are [0, 10]).
+        alpha: class-K gain, alpha(h) = alpha * h (paper: 2).
+        lyapunov_gain: decay rate of the tracking Lyapunov function, dV/dt = -gain V (paper: 2).
+        tracking_offset: look-ahead distance l [m] of the tracked point (see tracking.py).
+        filter_backend: "closed_form", "cvxopt" or "cvxpy" (the server has no cvxpy).
+        filter_mode: "project" (paper: unbounded QP, then projection onto U) or "qp".
+        v_max: linear speed bound of U [m/s] (paper: 0.2).
+        omega_max: angular speed bound of U [rad/s] (paper: pi/4).
+        wheel_limit: also enforce the rps wheel-speed cap (so no actuator event is counted).
+        basing: basing-signal schedule, "never", "at_time" or "on_goal".
+        basing_time: time [s] at which B turns true for ``basing="at_time"``.
+        goal_tolerance: the ego has reached a goal within this distance [m] of its centre
+            (paper: path distances converge below 0.2, half a cell side).
+        stop_at_final_goal: end the run when the final goal is reached (else run to ``duration``).
+        obstacle_speed: linear speed limit of the moving obstacles [m/s].
+        number_of_robots: N = 5 (ego + 4 moving obstacles, Section V).
+        show_figure: Robotarium ``show_figure`` (draws the maze, tube and path on the arena).
+        sim_in_real_time: Robotarium ``sim_in_real_time``.
+        skip_initialization: rps 2.1.0 ``skip_initialization`` (the testbed always initializes).
+        draw_every: redraw the maze overlay every this many steps (show_figure only).
+    """
+
+    env_seed: int = 0
+    duration: float = 60.0  # [s]
+    expert_period: float = 0.25  # [s]
+    horizon: float = 10.0  # [s]
+    alpha: float = 2.0  # [1/s]
+    lyapunov_gain: float = 2.0  # [1/s]
+    tracking_offset: float = 0.1  # [m]
+    filter_backend: str = "closed_form"
+    filter_mode: str = "project"
+    v_max: float = V_MAX  # [m/s]
+    omega_max: float = OMEGA_MAX  # [rad/s]
+    wheel_limit: bool = True
+    basing: str = "on_goal"
+    basing_time: float = 30.0  # [s]
+    goal_tolerance: float = 0.2  # [m]
+    stop_at_final_goal: bool = True
+    obstacle_speed: float = 0.1  # [m/s]
+    number_of_robots: int = 5
+    show_figure: bool = False
+    sim_in_real_time: bool = False
+    skip_initialization: bool = False
+    draw_every: int = 1
+
+    def __post_init__(self) -> None:
+        """Validate every field (ScenarioError naming the value and the fix)."""
+        if isinstance(self.env_seed, bool) or not isinstance(self.env_seed, (int, np.integer)):
+            raise ScenarioError(f"env_seed must be an int, got {self.env_seed!r}")
+        if self.env_seed < 0:
+            raise ScenarioError(f"env_seed must be >= 0, got {self.env_seed}")
+        positive = (
+            "duration",
+            "expert_period",
+            "horizon",
+            "alpha",
+            "lyapunov_gain",
+            "tracking_offset",
+            "v_max",
+            "omega_max",
+            "goal_tolerance",
+            "obstacle_speed",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+                raise ScenarioError(f"{name} must be a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0):
+                raise ScenarioError(f"{name} must be finite and > 0, got {value!r}")
+        if not (isinstance(self.basing_time, (int, float)) and math.isfinite(self.basing_time)):
+            raise ScenarioError(
+                f"basing_time must be a finite number [s], got {self.basing_time!r}"
+            )
+        if self.v_max > V_MAX + 1e-12:
+            raise ScenarioError(
+                f"v_max = {self.v_max} exceeds the Robotarium's 0.2 m/s; use v_max <= 0.2"
+            )
+        if self.obstacle_speed > V_MAX + 1e-12:
+            raise ScenarioError(
+                f"obstacle_speed = {self.obstacle_speed} exceeds 0.2 m/s; use a value <= 0.2"
+            )
+        choices = (
+            ("filter_backend", FILTER_BACKENDS),
+            ("filter_mode", FILTER_MODES),
+            ("basing", BASING_SCHEDULES),
+        )
+        for name, options in choices:
+            if getattr(self, name) not in options:
+                raise ScenarioError(f"{name} must be one of {options}, got {getattr(self, name)!r}")
+        if self.number_of_robots != 5 or isinstance(self.number_of_robots, bool):
+            raise ScenarioError(
+                "number_of_robots must be 5 (ego + 4 moving obstacles), "
+                f"got {self.number_of_robots!r}"
+            )
+        flags = ("wheel_limit", "stop_at_final_goal", "show_figure", "sim_in_real_time")
+        for name in (*flags, "skip_initialization"):
+            if not isinstance(getattr(self, name), bool):
+                raise ScenarioError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        if isinstance(self.draw_every, bool) or not isinstance(self.draw_every, int):
+            raise ScenarioError(f"draw_every must be an int >= 1, got {self.draw_every!r}")
+        if self.draw_every < 1:
+            raise ScenarioError(f"draw_every must be >= 1, got {self.draw_every}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as a plain JSON-serializable dict."""
+        return {
+            k: (v.item() if isinstance(v, np.generic) else v)
+            for k, v in dataclasses.asdict(self).items()
+        }
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> TrialParameters:
+        """Inverse of ``to_dict``; unknown keys are errors."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ScenarioError(f"unknown TrialParameters keys {unknown}; known: {sorted(known)}")
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> TrialParameters:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class RobotariumBindings:
+    """The rps modules a trial uses, injected by the caller (stl_cbf never imports rps).
+
+    Attributes:
+        robotarium: module ``rps.robotarium`` (provides ``Robotarium``).
+        barrier_certificates: module ``rps.utilities.barrier_certificates``.
+        controllers: module ``rps.utilities.controllers``.
+        transformations: module ``rps.utilities.transformations``.
+        misc: module ``rps.utilities.misc``.
+    """
+
+    robotarium: ModuleType | Any
+    barrier_certificates: ModuleType | Any
+    controllers: ModuleType | Any
+    transformations: ModuleType | Any
+    misc: ModuleType | Any
+
+    def __post_init__(self) -> None:
+        """Check that the robotarium module provides a Robotarium class."""
+        if not hasattr(self.robotarium, "Robotarium"):
+            raise ScenarioError(
+                f"RobotariumBindings.robotarium must be the module rps.robotarium "
+                f"(with a Robotarium class), got {self.robotarium!r}"
+            )
+
+    @property
+    def flavour(self) -> str:
+        """``"rps_shim"`` if the modules are the shim's, else ``"rps"``."""
+        name = getattr(self.robotarium, "__name__", "")
+        return "rps_shim" if name.startswith("rps_shim") else "rps"
+
+
+# ---------------------------------------------------------------------------------------------
+# Robotarium helpers (V1/V2 feature detection)
+# ---------------------------------------------------------------------------------------------
+
+
+def make_robotarium(bindings: RobotariumBindings, params: TrialParameters, ic: np.ndarray) -> Any:
+    """Construct the Robotarium by keyword (rps 2.1.0 is keyword-only), dropping unknown kwargs.
+
+    Args:
+        bindings: the rps modules.
+        params: trial parameters (figure, real time, initialization flags).
+        ic: (3, N) initial poses.
+    """
+    cls = bindings.robotarium.Robotarium
+    kwargs: dict[str, Any] = {
+        "number_of_robots": int(params.number_of_robots),
+        "show_figure": bool(params.show_figure),
+        "sim_in_real_time": bool(params.sim_in_real_time),
+        "initial_conditions": np.array(ic, dtype=float),
+        "skip_initialization": bool(params.skip_initialization),
+    }
+    try:
+        sig = inspect.signature(cls.__init__)
+        accepts_any = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())
+        if not accepts_any:
+            kwargs = {k: v for k, v in kwargs.items() if k in sig.parameters}
+    except (TypeError, ValueError):  # pragma: no cover - builtins without signatures
+        pass
+    return cls(**kwargs)
+
+
+def robotarium_error_counts(r: Any) -> dict[str, int]:
+    """Collision, boundary and actuator counts read from a Robotarium after the run.
+
+    rps 2.1.0 (and the shim) keep them in ``r._errors`` with keys ``robots_too_close``,
+    ``robots_outside_boundaries`` and ``exceeded_actuator_limits``; classic rps keeps
+    ``r._errors["collision"]``/``["boundary"]`` as dicts robot -> count and ``["actuator"]``.
+    Missing attributes give -1 (unknown), never an exception.
+    """
+    errors = getattr(r, "_errors", None)
+    out = {"collisions": -1, "boundary": -1, "actuator": -1}
+    if not isinstance(errors, dict):
+        return out
+    keys = {
+        "collisions": ("robots_too_close", "collision"),
+        "boundary": ("robots_outside_boundaries", "boundary"),
+        "actuator": ("exceeded_actuator_limits", "actuator"),
+    }
+    for name, candidates in keys.items():
+        for key in candidates:
+            if key in errors:
+                value = errors[key]
+                if isinstance(value, dict):  # classic rps: robot id -> count
+                    value = max(value.values(), default=0)
+                try:
+                    out[name] = int(value)
+                except (TypeError, ValueError):
+                    out[name] = -1
+                break
+        else:
+            if any(k in errors for ks in keys.values() for k in ks):
+                out[name] = 0  # the Robotarium counts lazily: absent key = never happened
+    return out
+
+
+def report(r: Any) -> None:
+    """Print the Robotarium's end-of-script report: ``debug()`` (rps 2.x) or, on classic rps
+    only, ``call_at_scripts_end()`` (feature-detected)."""
+    if hasattr(r, "debug"):
+        r.debug()
+    elif hasattr(r, "call_at_scripts_end"):
+        r.call_at_scripts_end()
+
+
+# ---------------------------------------------------------------------------------------------
+# The trial
+# ---------------------------------------------------------------------------------------------
+
+
+def query_steps(n_steps: int, dt: float, period: float) -> np.ndarray:
+    """(n_steps,) bool: the steps k at which the expert is re-queried.
+
+    Step 0 and every step k with floor(k dt / period) > floor((k - 1) dt / period), i.e. the first
+    step at or after each multiple of ``period``: with dt = 0.033 s and period = 0.25 s the gaps are
+    7 or 8 steps and the mean period is exactly 0.25 s.
+    """
+    k = np.arange(n_steps)
+    # the small epsilon keeps k dt = m period (up to rounding) on the query side
+    slot = np.floor(k * dt / period + 1e-9)
+    out = np.ones(n_steps, dtype=bool)
+    out[1:] = slot[1:] > slot[:-1]
+    return out
+
+
+@dataclass
+class TrialControllers:
+    """Everything the loop calls, built once by :func:`build_controllers`.
+
+    Attributes:
+        env: the MazeEnvironment E(seed).
+        tracker: the Lyapunov tracker u_v (tracking.py).
+        ego_filter: the CBFFilter with alpha(h) = 2 h and U (box & wheel limit).
+        planner: the expert (single-integrator planner) for s(t).
+        obstacles: the moving obstacles' controller (rule 4 stop logic, rps certificate).
+    """
+
+    env: Any
+    tracker: LyapunovTracker
+    ego_filter: Any
+    planner: Any
+    obstacles: Any
+
+
+def input_set(params: TrialParameters) -> Any:
+    """The ego's input set U: the paper's box, intersected with the rps wheel-speed cap.
+
+    The wheel cap uses rps 2.1.0's base length 0.11 m (classic rps: 0.105 m, which gives smaller
+    wheel speeds for the same command) and ``WHEEL_MARGIN`` of 12.5 rad/s, so no command the ego
+    sends is ever counted as an actuator event by the Robotarium.
+    """
+    from stl_cbf.input_sets import BoxInputSet, WheelSpeedLimit
+
+    box = BoxInputSet([-params.v_max, -params.omega_max], [params.v_max, params.omega_max])
+    if not params.wheel_limit:
+        return box
+    wheels = WheelSpeedLimit(
+        max_wheel_speed=MAX_WHEEL_VELOCITY * WHEEL_MARGIN,
+        wheel_radius=WHEEL_RADIUS,
+        base_length=BASE_LENGTH,
+    )
+    return box & wheels
+
+
+def build_controllers(
+    params: TrialParameters, bindings: RobotariumBindings, env: Any = None
+) -> TrialControllers:
+    """Build the environment, ego tracker and filter, expert and moving obstacles of a trial.
+
+    Args:
+        params: the trial parameters.
+        bindings: the rps modules (the moving obstacles use rps's transformations and barrier
+            certificates from here).
+        env: a MazeEnvironment to use instead of ``generate_environment(params.env_seed)``.
+    """
+    from stl_cbf.dynamics import Unicycle
+    from stl_cbf.maze.environment import generate_environment
+    from stl_cbf.maze.expert import ExpertPlanner
+    from stl_cbf.maze.moving_obstacles import MovingObstacles
+    from stl_cbf.safety_filter import CBFFilter
+
+    if env is None:
+        env = generate_environment(params.env_seed)
+    tracker = LyapunovTracker(gain=params.lyapunov_gain, offset=params.tracking_offset)
+    ego_filter = CBFFilter(
+        dynamics=Unicycle(),
+        alpha=params.alpha,  # alpha(h) = 2 h, Eq. (eq:example_controller)
+        input_set=input_set(params),
+        mode=params.filter_mode,
+        backend=params.filter_backend,
+    )
+    planner = ExpertPlanner(env, horizon=params.horizon)
+    obstacles = MovingObstacles(
+        env,
+        bindings=bindings,
+        speed=params.obstacle_speed,
+        seed=params.env_seed,
+    )
+    return TrialControllers(
+        env=env, tracker=tracker, ego_filter=ego_filter, planner=planner, obstacles=obstacles
+    )
+
+
+def _make_artist(r: Any, env: Any) -> Any:
+    """A MazeArtist on the Robotarium's axes (rps 2.x ``_axes_handle``, classic ``axes``)."""
+    ax = getattr(r, "_axes_handle", None) or getattr(r, "axes", None)
+    if ax is None:  # e.g. the shim's headless override turned the figure off
+        return None
+    from stl_cbf.maze.drawing import MazeArtist
+
+    return MazeArtist(ax, env)
+
+
+def run_trial(
+    params: TrialParameters,
+    bindings: RobotariumBindings,
+    *,
+    robotarium: Any = None,
+    controllers: TrialControllers | None = None,
+) -> TrialRecord:
+    """Run one maze trial (the module docstring lists what happens each step).
+
+    Args:
+        params: the trial parameters.
+        bindings: the rps (or rps_shim) modules.
+        robotarium: an already constructed Robotarium with ``params.number_of_robots`` robots
+            at ``initial_conditions(env)`` (main.py builds it itself, like an rps example);
+            None: built here with :func:`make_robotarium`.
+        controllers: from :func:`build_controllers` (None: built here).
+
+    Returns:
+        The TrialRecord; ``record.metadata["robotarium"]`` is the Robotarium object's error
+        counts. The Robotarium itself is left after its last ``get_poses()`` so the caller can
+        call ``report(r)`` (``r.debug()``).
+    """
+    from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
+    from stl_cbf.tube import ExpertTube
+
+    wall_start = time.perf_counter()
+    c = controllers if controllers is not None else build_controllers(params, bindings)
+    env = c.env
+    n_robots = params.number_of_robots
+    r = robotarium
+    if r is None:
+        r = make_robotarium(bindings, params, initial_conditions(env))
+    dt = float(getattr(r, "TIME_STEP", getattr(r, "time_step", TIME_STEP)))
+    n_steps = math.floor(params.duration / dt + 1e-9)
+    rec = TrialRecord.empty(n_steps, n_robots)
+    queries = query_steps(n_steps, dt, params.expert_period)
+    artist = _make_artist(r, env) if params.show_figure else None
+    perf = time.perf_counter
+    ids = np.arange(n_robots)
+    dxu = np.zeros((2, n_robots))
+    static_centers = env.static_centers
+    Q = np.diag([1.0, 1.0, 0.0])  # Section V: Q = diag(1, 1, 0)
+    ego_filter, tracker, planner, obstacles = c.ego_filter, c.tracker, c.planner, c.obstacles
+    final_basing = params.basing != "never"
+
+    tube = None
+    t_reset = 0.0
+    basing = False
+    distance = None  # PathDistance of the current goal set from x0 = x(t_r)
+    goal_reached_time: list[float] = []
+    counts = {"queries": 0, "infeasible_queries": 0, "negative_rho": 0, "kept_tube": 0}
+    goal_reached = False
+    k = 0
+    for k in range(n_steps):
+        x = r.get_poses()
+        start = perf()
+        t = k * dt
+        ego = x[:, 0]
+        obstacle_xy = x[:2, 1:].T
+
+        # -- goal check and basing signal B(t) (the goal set switches G -> H when B turns true)
+        at_goal = distance is not None and float(distance.value(ego[:2])) <= params.goal_tolerance
+        switch = False
+        if at_goal:
+            if basing or not final_basing:
+                goal_reached = True
+                goal_reached_time.append(t)
+                if params.stop_at_final_goal:
+                    break
+            elif params.basing == "on_goal":
+                goal_reached_time.append(t)
+                basing = switch = True
+        if params.basing == "at_time" and not basing and t >= params.basing_time:
+            basing = switch = True
+
+        # -- expert re-query every 0.25 s (and at once when B switches): signal time and x0 reset
+        if queries[k] or switch:
+            counts["queries"] += 1
+            result = planner.query(ego, obstacle_xy, basing)
+            distance = result.path_distance
+            rho = float(result.rho)
+            rec.query[k] = True
+            rec.rho[k] = rho
+            if result.feasible and rho > 0.0:
+                tube = ExpertTube(result.values, result.dt, rho=rho, lipschitz=1.0, Q=Q)
+                t_reset = t
+                if artist is not None:
+                    artist.update(expert=result.values)
+            else:
+                counts["infeasible_queries" if not result.feasible else "negative_rho"] += 1
+                if tube is not None:
+                    tau = t - t_reset
+                    if tau <= tube.horizon and tube.value(ego, tau) >= 0.0:
+                        counts["kept_tube"] += 1
+                    else:
+                        tube = None
+
+        # -- ego: Lyapunov tracking input, CBF filter (Eq. (eq:example_controller)), projection
+        if tube is not None:
+            tau = t - t_reset
+            s, s_dot = tube.reference(tau)
+            v_nom, w_nom = tracker.command(ego, s, s_dot)
+            h, dh_dx, dh_dt = tube.evaluate_floats(ego, tau)
+            res = ego_filter.filter(ego, (v_nom, w_nom), h, dh_dx, dh_dt)
+            dxu[0, 0] = res.u[0]
+            dxu[1, 0] = res.u[1]
+            rec.u_nominal[k, 0] = v_nom
+            rec.u_nominal[k, 1] = w_nom
+            rec.h[k] = h
+            rec.filter_status[k] = int(res.status)
+            rec.rho_active[k] = tube.rho
+            rec.signal_time[k] = tau
+            rec.reference[k] = s
+        else:  # no valid tube: hold position until a query succeeds
+            dxu[:, 0] = 0.0
+            rec.u_nominal[k] = 0.0
+            rec.filter_status[k] = HELD
+
+        # -- moving obstacles: their own controller, certificate and rule 4 stop logic
+        dxu[:, 1:] = obstacles.velocities(x)
+
+        r.set_velocities(ids, dxu)
+        rec.t[k] = t
+        rec.poses[k] = x
+        rec.commands[k] = dxu
+        rec.basing[k] = basing
+        rec.oa[k] = float(obstacle_avoidance(ego, static_centers, obstacle_xy))
+        if distance is not None:
+            rec.path_distance[k] = float(distance.value(ego[:2]))
+        rec.compute_time[k] = perf() - start
+        if artist is not None and k % params.draw_every == 0:
+            artist.update(
+                poses=x,
+                reference=rec.reference[k],
+                rho=rec.rho_active[k],
+                path=rec.poses[: k + 1, :2, 0],
+                basing=basing,
+            )
+        r.step()
+    else:
+        k = n_steps
+    rec.truncate(k)
+    rec.metadata = {
+        "params": params.to_dict(),
+        "env_seed": int(params.env_seed),
+        "environment": _environment_dict(env),
+        "goal_reached": goal_reached,
+        "goal_time": goal_reached_time[-1] if goal_reached else None,
+        "goal_times": goal_reached_time,
+        "basing_time": _first_true_time(rec),
+        "steps": len(rec),
+        "time_step": dt,
+        "counts": counts,
+        "robotarium": robotarium_error_counts(r),
+        "iterations": int(getattr(r, "_iteration", -1)),
+        "rps": bindings.flavour,
+        "wall_time": time.perf_counter() - wall_start,
+    }
+    return rec
+
+
+def initial_conditions(env: Any) -> np.ndarray:
+    """(3, 5) initial poses: the ego (column 0) and the 4 obstacles at their cell centres.
+
+    All robots face +x (heading 0); the expert's first direction is not known before the
+    Robotarium exists (its initialization phase only reaches the poses within 5 cm / 0.2 rad).
+    """
+    return np.array(env.initial_poses(), dtype=float)
+
+
+def _first_true_time(rec: TrialRecord) -> float | None:
+    idx = np.flatnonzero(rec.basing)
+    return float(rec.t[idx[0]]) if idx.size else None
+
+
+def _environment_dict(env: Any) -> dict[str, Any]:
+    def cells(name: str) -> list[list[int]]:
+        return [[int(v) for v in c] for c in getattr(env, name, ())]
+
+    return {
+        "static_cells": cells("static_cells"),
+        "obstacle_start_cells": cells("obstacle_start_cells"),
+        "ego_start_cell": [int(v) for v in env.ego_start_cell],
+        "goal_cells": cells("goal_cells"),
+        "home_cells": cells("home_cells"),
+    }
