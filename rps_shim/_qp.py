@@ -1,0 +1,117 @@
+"""The barrier-certificate QP solver of the shim (shim-internal).
+
+Every rps barrier certificate solves a least-distance QP
+
+    min_v ‖v − v̂‖²   s.t.   A v ≤ b,           v, v̂ ∈ R^n, A ∈ R^{m×n},
+
+which rps hands to cvxopt with tolerances loosened to 1e-2. The shim solves the same QP exactly:
+
+1. If v̂ is feasible (A v̂ ≤ b) it is the minimiser: returned as is (the common case).
+2. Otherwise w = v − v̂ solves the least-distance problem min ‖w‖ s.t. G w ≥ h with G = −A,
+   h = A v̂ − b, whose dual is the non-negative least-squares problem (Lawson & Hanson, *Solving
+   Least Squares Problems*, ch. 23): u* = argmin_{u ≥ 0} ‖E u − f‖, E = [Gᵀ; hᵀ] ∈ R^{(n+1)×m},
+   f = e_{n+1}. With r = E u* − f: r = 0 ⇔ the constraints are inconsistent; otherwise
+   w = −r_{1:n} / r_{n+1}. NNLS is scipy's compiled Lawson–Hanson active-set solver.
+3. The answer is checked (A v ≤ b to 1e-9, scaled); if the check fails, cvxopt with tight
+   tolerances (1e-10) solves the QP again; if that fails too the QP counts as failed.
+
+Measured at N = 5 with boundary rows (10 variables, 70 constraints): case 1 ≈ 2 µs, case 2
+≈ 15–40 µs, against ≈ 1 ms for rps's cvxopt call (benchmarks/shim_speed.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # scipy's compiled Lawson-Hanson kernel, without nnls()'s input checks (scipy >= 1.15)
+    from scipy.optimize._nnls import _nnls as _nnls_kernel
+except ImportError:  # pragma: no cover - older scipy
+    _nnls_kernel = None
+from scipy.optimize import nnls as _nnls_public
+
+FEASIBILITY_TOL = 1e-9  # relative, per row: (A v − b)_i ≤ tol · (1 + |b_i| + |A_i| |v|)
+
+
+def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray | None:
+    maxiter = 3 * E.shape[1]
+    try:
+        if _nnls_kernel is not None:
+            u, _, info = _nnls_kernel(E, f, maxiter)
+            if info == 3:
+                return None
+            return u
+        return _nnls_public(E, f, maxiter=maxiter)[0]
+    except (RuntimeError, ValueError):
+        return None
+
+
+def _feasible(A: np.ndarray, b: np.ndarray, v: np.ndarray) -> bool:
+    lhs = A @ v
+    slack = FEASIBILITY_TOL * (1.0 + np.abs(b) + np.abs(A) @ np.abs(v))
+    return bool(np.all(lhs - b <= slack))
+
+
+def _solve_cvxopt(A: np.ndarray, b: np.ndarray, vhat: np.ndarray) -> np.ndarray | None:
+    try:
+        from cvxopt import matrix, spdiag
+        from cvxopt.solvers import qp
+    except ImportError:  # pragma: no cover - cvxopt is a requirement
+        return None
+    n = vhat.shape[0]
+    options = {
+        "show_progress": False,
+        "abstol": 1e-10,
+        "reltol": 1e-10,
+        "feastol": 1e-10,
+        "maxiters": 200,
+    }
+    try:
+        sol = qp(
+            spdiag(matrix(2.0, (n, 1))),
+            matrix(-2.0 * vhat),
+            matrix(A),
+            matrix(b),
+            options=options,
+        )
+    except (ArithmeticError, ValueError, TypeError):
+        return None
+    if sol["status"] != "optimal":
+        return None
+    v = np.array(sol["x"]).reshape(-1)
+    return v if _feasible(A, b, v) else None
+
+
+def solve_least_distance_qp(A: np.ndarray, b: np.ndarray, vhat: np.ndarray) -> np.ndarray | None:
+    """argmin_v ‖v − v̂‖² s.t. A v ≤ b, or None when infeasible or unsolvable.
+
+    Args:
+        A: (m, n) C-contiguous float array.
+        b: (m,) float array.
+        vhat: (n,) nominal point.
+
+    Returns:
+        (n,) minimiser (a new array), or None.
+    """
+    residual = A @ vhat - b
+    if residual.max(initial=-np.inf) <= 0.0:
+        return vhat.copy()
+    if not (np.all(np.isfinite(residual)) and np.all(np.isfinite(A))):
+        return None
+    n = vhat.shape[0]
+    E = np.empty((n + 1, A.shape[0]))
+    E[:n] = A.T
+    E[:n] *= -1.0
+    E[n] = residual
+    f = np.zeros(n + 1)
+    f[n] = 1.0
+    u = _nnls(E, f)
+    if u is not None:
+        r = E @ u
+        r[n] -= 1.0
+        if r[n] < -1e-12:
+            v = vhat - r[:n] / r[n]
+            if _feasible(A, b, v):
+                return v
+        elif float(r @ r) < 1e-20:  # E u = f with u >= 0: the constraints are inconsistent
+            return None
+    return _solve_cvxopt(A, b, vhat)

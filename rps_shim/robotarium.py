@@ -1,0 +1,350 @@
+"""Mirror of ``rps.robotarium`` (rps 2.1.0): the ``Robotarium`` simulator, fast and headless.
+
+``Robotarium(**kwargs)`` is keyword-only and takes rps 2.1.0's keyword arguments with rps's
+defaults: ``number_of_robots`` (-1), ``show_figure`` (False), ``initial_conditions``
+(``np.array([])``: random poses), ``use_distance_sensors`` (False), ``obstacles`` (None; M×2×2
+segments, drawn only), ``sim_in_real_time`` (True), ``skip_initialization`` (False) and the drawing
+flags ``show_arena_boundaries``, ``show_robot_patches``, ``show_distance_endpoints``,
+``show_obstacles`` (True) and ``show_distance_rays`` (False). rps's type checks and messages are
+kept (raised as ``RpsAssertionError``, an ``AssertionError`` that is also a ``TypeError``/
+``ValueError``).
+
+Construction, as rps: robots are placed at random charger poses along the long walls, then (unless
+``skip_initialization``) driven to the initial conditions with the hybrid pose controller through
+the unicycle barrier certificate until every robot is within 5 cm / 0.2 rad (same printed
+messages, same deadlock breaker, validation off meanwhile). ``step()``: validate the pre-step poses
+and the raw commands → ``_iteration += 1`` → clip each wheel to ±12.5 rad/s → forward Euler with
+dt = 0.033 s and the pre-step heading → wrap the heading with atan2 → encoders → draw → pace to
+0.033 s of wall time with ``time.sleep`` if ``sim_in_real_time``.
+
+Error bookkeeping, as rps 2.1.0 stores it (read it after a run):
+
+* ``r._errors``: dict with ``'robots_too_close'`` (pair-steps), ``'robots_outside_boundaries'``
+  (steps) and ``'exceeded_actuator_limits'`` (steps); a key is present only once counted, so use
+  ``r._errors.get(key, 0)``. Initialization steps are never counted.
+* ``r._iteration``: steps taken, initialization steps included (``debug()``'s time base).
+
+Shim differences (documented in the README): unknown keyword arguments raise ``TypeError`` (rps
+ignores them silently); ``initial_conditions`` must be 3×N (rps does not check); distance sensors
+raise ``NotImplementedError``; randomness comes from ``rps_shim.seed``'s generator; the headless
+override (``rps_shim.set_headless`` / ``RPS_SHIM_HEADLESS=1``) forces ``show_figure=False`` and
+``sim_in_real_time=False``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rps_shim._config import is_headless
+from rps_shim._errors import require
+from rps_shim._random import get_rng
+from rps_shim.robotarium_abc import ARobotarium
+from rps_shim.utilities.barrier_certificates import create_uni_barrier_certificate
+from rps_shim.utilities.controllers import create_pose_controller_hybrid
+from rps_shim.utilities.misc import (
+    create_at_pose,
+    determine_font_size,
+    generate_initial_poses,
+    generate_random_poses,
+)
+from rps_shim.utilities.sensors import simulate_distance_sensors  # noqa: F401  (rps surface)
+
+KWARGS = (
+    "number_of_robots",
+    "show_figure",
+    "initial_conditions",
+    "use_distance_sensors",
+    "obstacles",
+    "sim_in_real_time",
+    "skip_initialization",
+    "show_arena_boundaries",
+    "show_robot_patches",
+    "show_distance_endpoints",
+    "show_distance_rays",
+    "show_obstacles",
+)
+
+
+class Robotarium(ARobotarium):
+    """Robotarium simulator (rps 2.1.0 API); see the module docstring for the keyword arguments.
+
+    Loop contract: ``x = r.get_poses()`` (3, N) → ``r.set_velocities(ids, dxu)`` (2, N) →
+    ``r.step()``, alternating; ``r.debug()`` at the end prints rps's report.
+    """
+
+    def __init__(self, **kwargs):
+        unknown = sorted(set(kwargs) - set(KWARGS))
+        if unknown:
+            raise TypeError(
+                f"Robotarium got unexpected keyword argument(s) {unknown}; rps 2.1.0 accepts only "
+                f"{list(KWARGS)} (and would silently ignore the others)"
+            )
+        number_of_robots = kwargs.get("number_of_robots", -1)
+        show_figure = kwargs.get("show_figure", False)
+        initial_conditions = kwargs.get("initial_conditions", np.array([]))
+        use_distance_sensors = kwargs.get("use_distance_sensors", False)
+        obstacles = kwargs.get("obstacles")
+        sim_in_real_time = kwargs.get("sim_in_real_time", True)
+        skip_initialization = kwargs.get("skip_initialization", False)
+
+        require(
+            isinstance(number_of_robots, int),
+            f"NumberOfRobots must be an integer. Received type {type(number_of_robots).__name__}.",
+        )
+        require(
+            isinstance(show_figure, bool),
+            f"ShowFigure must be a boolean. Received type {type(show_figure).__name__}.",
+        )
+        require(
+            isinstance(sim_in_real_time, bool),
+            f"SimInRealTime must be a boolean. Received type {type(sim_in_real_time).__name__}.",
+        )
+        require(
+            isinstance(use_distance_sensors, bool),
+            "UseDistanceSensors must be a boolean. Received type "
+            f"{type(use_distance_sensors).__name__}.",
+        )
+        require(
+            isinstance(initial_conditions, np.ndarray),
+            "InitialConditions must be a numpy ndarray. Received type "
+            f"{type(initial_conditions).__name__}.",
+        )
+        if is_headless():
+            show_figure = False
+            sim_in_real_time = False
+
+        initial_poses = generate_initial_poses(
+            number_of_robots,
+            width=ARobotarium.BOUNDARIES[1]
+            - ARobotarium.BOUNDARIES[0]
+            - ARobotarium.ROBOT_DIAMETER,
+            height=ARobotarium.BOUNDARIES[3]
+            - ARobotarium.BOUNDARIES[2]
+            - ARobotarium.ROBOT_DIAMETER,
+        )
+        if initial_conditions.size == 0:
+            initial_conditions = generate_random_poses(
+                number_of_robots, spacing=0.5, width=2.75, height=1.75
+            )
+        elif initial_conditions.shape != (3, number_of_robots):
+            raise ValueError(
+                f"initial_conditions must be a 3xN array with N = number_of_robots = "
+                f"{number_of_robots}; got shape {initial_conditions.shape}"
+            )
+        initial_conditions = np.array(initial_conditions, dtype=float)
+
+        super().__init__(
+            number_of_robots=number_of_robots,
+            show_figure=show_figure,
+            initial_conditions=initial_poses,
+            use_distance_sensors=use_distance_sensors,
+            obstacles=obstacles,
+            show_arena_boundaries=kwargs.get("show_arena_boundaries", True),
+            show_robot_patches=kwargs.get("show_robot_patches", True),
+            show_distance_endpoints=kwargs.get("show_distance_endpoints", True),
+            show_distance_rays=kwargs.get("show_distance_rays", False),
+            show_obstacles=kwargs.get("show_obstacles", True),
+        )
+
+        self._sim_in_real_time = sim_in_real_time
+        self._previous_render_time = time.perf_counter()
+        self._called_step_already = True
+        self._checked_poses_already = False
+        self._errors = {}
+        self._iteration = 0
+
+        if skip_initialization:
+            self._poses = initial_conditions.copy()
+            if self.show_figure:
+                self._draw_robots()
+        else:
+            self.initialize(initial_conditions)
+        self.initializing = False
+
+    def initialize(self, initial_conditions: NDArray[np.floating]) -> None:
+        """Drive every robot from its charger pose to ``initial_conditions`` (3, N).
+
+        rps's routine (the one the Robotarium uses before every experiment): hybrid pose
+        controller (ω limit π/3, 5 cm / 0.1 rad, ε = 3 cm) through
+        ``create_uni_barrier_certificate()``
+        until ``create_at_pose(0.05, 0.2)`` holds for all; a robot that has moved less than 0.1 m
+        in 150 steps is sent to a random waypoint within ±0.25 m until it gets unstuck. The
+        steps are ordinary ``step()`` calls (iterations count), without validation. rps's
+        bookkeeping quirks are kept so the same situations unfold the same way: convergence is
+        tested on the pose before the last step, and the stuck-robot scan skips the ids that
+        ``np.isin(ids, done_flags)`` matches (0 and/or 1).
+        """
+        N = self.number_of_robots
+        print(f"Initializing {N} robots to initial conditions...")
+        init_label = None
+        if self.show_figure:
+            font_size = determine_font_size(self, 0.1)
+            init_label = self._axes_handle.text(
+                0,
+                -0.5,
+                "...INITIALIZING...",
+                fontsize=font_size,
+                color="b",
+                fontweight="bold",
+                horizontalalignment="center",
+                verticalalignment="center",
+                zorder=999,
+            )
+
+        barrier = create_uni_barrier_certificate()
+        controller = create_pose_controller_hybrid(
+            angular_velocity_limit=np.pi / 3.0,
+            position_epsilon=0.03,
+            position_error=0.05,
+            rotation_error=0.1,
+        )
+        at_pose = create_at_pose(position_error=0.05, rotation_error=0.2)
+        rng = get_rng()
+        bounds = self.BOUNDARIES
+
+        def random_waypoint(pose):
+            def between(low, high):  # rps: np.random.uniform(low, high), low may exceed high
+                return low + (high - low) * rng.random()
+
+            return np.array(
+                [
+                    between(min(pose[0] + 0.25, bounds[1]), max(pose[0] - 0.25, bounds[0])),
+                    between(min(pose[1] + 0.25, bounds[3]), max(pose[1] - 0.25, bounds[2])),
+                    between(-np.pi, np.pi),
+                ]
+            )
+
+        x = self.get_poses()
+        step = 0
+        deadlock_steps = 5 * 30
+        deadlock_epsilon = 0.1
+        timers = np.zeros(N, dtype=int)
+        last_deadlock_poses = x.copy()
+        waypointing = np.zeros(N, dtype=bool)
+        waypoints = generate_random_poses(N, spacing=0.4, width=2.75, height=1.75)
+        ids = np.arange(N)
+
+        def moved(i):
+            d = last_deadlock_poses[:2, i] - x[:2, i]
+            return float(np.sqrt(d @ d))
+
+        self.step()
+        while not at_pose(x, initial_conditions)[0]:
+            x = self.get_poses()
+            dxu = controller(x, initial_conditions)
+            initialized_ids = at_pose(x, initial_conditions)[1]
+            uninit_ids = ids[~np.isin(ids, initialized_ids)]  # rps's quirk, kept (see docstring)
+            for i in uninit_ids:
+                if waypointing[i]:
+                    dxu[:, i] = controller(x[:, i : i + 1], waypoints[:, i : i + 1])[:, 0]
+                    if moved(i) > 0.1:
+                        waypointing[i] = False
+                    elif step - timers[i] > deadlock_steps:
+                        waypoints[:, i] = random_waypoint(x[:, i])
+                        timers[i] = step
+                elif step - timers[i] > deadlock_steps and moved(i) < deadlock_epsilon:
+                    waypointing[i] = True
+                    waypoints[:, i] = random_waypoint(x[:, i])
+                    timers[i] = step
+                elif moved(i) > deadlock_epsilon or (
+                    np.linalg.norm(
+                        controller(x[:, i : i + 1], initial_conditions[:, i : i + 1])[:, 0]
+                    )
+                    <= 0.1
+                ):
+                    timers[i] = step
+                    last_deadlock_poses[:, i] = x[:, i]
+            step += 1
+            self.set_velocities(ids, barrier(dxu, x))
+            self.step()
+
+        print("At initial conditions... Starting Experiment")
+        if init_label is not None:
+            init_label.remove()
+
+    def get_poses(self) -> NDArray[np.floating]:
+        """A copy of the (3, N) poses ``[x; y; θ]`` [m, m, rad]; once per ``step()``."""
+        if self._checked_poses_already:
+            require(False, "Can only call get_poses() once per call of step()!")
+        self._called_step_already = False
+        self._checked_poses_already = True
+        return self._poses.copy()
+
+    def step(self) -> None:
+        """Advance every robot one ``TIME_STEP`` with the staged (thresholded) velocities."""
+        if self._called_step_already:
+            require(False, "Make sure you call get_poses before calling step()!")
+        self._called_step_already = True
+        self._checked_poses_already = False
+
+        self._errors = self._validate(self._errors)
+        self._iteration += 1
+
+        v = self._threshold(self._velocities)
+        self._velocities = v
+        self._velocities_old = v.copy()
+
+        poses = self._poses
+        theta = poses[2]
+        travel = self.TIME_STEP * v[0]
+        poses[0] += travel * np.cos(theta)
+        poses[1] += travel * np.sin(theta)
+        theta += self.TIME_STEP * v[1]
+        np.arctan2(np.sin(theta), np.cos(theta), out=theta)
+
+        self.simulate_encoder_readings()
+        self._imu_ready = True
+
+        if self.show_figure:
+            self._draw_robots()
+
+        if self._sim_in_real_time:
+            remaining = self.TIME_STEP - (time.perf_counter() - self._previous_render_time)
+            if remaining > 0:
+                time.sleep(remaining)
+            self._previous_render_time = time.perf_counter()
+
+    def debug(self) -> None:
+        """Print rps 2.1.0's end-of-experiment report (time, hard errors, actuator warnings)."""
+        elapsed = self._iteration * self.TIME_STEP
+        print(f"Your simulation took approximately {elapsed:.2f} real seconds to execute.\n")
+
+        too_close = self._errors.get("robots_too_close", 0)
+        out_of_bounds = self._errors.get("robots_outside_boundaries", 0)
+        actuator = self._errors.get("exceeded_actuator_limits", 0)
+        hard_errors = too_close + out_of_bounds
+
+        if hard_errors == 0 and actuator == 0:
+            print(
+                "No errors or warnings in your simulation!  "
+                "Your script will run on the Robotarium!\n"
+            )
+        elif hard_errors == 0:
+            print("No hard errors detected, your script will run on the Robotarium!\n")
+            print(
+                f"WARNING: {actuator} out of {self._iteration} "
+                f"(~{100 * actuator / max(self._iteration, 1):.0f}%) timesteps had velocity "
+                f"command(s) exceed actuator limits.\n"
+                f"         A large percentage of exceeded actuator commands will cause noticeable\n"
+                f"         differences between this simulation and the physical Robotarium."
+            )
+        else:
+            print("Errors detected, your script will NOT run on the Robotarium!\n")
+            print("Errors:")
+            if too_close:
+                print(
+                    f"\t Simulation had {too_close} time steps where robots were too close "
+                    "(potential collision)."
+                )
+            if out_of_bounds:
+                print(
+                    f"\t Simulation had {out_of_bounds} time steps where robots were outside "
+                    "boundaries."
+                )
+            print(
+                "\nPlease fix the noted errors in your simulation; otherwise, your experiment "
+                "will be rejected."
+            )
