@@ -25,6 +25,17 @@ from stl_cbf.errors import (
 )
 
 # --- BEGIN stl (formulas, robustness, Lipschitz bookkeeping) ---
+from stl_cbf.formulas import Always, And, Eventually, Formula, Interval, Not, Or, Until
+from stl_cbf.lipschitz import LipschitzBound, norm_ratio
+from stl_cbf.predicates import (
+    BallDistance,
+    BoxDistance,
+    HalfspaceDistance,
+    LinearPredicate,
+    Predicate,
+)
+from stl_cbf.signal import Signal, signal_norm
+
 # --- END stl ---
 
 # --- BEGIN cbf (dynamics, input sets, expert tube, safety filter) ---
@@ -37,22 +48,39 @@ from stl_cbf.tube import ExpertTube
 # --- END cbf ---
 
 __all__ = [
+    "Always",
+    "And",
     "BackendUnavailableError",
+    "BallDistance",
+    "BoxDistance",
     "BoxInputSet",
     "CBFFilter",
     "ControlAffine",
+    "Eventually",
     "ExpertTube",
     "FilterError",
     "FilterResult",
     "FilterStatus",
+    "Formula",
+    "HalfspaceDistance",
     "InputSet",
+    "Interval",
+    "LinearPredicate",
+    "LipschitzBound",
+    "Not",
+    "Or",
     "PolytopeInputSet",
+    "Predicate",
     "STLCBFError",
     "ScenarioError",
+    "Signal",
     "SignalError",
     "SingleIntegrator",
     "SpecificationError",
     "TubeError",
     "Unicycle",
+    "Until",
     "WheelSpeedLimit",
+    "norm_ratio",
+    "signal_norm",
 ]

@@ -1,0 +1,616 @@
+"""STL formulas as immutable trees: robustness, Boolean satisfaction, horizon and Lipschitz bound.
+
+Syntax (Eq. (eq:spec)): ``phi ::= mu | ~phi | phi & phi | phi | phi | phi U[a,b] phi`` with
+``F[a,b] phi`` and ``G[a,b] phi``; ``0 <= a <= b``, ``b = inf`` allowed. Predicates live in
+:mod:`stl_cbf.predicates`.
+
+Semantics on a sampled :class:`~stl_cbf.signal.Signal` (sample ``k`` at time ``k * dt``; ``t``
+below is a sample index; max/min space robustness):
+
+- ``rho(mu, t) = h_mu(x[t])`` (positive inside the predicate's set, Lemma 1 with the sign fixed);
+- ``rho(~phi, t) = -rho(phi, t)`` (Lemma 2 with the sign fixed);
+- ``rho(phi_1 & ... & phi_m, t) = min_i rho(phi_i, t)``, ``|`` uses ``max``;
+- ``rho(G[a,b] phi, t) = min_{t' in [t+a, t+b]} rho(phi, t')``, ``F`` uses ``max``;
+- ``rho(phi U[a,b] psi, t) = max_{t' in [t+a, t+b]} min(rho(psi, t'),
+  min_{t'' in [t, t']} rho(phi, t''))`` (inclusive Donzé–Maler, Lemma 3).
+
+**End of signal: windows are truncated.** A window ``[t+a, t+b]`` is intersected with the
+samples ``0 .. T-1``; the signal is never extended. A window with no sample left gives the
+neutral element: ``+inf`` for ``G``, ``-inf`` for ``F`` and ``U``. ``robustness(s, t)`` is
+therefore defined for every ``0 <= t < T`` and equals ``robustness_trace(s)[t]``; use
+:meth:`Formula.horizon_fits` to check that no window was cut (``t + horizon`` inside the signal),
+which is what Theorem 2's bound assumes of a finite expert.
+
+**Satisfaction.** :meth:`Formula.satisfies` is the Boolean semantics (``mu`` holds iff
+``h_mu >= 0``, Eq. (eq:propos_def)), computed with the same kernels on +-1 values. Robustness is
+sound for it: ``rho > 0`` implies satisfied, ``rho < 0`` implies violated; ``rho = 0`` is the
+boundary, where either can hold (e.g. ``h_mu = 0``: ``mu`` and ``~mu`` both have ``rho = 0``).
+
+**Intervals** are given in seconds (default) or samples; :class:`Interval` is the one place
+where seconds become samples: the nearest sample, ``floor(a / dt + 1/2)``.
+
+Evaluation is O(T) for every window length (:mod:`stl_cbf.sliding`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from stl_cbf import sliding
+from stl_cbf.errors import SignalError, SpecificationError
+from stl_cbf.lipschitz import LipschitzBound
+from stl_cbf.signal import Signal, as_weighting
+
+__all__ = [
+    "Always",
+    "And",
+    "Eventually",
+    "Formula",
+    "Interval",
+    "Not",
+    "Or",
+    "Until",
+]
+
+_UNITS = ("seconds", "samples")
+
+
+def _fmt(v: float) -> str:
+    if v == math.inf:
+        return "inf"
+    return f"{v:g}"
+
+
+class Interval:
+    """A time interval ``[a, b]``, ``0 <= a <= b``, ``b = inf`` allowed; immutable.
+
+    Args:
+        a: start, finite, ``>= 0``.
+        b: end, ``>= a`` (``math.inf`` for unbounded).
+        unit: ``"seconds"`` (default) or ``"samples"`` (then ``a`` and ``b`` are integers).
+
+    Raises:
+        SpecificationError: on negative, reversed, non-finite or non-integer (samples) bounds.
+    """
+
+    __slots__ = ("_a", "_b", "_unit")
+
+    def __init__(self, a: float = 0.0, b: float = math.inf, unit: str = "seconds") -> None:
+        if unit not in _UNITS:
+            raise SpecificationError(f"interval unit {unit!r}: use 'seconds' or 'samples'")
+        try:
+            af, bf = float(a), float(b)
+        except (TypeError, ValueError):
+            raise SpecificationError(f"interval [{a!r}, {b!r}]: bounds must be numbers") from None
+        if math.isnan(af) or math.isnan(bf) or not math.isfinite(af):
+            raise SpecificationError(
+                f"interval [{a}, {b}]: a must be finite and neither bound may be NaN"
+            )
+        if af < 0.0:
+            raise SpecificationError(f"interval [{a}, {b}]: a must be >= 0 (future-time STL)")
+        if af > bf:
+            raise SpecificationError(f"interval [{a}, {b}]: a must be <= b")
+        if unit == "samples":
+            if af != int(af) or (math.isfinite(bf) and bf != int(bf)):
+                raise SpecificationError(
+                    f"interval [{a}, {b}] in samples: bounds must be whole numbers of samples "
+                    "(or use unit='seconds')"
+                )
+            a_v: float = int(af)
+            b_v: float = int(bf) if math.isfinite(bf) else math.inf
+        else:
+            a_v, b_v = af, bf
+        object.__setattr__(self, "_a", a_v)
+        object.__setattr__(self, "_b", b_v)
+        object.__setattr__(self, "_unit", unit)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Interval is immutable: cannot set {name!r}")
+
+    @property
+    def a(self) -> float:
+        """Start (in :attr:`unit`)."""
+        return self._a
+
+    @property
+    def b(self) -> float:
+        """End (in :attr:`unit`), possibly ``math.inf``."""
+        return self._b
+
+    @property
+    def unit(self) -> str:
+        """``"seconds"`` or ``"samples"``."""
+        return self._unit
+
+    @property
+    def bounded(self) -> bool:
+        """Whether ``b`` is finite."""
+        return math.isfinite(self._b)
+
+    def to_samples(self, dt: float | None) -> tuple[int, int | None]:
+        """Sample bounds ``(a_k, b_k)``, ``b_k = None`` if unbounded: THE seconds -> samples rule.
+
+        Seconds map to the nearest sample, ``floor(x / dt + 1/2)`` (so ``[10, 10]`` at
+        ``dt = 0.033`` is sample 303, 9.999 s).
+
+        Args:
+            dt: sampling period [s] (unused for sample intervals).
+
+        Raises:
+            SpecificationError: if ``dt`` is missing or not positive for a seconds interval.
+        """
+        if self._unit == "samples":
+            return int(self._a), (int(self._b) if self.bounded else None)
+        if dt is None or not (float(dt) > 0.0 and math.isfinite(float(dt))):
+            raise SpecificationError(
+                f"interval {self}: converting seconds to samples needs a sampling period dt > 0 "
+                f"(got {dt!r})"
+            )
+        a_k = math.floor(self._a / dt + 0.5 + 1e-9)
+        b_k = math.floor(self._b / dt + 0.5 + 1e-9) if self.bounded else None
+        return a_k, b_k
+
+    def bounds(self, dt: float | None) -> tuple[float, float]:
+        """``(a, b)`` in seconds if ``dt`` is ``None``, else in samples (``b`` may be inf).
+
+        Raises:
+            SpecificationError: a sample interval without ``dt``.
+        """
+        if dt is None:
+            if self._unit == "samples":
+                raise SpecificationError(
+                    f"interval {self} is in samples: pass dt to express it in seconds"
+                )
+            return self._a, self._b
+        a_k, b_k = self.to_samples(dt)
+        return float(a_k), (math.inf if b_k is None else float(b_k))
+
+    def _key(self) -> tuple[Any, ...]:
+        return (self._a, self._b, self._unit)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Interval) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(("Interval", *self._key()))
+
+    def __str__(self) -> str:
+        suffix = " samples" if self._unit == "samples" else ""
+        return f"[{_fmt(self._a)},{_fmt(self._b)}{suffix}]"
+
+    def __repr__(self) -> str:
+        return f"Interval({self._a!r}, {self._b!r}, unit={self._unit!r})"
+
+
+def _interval(a: Any, b: Any, unit: str) -> Interval:
+    if isinstance(a, Interval):
+        if b is not None or unit != "seconds":
+            raise SpecificationError(
+                f"got an Interval {a} and also b={b!r}/unit={unit!r}: pass one or the other"
+            )
+        return a
+    return Interval(a, math.inf if b is None else b, unit)
+
+
+class _Context:
+    """Samples a node is evaluated on: a slice ``[start, start + T')`` of a signal."""
+
+    __slots__ = ("dt", "exo", "k", "x")
+
+    def __init__(self, x: np.ndarray, k: np.ndarray, exo: Mapping[str, np.ndarray], dt: float):
+        self.x = x
+        self.k = k
+        self.exo = exo
+        self.dt = dt
+
+
+class Formula:
+    """Base class of every STL node; nodes are immutable and compare structurally.
+
+    Subclasses implement ``_eval``, ``_constant``, ``_window`` and ``__str__``; everything else
+    (robustness at a time, traces, satisfaction, horizon, Lipschitz bound, ``&``/``|``/``~``)
+    is written once here.
+    """
+
+    __slots__ = ()
+
+    # -- composition sugar -------------------------------------------------------------------
+    def __and__(self, other: Formula) -> Formula:
+        if not isinstance(other, Formula):
+            return NotImplemented
+        return And(self, other)
+
+    def __or__(self, other: Formula) -> Formula:
+        if not isinstance(other, Formula):
+            return NotImplemented
+        return Or(self, other)
+
+    def __invert__(self) -> Formula:
+        return Not(self)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"{type(self).__name__} is immutable: cannot set {name!r}")
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self) and self._key() == other._key()  # type: ignore[attr-defined]
+
+    def __hash__(self) -> int:
+        return hash((type(self).__name__, self._key()))
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self}>"
+
+    # -- structure ---------------------------------------------------------------------------
+    @property
+    def children(self) -> tuple[Formula, ...]:
+        """Direct subformulas (empty for predicates)."""
+        return ()
+
+    def _key(self) -> tuple[Any, ...]:
+        raise NotImplementedError
+
+    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
+        """``(T',)`` fresh (caller-owned) trace on ``ctx``; +-1 values if ``boolean``."""
+        raise NotImplementedError
+
+    def _constant(self, Q: np.ndarray | None) -> float:
+        raise NotImplementedError
+
+    def _window(self, dt: float | None) -> tuple[float, float]:
+        raise NotImplementedError
+
+    # -- horizon -----------------------------------------------------------------------------
+    @property
+    def horizon(self) -> float:
+        """Seconds after ``t`` that ``rho(s, t)`` reads (``inf`` if unbounded).
+
+        Raises:
+            SpecificationError: if some interval is in samples (use :meth:`horizon_samples`).
+        """
+        return self._window(None)[1]
+
+    def horizon_samples(self, dt: float) -> int | float:
+        """Samples after ``t`` that ``rho(s, t)`` reads at sampling period ``dt`` (or inf)."""
+        h = self._window(float(dt))[1]
+        return int(h) if math.isfinite(h) else math.inf
+
+    def horizon_fits(self, signal: Signal, t: int = 0) -> bool:
+        """Whether ``signal`` extends to ``t + horizon``, i.e. no window is truncated at ``t``.
+
+        Always ``False`` for an unbounded formula.
+        """
+        h = self.horizon_samples(signal.dt)
+        return math.isfinite(h) and t + int(h) <= len(signal) - 1
+
+    # -- evaluation --------------------------------------------------------------------------
+    def _run(self, signal: Signal, start: int, stop: int, boolean: bool) -> np.ndarray:
+        if not isinstance(signal, Signal):
+            raise SignalError(
+                f"expected a stl_cbf.Signal, got {type(signal).__name__}; wrap the samples as "
+                "Signal(values, dt)"
+            )
+        x = signal.values[start:stop]
+        k = np.arange(start, stop)
+        exo = signal._exogenous
+        if start != 0 or stop != len(signal):
+            exo = {name: arr[start:stop] for name, arr in exo.items()}
+        return self._eval(_Context(x, k, exo, signal.dt), boolean)
+
+    def _slice(self, signal: Signal, t: Any) -> tuple[int, int]:
+        T = len(signal)
+        if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, np.integer)):
+            raise SignalError(f"t = {t!r}: expected an integer sample index in [0, {T - 1}]")
+        if not 0 <= int(t) < T:
+            raise SignalError(f"t = {t}: sample index outside the signal [0, {T - 1}]")
+        h = self.horizon_samples(signal.dt)
+        stop = T if not math.isfinite(h) else min(T, int(t) + int(h) + 1)
+        return int(t), stop
+
+    def robustness_trace(self, signal: Signal) -> np.ndarray:
+        """Robustness at every sample, ``rho(s, t)`` for ``t = 0 .. T-1``, in O(T).
+
+        Args:
+            signal: the signal.
+
+        Returns:
+            ``(T,)`` float array (``+-inf`` where every window was cut, see module docstring).
+        """
+        return self._run(signal, 0, len(signal), boolean=False)
+
+    def robustness(self, signal: Signal, t: int = 0) -> float:
+        """Robustness ``rho(s, t)`` at sample index ``t``; equals ``robustness_trace(s)[t]``.
+
+        Only the samples ``t .. t + horizon`` are evaluated.
+
+        Args:
+            signal: the signal.
+            t: sample index, ``0 <= t < T``.
+        """
+        start, stop = self._slice(signal, t)
+        return float(self._run(signal, start, stop, boolean=False)[0])
+
+    def satisfaction_trace(self, signal: Signal) -> np.ndarray:
+        """Boolean semantics at every sample, ``(T,)`` bool array (see module docstring)."""
+        return self._run(signal, 0, len(signal), boolean=True) > 0.0
+
+    def satisfies(self, signal: Signal, t: int = 0) -> bool:
+        """Boolean semantics ``(s, t) |= phi``; ``rho > 0`` implies True, ``rho < 0`` False."""
+        start, stop = self._slice(signal, t)
+        return bool(self._run(signal, start, stop, boolean=True)[0] > 0.0)
+
+    # -- Lipschitz bookkeeping (Theorem 2) ---------------------------------------------------
+    def lipschitz_bound(self, Q: Any = None, dt: float | None = None) -> LipschitzBound:
+        """Constant ``L`` and window ``[a, b]`` with ``|rho(s,0) - rho(z,0)| <= L ||s-z||_[a,b]``.
+
+        The recursion of Lemmas 1-3 (thm:stl_lipz), see :mod:`stl_cbf.lipschitz`; the norm is
+        ``||v||_Q = sqrt(v^T Q v)`` at each time, ``max`` over the window (def:signal_norm).
+
+        Args:
+            Q: state weighting: ``None`` (identity), ``(n,)`` diagonal or ``(n, n)`` PSD.
+            dt: if given, the window is computed on the sample grid (each interval converted
+                by :meth:`Interval.to_samples`), reported in seconds as multiples of ``dt`` and
+                in samples; needed when some interval is in samples.
+
+        Returns:
+            :class:`~stl_cbf.lipschitz.LipschitzBound`.
+        """
+        Qm = as_weighting(Q)
+        constant = float(self._constant(Qm))
+        lo, hi = self._window(None if dt is None else float(dt))
+        if dt is None:
+            return LipschitzBound(constant, (float(lo), float(hi)))
+        dtf = float(dt)
+        samples = (int(lo), int(hi) if math.isfinite(hi) else math.inf)
+        return LipschitzBound(constant, (lo * dtf, hi * dtf if math.isfinite(hi) else hi), samples)
+
+
+def _operand(phi: Formula) -> str:
+    """String of an operand of ``&``, ``|``, ``~``, ``U``: parenthesized if it could mis-parse."""
+    s = str(phi)
+    if isinstance(phi, (And, Or, Until)) or (not phi.children and any(c.isspace() for c in s)):
+        return f"({s})"
+    return s
+
+
+class Not(Formula):
+    """Negation, ``rho(~phi, t) = -rho(phi, t)`` (Lemma 2 with the paper's sign typo fixed)."""
+
+    __slots__ = ("_child",)
+
+    def __init__(self, child: Formula) -> None:
+        if not isinstance(child, Formula):
+            raise SpecificationError(f"Not expects a Formula, got {type(child).__name__}")
+        object.__setattr__(self, "_child", child)
+
+    @property
+    def child(self) -> Formula:
+        """The negated formula."""
+        return self._child
+
+    @property
+    def children(self) -> tuple[Formula, ...]:
+        return (self._child,)
+
+    def _key(self) -> tuple[Any, ...]:
+        return (self._child,)
+
+    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
+        r = self._child._eval(ctx, boolean)
+        return np.negative(r, out=r)
+
+    def _constant(self, Q: np.ndarray | None) -> float:
+        return self._child._constant(Q)
+
+    def _window(self, dt: float | None) -> tuple[float, float]:
+        return self._child._window(dt)
+
+    def __str__(self) -> str:
+        return f"~{_operand(self._child)}"
+
+
+class _NAry(Formula):
+    __slots__ = ("_children",)
+    _symbol = ""
+    _ufunc: Any = None
+
+    def __init__(self, *children: Formula) -> None:
+        if len(children) == 1 and isinstance(children[0], (list, tuple)):
+            children = tuple(children[0])
+        flat: list[Formula] = []
+        for c in children:
+            if not isinstance(c, Formula):
+                raise SpecificationError(
+                    f"{type(self).__name__} expects Formulas, got {type(c).__name__}"
+                )
+            flat.extend(c.children if type(c) is type(self) else (c,))
+        if len(flat) < 2:
+            raise SpecificationError(
+                f"{type(self).__name__} needs at least two operands, got {len(flat)}"
+            )
+        object.__setattr__(self, "_children", tuple(flat))
+
+    @property
+    def children(self) -> tuple[Formula, ...]:
+        return self._children
+
+    def _key(self) -> tuple[Any, ...]:
+        return self._children
+
+    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
+        out = self._children[0]._eval(ctx, boolean)
+        for c in self._children[1:]:
+            self._ufunc(out, c._eval(ctx, boolean), out=out)
+        return out
+
+    def _constant(self, Q: np.ndarray | None) -> float:
+        return max(c._constant(Q) for c in self._children)
+
+    def _window(self, dt: float | None) -> tuple[float, float]:
+        ws = [c._window(dt) for c in self._children]
+        return min(w[0] for w in ws), max(w[1] for w in ws)
+
+    def __str__(self) -> str:
+        return f" {self._symbol} ".join(_operand(c) for c in self._children)
+
+
+class And(_NAry):
+    """Conjunction, ``rho = min_i rho_i`` (n-ary; nested Ands are flattened)."""
+
+    __slots__ = ()
+    _symbol = "&"
+    _ufunc = np.minimum
+
+
+class Or(_NAry):
+    """Disjunction, ``rho = max_i rho_i`` (n-ary; nested Ors are flattened)."""
+
+    __slots__ = ()
+    _symbol = "|"
+    _ufunc = np.maximum
+
+
+class _Temporal(Formula):
+    __slots__ = ("_child", "_interval")
+    _symbol = ""
+
+    def __init__(self, child: Formula, a: Any = 0.0, b: Any = None, unit: str = "seconds") -> None:
+        if not isinstance(child, Formula):
+            raise SpecificationError(
+                f"{type(self).__name__} expects a Formula, got {type(child).__name__}"
+            )
+        object.__setattr__(self, "_child", child)
+        object.__setattr__(self, "_interval", _interval(a, b, unit))
+
+    @property
+    def child(self) -> Formula:
+        """The operand."""
+        return self._child
+
+    @property
+    def interval(self) -> Interval:
+        """The time interval."""
+        return self._interval
+
+    @property
+    def children(self) -> tuple[Formula, ...]:
+        return (self._child,)
+
+    def _key(self) -> tuple[Any, ...]:
+        return (self._child, self._interval)
+
+    def _constant(self, Q: np.ndarray | None) -> float:
+        return self._child._constant(Q)
+
+    def _window(self, dt: float | None) -> tuple[float, float]:
+        a, b = self._interval.bounds(dt)
+        lo, hi = self._child._window(dt)
+        return a + lo, b + hi
+
+    def __str__(self) -> str:
+        return f"{self._symbol}{self._interval}({self._child})"
+
+
+class Always(_Temporal):
+    """``G[a,b] phi``: ``rho(t) = min_{t' in [t+a, t+b]} rho_phi(t')`` (``+inf`` if cut away).
+
+    Args:
+        child: the operand.
+        a: start (or an :class:`Interval`), ``>= 0``.
+        b: end, ``>= a``; ``None``/``inf`` for unbounded.
+        unit: ``"seconds"`` or ``"samples"``.
+    """
+
+    __slots__ = ()
+    _symbol = "G"
+
+    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
+        a, b = self._interval.to_samples(ctx.dt)
+        return sliding.window_min(self._child._eval(ctx, boolean), a, b)
+
+
+class Eventually(_Temporal):
+    """``F[a,b] phi``: ``rho(t) = max_{t' in [t+a, t+b]} rho_phi(t')`` (``-inf`` if cut away).
+
+    Args:
+        child: the operand.
+        a: start (or an :class:`Interval`), ``>= 0``.
+        b: end, ``>= a``; ``None``/``inf`` for unbounded.
+        unit: ``"seconds"`` or ``"samples"``.
+    """
+
+    __slots__ = ()
+    _symbol = "F"
+
+    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
+        a, b = self._interval.to_samples(ctx.dt)
+        return sliding.window_max(self._child._eval(ctx, boolean), a, b)
+
+
+class Until(Formula):
+    """``phi U[a,b] psi``, inclusive Donzé–Maler form of Lemma 3 (lem:until_conjunction).
+
+    ``rho(t) = max_{t' in [t+a, t+b]} min(rho_psi(t'), min_{t'' in [t, t']} rho_phi(t''))``;
+    ``-inf`` when no ``t'`` is left in the signal. (rtamt requires ``phi`` on ``[t, t')``, stlpy
+    on ``[t+a, t')``; see the README.)
+
+    Args:
+        left: ``phi``, must hold from ``t`` up to and including ``t'``.
+        right: ``psi``, must hold at ``t'``.
+        a: start (or an :class:`Interval`), ``>= 0``.
+        b: end, ``>= a``; ``None``/``inf`` for unbounded.
+        unit: ``"seconds"`` or ``"samples"``.
+    """
+
+    __slots__ = ("_interval", "_left", "_right")
+
+    def __init__(
+        self, left: Formula, right: Formula, a: Any = 0.0, b: Any = None, unit: str = "seconds"
+    ) -> None:
+        for side, f in (("left", left), ("right", right)):
+            if not isinstance(f, Formula):
+                raise SpecificationError(f"Until {side} operand: expected a Formula, got {f!r}")
+        object.__setattr__(self, "_left", left)
+        object.__setattr__(self, "_right", right)
+        object.__setattr__(self, "_interval", _interval(a, b, unit))
+
+    @property
+    def left(self) -> Formula:
+        """``phi``."""
+        return self._left
+
+    @property
+    def right(self) -> Formula:
+        """``psi``."""
+        return self._right
+
+    @property
+    def interval(self) -> Interval:
+        """The time interval."""
+        return self._interval
+
+    @property
+    def children(self) -> tuple[Formula, ...]:
+        return (self._left, self._right)
+
+    def _key(self) -> tuple[Any, ...]:
+        return (self._left, self._right, self._interval)
+
+    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
+        a, b = self._interval.to_samples(ctx.dt)
+        return sliding.until(self._left._eval(ctx, boolean), self._right._eval(ctx, boolean), a, b)
+
+    def _constant(self, Q: np.ndarray | None) -> float:
+        return max(self._left._constant(Q), self._right._constant(Q))
+
+    def _window(self, dt: float | None) -> tuple[float, float]:
+        a, b = self._interval.bounds(dt)
+        lo1, hi1 = self._left._window(dt)
+        lo2, hi2 = self._right._window(dt)
+        return min(lo1, a + lo2), b + max(hi1, hi2)
+
+    def __str__(self) -> str:
+        return f"{_operand(self._left)} U{self._interval} {_operand(self._right)}"

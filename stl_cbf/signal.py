@@ -1,0 +1,210 @@
+"""Sampled signals: one layout everywhere, ``(T, n)`` samples with a sampling period ``dt``.
+
+Sample ``k`` of a :class:`Signal` is the state at time ``k * dt`` seconds (``k = 0, ..., T - 1``).
+Exogenous signals (inputs the formula reads but the state does not contain, e.g. the maze's basing
+signal ``B``) travel with the state as ``name -> (T, ...)`` arrays aligned sample by sample.
+
+This module also holds the signal (semi)norm of Definition 3 (def:signal_norm), with the paper's
+``min`` corrected to ``max`` (its own example uses ``max``):
+``||s||_[a,b] = max_{t in [a,b]} ||s(t)||_Q``, ``||v||_Q = sqrt(v^T Q v)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from stl_cbf.errors import SignalError, SpecificationError
+
+__all__ = ["Signal", "as_weighting", "signal_norm"]
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    out = np.array(array, copy=True)
+    out.setflags(write=False)
+    return out
+
+
+class Signal:
+    """A uniformly sampled signal ``s(k * dt) = values[k]``; immutable.
+
+    Args:
+        values: ``(T, n)`` array of finite samples (a ``(T,)`` array is read as ``(T, 1)``).
+        dt: sampling period [s], finite and > 0.
+        exogenous: optional mapping ``name -> (T, ...)`` array aligned with the samples; predicates
+            receive it as their ``exo`` argument (see :class:`stl_cbf.predicates.Predicate`).
+
+    Attributes:
+        values: ``(T, n)`` read-only float array.
+        dt: sampling period [s].
+        exogenous: ``name -> (T, ...)`` read-only arrays (a fresh dict; the arrays are copies).
+        n: state dimension.
+        duration: ``(T - 1) * dt`` [s], the time of the last sample.
+
+    Raises:
+        SignalError: on a wrong shape, a non-finite sample, a bad ``dt``, or a misaligned
+            exogenous array.
+    """
+
+    __slots__ = ("_dt", "_exogenous", "_values")
+
+    def __init__(
+        self,
+        values: Any,
+        dt: float,
+        exogenous: Mapping[str, Any] | None = None,
+    ) -> None:
+        arr = np.asarray(values, dtype=float)
+        if arr.ndim == 1:
+            arr = arr[:, None]
+        if arr.ndim != 2 or arr.shape[0] == 0:
+            raise SignalError(
+                f"signal values of shape {np.shape(values)}: expected a non-empty (T, n) array "
+                "(one row per sample)"
+            )
+        if not np.all(np.isfinite(arr)):
+            bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
+            raise SignalError(f"signal sample {bad} is not finite ({arr[bad]}); remove or fix it")
+        try:
+            dt_f = float(dt)
+        except (TypeError, ValueError):
+            raise SignalError(f"dt = {dt!r}: expected a positive number of seconds") from None
+        if not (math.isfinite(dt_f) and dt_f > 0.0):
+            raise SignalError(f"dt = {dt!r}: expected a finite sampling period > 0 [s]")
+        exo: dict[str, np.ndarray] = {}
+        for name, val in (exogenous or {}).items():
+            a = np.asarray(val)
+            if a.ndim == 0 or a.shape[0] != arr.shape[0]:
+                raise SignalError(
+                    f"exogenous signal {name!r} of shape {a.shape}: expected first axis of length "
+                    f"T = {arr.shape[0]} (one entry per sample)"
+                )
+            exo[str(name)] = _frozen(a)
+        object.__setattr__(self, "_values", _frozen(arr))
+        object.__setattr__(self, "_dt", dt_f)
+        object.__setattr__(self, "_exogenous", exo)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Signal is immutable: cannot set {name!r}; build a new Signal")
+
+    @property
+    def values(self) -> np.ndarray:
+        """``(T, n)`` read-only samples."""
+        return self._values
+
+    @property
+    def dt(self) -> float:
+        """Sampling period [s]."""
+        return self._dt
+
+    @property
+    def exogenous(self) -> dict[str, np.ndarray]:
+        """``name -> (T, ...)`` read-only exogenous arrays (a fresh dict each call)."""
+        return dict(self._exogenous)
+
+    @property
+    def n(self) -> int:
+        """State dimension."""
+        return int(self._values.shape[1])
+
+    @property
+    def duration(self) -> float:
+        """Time of the last sample, ``(T - 1) * dt`` [s]."""
+        return (len(self) - 1) * self._dt
+
+    @property
+    def times(self) -> np.ndarray:
+        """``(T,)`` sample times ``k * dt`` [s]."""
+        return np.arange(len(self)) * self._dt
+
+    def __len__(self) -> int:
+        return int(self._values.shape[0])
+
+    def __repr__(self) -> str:
+        exo = f", exogenous={sorted(self._exogenous)}" if self._exogenous else ""
+        return f"Signal(T={len(self)}, n={self.n}, dt={self._dt:g}{exo})"
+
+
+def as_weighting(Q: Any, n: int | None = None) -> np.ndarray | None:
+    """Validate a state weighting ``Q`` of the norm ``||v||_Q = sqrt(v^T Q v)``.
+
+    Args:
+        Q: ``None`` (identity), an ``(n,)`` diagonal, or an ``(n, n)`` symmetric positive
+            semidefinite matrix.
+        n: expected dimension, if known.
+
+    Returns:
+        ``None`` for the identity, else the ``(n, n)`` float matrix.
+
+    Raises:
+        SpecificationError: if ``Q`` is not symmetric PSD, not finite, or of the wrong size.
+    """
+    if Q is None:
+        return None
+    M = np.asarray(Q, dtype=float)
+    if M.ndim == 1:
+        M = np.diag(M)
+    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
+        raise SpecificationError(
+            f"weighting Q of shape {np.shape(Q)}: expected an (n,) diagonal or an (n, n) matrix"
+        )
+    if n is not None and M.shape[0] != n:
+        raise SpecificationError(
+            f"weighting Q is {M.shape[0]}x{M.shape[0]} but the state has n = {n} components"
+        )
+    if not np.all(np.isfinite(M)):
+        raise SpecificationError(f"weighting Q has non-finite entries: {M.tolist()}")
+    scale = max(1.0, float(np.max(np.abs(M))))
+    if not np.allclose(M, M.T, atol=1e-12 * scale, rtol=0.0):
+        raise SpecificationError(f"weighting Q = {M.tolist()} is not symmetric")
+    if np.min(np.linalg.eigvalsh(M)) < -1e-12 * scale:
+        raise SpecificationError(
+            f"weighting Q = {M.tolist()} is not positive semidefinite; ||v||_Q = sqrt(v^T Q v) "
+            "needs Q >= 0"
+        )
+    return M
+
+
+def signal_norm(values: Any, dt: float, window: Any, Q: Any = None) -> float:
+    """Signal (semi)norm ``||s||_[a,b] = max_{t in [a,b]} ||s(t)||_Q`` (def:signal_norm, max).
+
+    The window is mapped to samples with the same rule as every STL interval
+    (:meth:`stl_cbf.formulas.Interval.to_samples`: nearest sample) and truncated to the signal,
+    so it covers exactly the samples a formula with that Lipschitz window reads.
+
+    Args:
+        values: ``(T, n)`` samples (e.g. the difference ``s - z`` of two signals), or a
+            :class:`Signal` (then ``dt`` must match it).
+        dt: sampling period [s].
+        window: ``(a, b)`` in seconds (``b`` may be ``inf``), an
+            :class:`~stl_cbf.formulas.Interval`, or a :class:`~stl_cbf.lipschitz.LipschitzBound`.
+        Q: weighting, ``None`` (identity), ``(n,)`` diagonal or ``(n, n)`` PSD.
+
+    Returns:
+        The norm (0.0 if the window holds no sample of the signal).
+    """
+    from stl_cbf.formulas import Interval  # local: formulas imports this module
+
+    if isinstance(values, Signal):
+        arr = values.values
+    else:
+        arr = np.asarray(values, dtype=float)
+        if arr.ndim == 1:
+            arr = arr[:, None]
+    if arr.ndim != 2:
+        raise SignalError(f"values of shape {arr.shape}: expected a (T, n) array")
+    if hasattr(window, "window") and not isinstance(window, (tuple, list, Interval)):
+        window = window.window
+    interval = window if isinstance(window, Interval) else Interval(*window)
+    lo, hi = interval.to_samples(dt)
+    T = arr.shape[0]
+    hi_idx = T - 1 if hi is None else min(hi, T - 1)
+    if lo > hi_idx:
+        return 0.0
+    seg = arr[lo : hi_idx + 1]
+    M = as_weighting(Q, arr.shape[1])
+    sq = np.einsum("ij,ij->i", seg, seg) if M is None else np.einsum("ij,jk,ik->i", seg, M, seg)
+    return float(np.sqrt(max(float(np.max(sq)), 0.0)))

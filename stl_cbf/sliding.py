@@ -1,0 +1,208 @@
+"""O(T) kernels for the temporal operators on sampled robustness traces (any window length).
+
+Every kernel takes ``(T,)`` float traces and returns a ``(T,)`` trace; intervals are in SAMPLES
+(``a <= b`` non-negative ints, ``b = None`` for infinity). End of signal: windows are truncated
+to the signal, ``[t + a, min(t + b, T - 1)]``; a window that holds no sample gives the neutral
+element (``+inf`` for min, ``-inf`` for max and until).
+
+- :func:`window_min` / :func:`window_max`: ``out[t] = min/max r[t+a .. t+b]``. Short windows use
+  shifted element-wise minima (O(T w), fastest for ``w <= 8``), long ones the van Herk /
+  Gil-Werman block algorithm (O(T): per block a prefix and a suffix scan, then one minimum),
+  windows longer than the signal a single suffix scan.
+- :func:`until`: the inclusive Donzé–Maler until of Lemma 3 (lem:until_conjunction),
+  ``out[t] = max_{t' in [t+a, t+b]} min(r2[t'], min_{t'' in [t, t']} r1[t''])``, computed as
+  ``min(G[0,a] r1, F[a,b] r2, shift_a(U r1 r2))`` where ``U`` is the unbounded until. The
+  identity holds because for ``t'`` past ``t + b`` the term ``min(r2[t'], min r1[t..t'])`` is
+  dominated by ``min(F r2, min r1[t..t+b])`` (Donzé, Ferrère, Maler, CAV 2013).
+- :func:`until_unbounded`: the backward recursion ``u[s] = min(r1[s], max(r2[s], u[s+1]))``,
+  ``u[T] = -inf``, evaluated as a blocked scan of clamp compositions (each step is the clamp
+  ``u -> clip(u, min(r1, r2), r1)``, and clamps compose into clamps), so O(T) work in
+  O(sqrt(T)) numpy calls.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["until", "until_unbounded", "window_max", "window_min"]
+
+_SHIFT_MAX = 8  # widths up to this use shifted element-wise min/max (measured faster)
+_ROW_LOOP_MAX = 256  # vHGW scans as one call per block position up to this width, else accumulate
+
+
+def _forward(r: np.ndarray, w: int, op: np.ufunc, out: np.ndarray) -> np.ndarray:
+    """``out[i] = op-reduce r[i .. min(i + w - 1, T - 1)]`` for ``w >= 1``; ``out`` is ``(T,)``.
+
+    No temporary is longer than ``T``: allocations larger than any freed block go to fresh
+    pages, which costs more than the arithmetic here.
+    """
+    T = r.shape[0]
+    if w >= T:
+        # Window reaches the end everywhere: one suffix scan.
+        op.accumulate(r[::-1], out=out[::-1])
+        return out
+    if w <= _SHIFT_MAX:
+        out[:] = r
+        for j in range(1, w):
+            op(out[: T - j], r[j:], out=out[: T - j])
+        return out
+    # van Herk / Gil-Werman: blocks of length w (the last one may be partial); P = prefix scan
+    # and S = suffix scan inside each block; the window [i, i + w - 1] is S[i] op P[i + w - 1].
+    nbf = T // w
+    F = nbf * w
+    pre = np.empty(T)
+    suf = out  # S is built in place of the output
+    main = r[:F].reshape(nbf, w)
+    pre_main = pre[:F].reshape(nbf, w)
+    suf_main = suf[:F].reshape(nbf, w)
+    if w <= _ROW_LOOP_MAX:
+        # (w, nbf) layout: one vectorized call per position inside the blocks.
+        p_t = main.T.copy()
+        for j in range(1, w):
+            op(p_t[j], p_t[j - 1], out=p_t[j])
+        pre_main[...] = p_t.T
+        p_t[...] = main.T
+        for j in range(w - 2, -1, -1):
+            op(p_t[j], p_t[j + 1], out=p_t[j])
+        suf_main[...] = p_t.T
+    else:
+        op.accumulate(main, axis=1, out=pre_main)
+        op.accumulate(main[:, ::-1], axis=1, out=suf_main[:, ::-1])
+    if F < T:
+        op.accumulate(r[F:], out=pre[F:])
+        op.accumulate(r[F:][::-1], out=suf[F:][::-1])
+    last = (T - 1) // w * w  # start of the last block: there the window is [i, T - 1] = S[i]
+    k = T - w + 1  # windows [i, i + w - 1] that end inside the signal
+    op(suf[:k], pre[w - 1 :], out=suf[:k])
+    if last > k:
+        # Windows of the second-to-last block that run past the end: S[i] op (whole last block).
+        op(suf[k:last], pre[T - 1], out=suf[k:last])
+    return out
+
+
+def _window(r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float) -> np.ndarray:
+    T = r.shape[0]
+    out = np.empty(T)
+    if a >= T:
+        out.fill(neutral)
+        return out
+    w = T if b is None else b - a + 1
+    _forward(r[a:], w, op, out[: T - a])
+    out[T - a :] = neutral
+    return out
+
+
+def window_min(r: np.ndarray, a: int, b: int | None) -> np.ndarray:
+    """``out[t] = min r[t+a .. min(t+b, T-1)]`` (``+inf`` if ``t + a > T - 1``); G[a,b].
+
+    Args:
+        r: ``(T,)`` robustness trace of the operand.
+        a: window start [samples], ``>= 0``.
+        b: window end [samples], ``>= a``, or ``None`` for infinity.
+
+    Returns:
+        ``(T,)`` trace.
+    """
+    return _window(np.asarray(r, dtype=float), a, b, np.minimum, math.inf)
+
+
+def window_max(r: np.ndarray, a: int, b: int | None) -> np.ndarray:
+    """``out[t] = max r[t+a .. min(t+b, T-1)]`` (``-inf`` if ``t + a > T - 1``); F[a,b].
+
+    Args:
+        r: ``(T,)`` robustness trace of the operand.
+        a: window start [samples], ``>= 0``.
+        b: window end [samples], ``>= a``, or ``None`` for infinity.
+
+    Returns:
+        ``(T,)`` trace.
+    """
+    return _window(np.asarray(r, dtype=float), a, b, np.maximum, -math.inf)
+
+
+def until_unbounded(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
+    """Unbounded inclusive until from each sample: ``max_{t' >= s} min(r2[t'], min r1[s..t'])``.
+
+    Args:
+        r1: ``(T,)`` trace of the left operand (must hold on ``[s, t']``).
+        r2: ``(T,)`` trace of the right operand (must hold at ``t'``).
+
+    Returns:
+        ``(T,)`` trace; equals the backward recursion ``u[s] = min(r1[s], max(r2[s], u[s+1]))``
+        with ``u[T] = -inf``.
+    """
+    r1 = np.asarray(r1, dtype=float)
+    r2 = np.asarray(r2, dtype=float)
+    T = r1.shape[0]
+    B = max(1, math.isqrt(T))
+    nb = -(-T // B)
+    # Step s is the clamp u -> clip(u, lo[s], hi[s]); padding steps are the identity clamp.
+    lo = np.full(nb * B, -math.inf)
+    hi = np.full(nb * B, math.inf)
+    np.minimum(r1, r2, out=lo[:T])
+    hi[:T] = r1
+    LO = lo.reshape(nb, B).T.copy()  # (B, nb): row j = position j of every block
+    HI = hi.reshape(nb, B).T.copy()
+    # Suffix compositions inside every block at once, F_j = f_j o F_{j+1}, as clamps [LO_j, HI_j]:
+    # LO_j = clip(LO_{j+1}, lo_j, hi_j) and HI_j = max(min(HI_{j+1}, hi_j), LO_j) (equal to
+    # clip(HI_{j+1}, lo_j, hi_j) because LO_{j+1} <= HI_{j+1}).
+    tmp = np.empty(nb)
+    for j in range(B - 2, -1, -1):
+        np.minimum(LO[j + 1], HI[j], out=tmp)
+        np.maximum(tmp, LO[j], out=LO[j])
+        np.minimum(HI[j + 1], HI[j], out=HI[j])
+        np.maximum(HI[j], LO[j], out=HI[j])
+    # Value entering each block from the right: u at the first sample of the next block.
+    lo0 = LO[0].tolist()
+    hi0 = HI[0].tolist()
+    enter = [-math.inf] * nb
+    u_next = -math.inf
+    for blk in range(nb - 1, -1, -1):
+        enter[blk] = u_next
+        u_next = min(max(u_next, lo0[blk]), hi0[blk])
+    np.maximum(LO, np.asarray(enter)[None, :], out=LO)
+    np.minimum(LO, HI, out=LO)
+    return LO.T.reshape(-1)[:T].copy()
+
+
+def until(r1: np.ndarray, r2: np.ndarray, a: int, b: int | None) -> np.ndarray:
+    """Inclusive Donzé–Maler until on samples, ``phi U[a,b] psi`` (lem:until_conjunction).
+
+    ``out[t] = max_{t' in [t+a, min(t+b, T-1)]} min(r2[t'], min_{t'' in [t, t']} r1[t''])``,
+    ``-inf`` when ``t + a > T - 1``.
+
+    Args:
+        r1: ``(T,)`` trace of ``phi``.
+        r2: ``(T,)`` trace of ``psi``.
+        a: window start [samples], ``>= 0``.
+        b: window end [samples], ``>= a``, or ``None`` for infinity.
+
+    Returns:
+        ``(T,)`` trace.
+    """
+    r1 = np.asarray(r1, dtype=float)
+    r2 = np.asarray(r2, dtype=float)
+    T = r1.shape[0]
+    out = np.full(T, -math.inf)
+    if a >= T:
+        return out
+    n = T - a  # samples t with t + a <= T - 1
+    w = None if b is None else b - a
+    if w is not None and w <= _SHIFT_MAX:
+        # Direct: u[s] = max_{k <= w} min(r2[s+k], min r1[s..s+k]), s = t + a.
+        run = r1[a:].copy()
+        acc = np.minimum(run, r2[a:])
+        for k in range(1, min(w, n - 1) + 1):
+            np.minimum(run[: n - k], r1[a + k :], out=run[: n - k])
+            np.maximum(acc[: n - k], np.minimum(run[: n - k], r2[a + k :]), out=acc[: n - k])
+        u = acc
+    else:
+        u = until_unbounded(r1[a:], r2[a:])
+        if w is not None:
+            np.minimum(u, window_max(r2[a:], 0, w), out=u)
+    out[:n] = u
+    if a > 0:
+        np.minimum(out[:n], window_min(r1, 0, a)[:n], out=out[:n])
+    return out
