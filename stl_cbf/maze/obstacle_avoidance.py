@@ -48,8 +48,10 @@ def obstacle_avoidance(
     out = np.full(xy.shape[:-1], np.inf)
     static_centers = np.asarray(static_centers, dtype=float).reshape(-1, 2)
     if static_centers.shape[0]:
-        cheb = np.max(np.abs(xy[..., None, :] - static_centers), axis=-1)  # (..., S)
-        out = np.minimum(out, np.min(cheb, axis=-1) - static_margin)
+        # coordinates split: numpy reductions over a length-2 axis are slow
+        dx = np.abs(xy[..., 0, None] - static_centers[:, 0])  # (..., S)
+        dy = np.abs(xy[..., 1, None] - static_centers[:, 1])
+        out = np.minimum(out, np.min(np.maximum(dx, dy), axis=-1) - static_margin)
     if obstacles is not None:
         obstacles = np.asarray(obstacles, dtype=float)
         if obstacles.ndim < 2:
@@ -59,7 +61,7 @@ def obstacle_avoidance(
                 f"obstacles of shape {obstacles.shape}: expected (M, 2) or (..., M, 2) positions"
             )
         if obstacles.shape[-2]:
-            diff = xy[..., None, :] - obstacles  # (..., M, 2)
-            eucl = np.sqrt(np.sum(diff * diff, axis=-1))
-            out = np.minimum(out, np.min(eucl, axis=-1) - moving_margin)
+            dx = xy[..., 0, None] - obstacles[..., 0]  # (..., M)
+            dy = xy[..., 1, None] - obstacles[..., 1]
+            out = np.minimum(out, np.sqrt(np.min(dx * dx + dy * dy, axis=-1)) - moving_margin)
     return out

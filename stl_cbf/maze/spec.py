@@ -1,0 +1,178 @@
+"""The maze specification psi of Eq. (eq:example_spec), built from the stl_cbf formula tree.
+
+    psi     = (B | psi_G) & (~B | psi_H)                                    Eq. (eq:example_spec)
+    psi_⊙   = F[10,10](ΔP_⊙ >= 0) & G[0,10](OA >= 0)
+
+* ``ΔP_⊙ >= 0`` at sample k reads ``P_⊙(Π x0) - ||Π s_k - c_⊙||`` (Eq. (eq:lyapunov_difference));
+  under ``F[10,10]`` it is read at t + 10 s. ``P_⊙(Π x0)`` and the goal centre ``c_⊙`` come from the
+  BFS at the query (:mod:`stl_cbf.maze.path_distance`) and travel in the signal's exogenous data.
+* ``OA >= 0`` is Eq. (eq:obstacle_avoidance) with the moving obstacles frozen at the evaluation
+  (query) time: the exogenous ``obstacles`` array holds the same frozen positions at every sample.
+* ``B`` reads the exogenous basing signal: robustness ``+BASING_ROBUSTNESS`` if true, else
+  ``-BASING_ROBUSTNESS``. That bound exceeds any ``|Φ|`` on W (``|ΔP| <= 3.8 m``, ``|OA| < 4 m``),
+  so the formula's robustness equals the case split of Eq. (eq:example_robustness):
+  ``rho_psi(s, t) = Φ(s, t, H)`` if ``B(t)`` else ``Φ(s, t, G)``.
+
+Lipschitz bookkeeping (Section V): ``ΔP_⊙`` and ``OA`` are 1-Lipschitz in ``Π x`` for the Euclidean
+norm, i.e. for ``||.||_Q`` with Q = diag(1, 1, 0); ``B`` does not depend on x (constant 0). So
+``psi.lipschitz_bound(Q_MAZE)`` is constant 1 with window [0, 10] s.
+
+Exogenous layout of a maze signal (T samples, M frozen obstacles), built by :func:`expert_signal`
+or :func:`maze_signal`:
+
+========== ============ =====================================================
+name        shape        meaning
+========== ============ =====================================================
+``B``       (T,) bool    basing signal (held at its query value)
+``p0_G``    (T,)         ``P_G(Π x0)`` [m]
+``goal_G``  (T, 2)       centre ``c_G`` of the goal P_G uses [m]
+``p0_H``    (T,)         ``P_H(Π x0)`` [m]
+``goal_H``  (T, 2)       centre ``c_H`` of the home cell P_H uses [m]
+``obstacles`` (T, M, 2)  moving obstacles frozen at the query time [m]
+========== ============ =====================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stl_cbf.errors import ScenarioError
+from stl_cbf.formulas import Always, And, Eventually, Not, Or
+from stl_cbf.maze.environment import MazeEnvironment
+from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
+from stl_cbf.maze.path_distance import OBSTACLE_CELL_CLEARANCE, PathDistance, path_distances
+from stl_cbf.predicates import Predicate
+from stl_cbf.signal import Signal
+
+Q_MAZE = np.diag([1.0, 1.0, 0.0])  # Q = diag(I_2, 0) of Section V: the heading is not weighted
+SPEC_HORIZON = 10.0  # [s] the 10 s of psi_⊙
+BASING_ROBUSTNESS = 1.0e3  # |rho_B|: larger than any |Φ| on W, so psi is the case split
+
+
+def _basing_fn(x, k, exo):
+    return np.where(np.asarray(exo["B"])[k], BASING_ROBUSTNESS, -BASING_ROBUSTNESS)
+
+
+def _progress_fn(label: str):
+    p0_key, goal_key = f"p0_{label}", f"goal_{label}"
+
+    def fn(x, k, exo):
+        d = np.asarray(x)[:, :2] - np.asarray(exo[goal_key])[k]
+        return np.asarray(exo[p0_key])[k] - np.sqrt(np.sum(d * d, axis=1))
+
+    return fn
+
+
+def _oa_fn(static_centers: np.ndarray):
+    def fn(x, k, exo):
+        return obstacle_avoidance(np.asarray(x), static_centers, np.asarray(exo["obstacles"])[k])
+
+    return fn
+
+
+def basing_predicate() -> Predicate:
+    """The atomic proposition B on the exogenous basing signal (Lipschitz constant 0)."""
+    return Predicate(_basing_fn, lipschitz=0.0, name="B", Q=Q_MAZE)
+
+
+def progress_predicate(label: str) -> Predicate:
+    """``ΔP_⊙ >= 0`` for ⊙ = ``label`` ("G" or "H"), Eq. (eq:lyapunov_difference); 1-Lipschitz."""
+    if label not in ("G", "H"):
+        raise ScenarioError(f"goal set label {label!r}: expected 'G' or 'H'")
+    return Predicate(_progress_fn(label), lipschitz=1.0, name=f"dP_{label} >= 0", Q=Q_MAZE)
+
+
+def oa_predicate(env: MazeEnvironment) -> Predicate:
+    """``OA >= 0`` (Eq. (eq:obstacle_avoidance)) for the static cells of ``env``; 1-Lipschitz."""
+    return Predicate(_oa_fn(env.static_centers.copy()), lipschitz=1.0, name="OA >= 0", Q=Q_MAZE)
+
+
+def build_goal_spec(env: MazeEnvironment, label: str, horizon: float = SPEC_HORIZON):
+    """``psi_⊙ = F[h,h](ΔP_⊙ >= 0) & G[0,h](OA >= 0)`` (Section V), h = ``horizon`` seconds."""
+    return And(
+        Eventually(progress_predicate(label), horizon, horizon),
+        Always(oa_predicate(env), 0.0, horizon),
+    )
+
+
+def build_spec(env: MazeEnvironment, horizon: float = SPEC_HORIZON):
+    """``psi = (B | psi_G) & (~B | psi_H)`` of Eq. (eq:example_spec) for ``env``.
+
+    The formula depends only on the static cells; everything query-dependent (x0, goals, frozen
+    obstacles, B) is read from the signal's exogenous data, so one formula serves every query.
+    """
+    if not isinstance(env, MazeEnvironment):
+        raise ScenarioError(f"env={env!r}: expected a MazeEnvironment")
+    b = basing_predicate()
+    return And(
+        Or(b, build_goal_spec(env, "G", horizon)),
+        Or(Not(b), build_goal_spec(env, "H", horizon)),
+    )
+
+
+def expert_signal(
+    values: np.ndarray,
+    dt: float,
+    pd_g: PathDistance,
+    pd_h: PathDistance,
+    obstacles: np.ndarray | None,
+    basing: bool,
+) -> Signal:
+    """The :class:`~stl_cbf.signal.Signal` of a maze signal with its exogenous data.
+
+    Args:
+        values: (T, 3) signal ``s`` (``[x, y, theta]`` rows) sampled every ``dt`` [s].
+        dt: sampling period [s].
+        pd_g: P_G for the query's reference start (from ``path_distances``).
+        pd_h: P_H for the same start.
+        obstacles: (M, 2) moving obstacles frozen at the query time, or None.
+        basing: B at the query.
+
+    Returns:
+        The signal (exogenous layout in the module docstring).
+    """
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2 or values.shape[1] != 3:
+        raise ScenarioError(f"values of shape {values.shape}: expected (T, 3) [x, y, theta]")
+    t = values.shape[0]
+    obs = np.zeros((0, 2)) if obstacles is None else np.asarray(obstacles, dtype=float)
+    obs = obs.reshape(-1, 2)
+    exo = {
+        "B": np.full(t, bool(basing)),
+        "p0_G": np.full(t, pd_g.p0),
+        "goal_G": np.broadcast_to(pd_g.center, (t, 2)),
+        "p0_H": np.full(t, pd_h.p0),
+        "goal_H": np.broadcast_to(pd_h.center, (t, 2)),
+        "obstacles": np.broadcast_to(obs, (t, *obs.shape)),
+    }
+    return Signal(values, dt, exogenous=exo)
+
+
+def maze_signal(
+    env: MazeEnvironment,
+    values: np.ndarray,
+    dt: float,
+    x0: np.ndarray,
+    obstacles: np.ndarray | None = None,
+    basing: bool = False,
+    clearance: float = OBSTACLE_CELL_CLEARANCE,
+) -> Signal:
+    """:func:`expert_signal` for any (T, 3) signal, computing P_G and P_H from ``x0`` first.
+
+    Args:
+        env: the environment.
+        values: (T, 3) signal.
+        dt: sampling period [s].
+        x0: (2,) or (3,) reference start of P_⊙.
+        obstacles: (M, 2) frozen moving obstacles, or None.
+        basing: B at the evaluation time.
+        clearance: frozen-obstacle cell clearance of the BFS [m].
+    """
+    pd_g, pd_h = path_distances(
+        x0,
+        (env.goal_cells, env.home_cells),
+        obstacles=obstacles,
+        blocked_static=env.static_blocked,
+        clearance=clearance,
+    )
+    return expert_signal(values, dt, pd_g, pd_h, obstacles, basing)
