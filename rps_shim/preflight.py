@@ -1,0 +1,870 @@
+"""``python -m rps_shim verify upload/ --robots 5 --duration 60``: check an upload like the server.
+
+Exits non-zero on anything that would get the submission rejected or make it crash there
+(``../shared/robotarium.md`` §0 items 5-8, §5, §8), each with a message that names the problem:
+
+1. **files**: only the accepted file types (``.m .jpg .jpeg .png .gif .tiff .bmp .py .mat .npy
+   .mexa64``), no folders, the main file present; if the folder holds a bundle manifest
+   (``.manifest.json``, written by ``rps_shim bundle``, never uploaded), the files match it.
+2. **imports**: every import of the main file, of the other uploaded ``.py`` files and of every
+   module inside a bundle (``stl_cbf.py``) resolves from the server's packages
+   (:mod:`rps_shim.server_packages`), the Python 3.10 standard library, ``rps`` or the upload
+   itself. Imports in ``try/except ImportError`` are optional; imports that only run inside a
+   function (or in a bundled module that nothing imports at start) are warnings.
+3. **python 3.10**: vermin (``-t=3.10-``) on all of that code.
+4. **run**: the main file in a fresh ``python -I`` subprocess from a temporary copy of the upload
+   alone, ``rps`` resolving to the shim (initialization phase on, headless), cvxpy and clarabel
+   unimportable (see :mod:`rps_shim._deploy_boot`). Checked: the exit code; the ``debug()``
+   verdict (parsed from the text it prints); ``number_of_robots`` vs the declared count; the
+   simulated duration (iterations x 0.033 s, as ``debug()`` prints it) against 1.5 x the declared
+   duration; the compute time per iteration (time between the end of one ``step()`` and the start
+   of the next, i.e. without the shim's own step cost; max and p99) against the 33 ms budget
+   (a warning unless ``--strict-timing``: a slow loop stretches the experiment on hardware, it is
+   not a rejection reason).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from rps_shim._deploy_imports import ImportRef, RelativeImportError, package_of, scan_imports
+from rps_shim.bundle import MANIFEST_NAME, read_bundle_modules, read_manifest
+from rps_shim.server_packages import (
+    ALLOWED_EXTENSIONS,
+    DURATION_FACTOR,
+    MAX_ROBOTS_HARDWARE,
+    MISSING_HINTS,
+    RPS_MODULES,
+    SERVER_PYTHON,
+    SERVER_SUPPLIED,
+    TIME_STEP,
+    added_after_3_10,
+    describe_server_packages,
+    server_import_names,
+    stdlib_modules,
+)
+
+BUDGET_MS = TIME_STEP * 1000.0  # one Robotarium iteration [ms]
+BLOCK_ALWAYS = ("cvxpy", "clarabel")
+_PY = f"{SERVER_PYTHON[0]}.{SERVER_PYTHON[1]}"
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One result line: ``level`` is "error" (would be rejected / crash), "warning" or "ok"."""
+
+    level: str
+    check: str
+    message: str
+
+
+@dataclass
+class Report:
+    """Everything ``verify`` found; ``ok`` is False iff there is an error."""
+
+    findings: list[Finding] = field(default_factory=list)
+    run: dict | None = None  # the child's raw report (robots, steps, debug texts, ...)
+    stats: dict = field(default_factory=dict)  # measured numbers (duration, timing)
+
+    def add(self, level: str, check: str, message: str) -> None:
+        finding = Finding(level, check, message)
+        if finding not in self.findings:
+            self.findings.append(finding)
+
+    @property
+    def errors(self) -> list[Finding]:
+        return [f for f in self.findings if f.level == "error"]
+
+    @property
+    def ok(self) -> bool:
+        return not self.errors
+
+    def text(self) -> str:
+        """Human-readable report, one line per finding, errors last."""
+        order = {"ok": 0, "warning": 1, "error": 2}
+        lines = []
+        for f in sorted(self.findings, key=lambda f: order[f.level]):
+            tag = {"ok": "ok     ", "warning": "WARNING", "error": "ERROR  "}[f.level]
+            lines.append(f"  {tag} [{f.check}] {f.message}")
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------------------------
+# 1. files
+# ----------------------------------------------------------------------------------------------
+
+
+def check_files(folder: Path, main: str, report: Report) -> list[Path]:
+    """The uploadable files of ``folder`` (sorted); adds file-type/folder/manifest findings."""
+    files: list[Path] = []
+    for entry in sorted(folder.iterdir(), key=lambda p: p.name):
+        if entry.name == MANIFEST_NAME:
+            continue
+        if entry.is_dir():
+            report.add(
+                "error",
+                "files",
+                f"{entry.name}/ is a folder: the Robotarium accepts files only (no folders); "
+                "bundle the package into one file with python -m rps_shim bundle main.py "
+                "--out upload/ (or delete the folder)",
+            )
+            continue
+        if entry.suffix.lower() not in ALLOWED_EXTENSIONS:
+            report.add(
+                "error",
+                "files",
+                f"{entry.name}: the Robotarium does not accept {entry.suffix or 'extension-less'} "
+                f"files (allowed: {' '.join(ALLOWED_EXTENSIONS)}); rename/convert it or leave it "
+                "out",
+            )
+            continue
+        if entry.suffix != entry.suffix.lower():
+            report.add("warning", "files", f"{entry.name}: upper-case extension; use lower case")
+        files.append(entry)
+    names = [f.name for f in files]
+    if main not in names:
+        report.add("error", "files", f"the main file {main} is not in {folder}/")
+    elif not main.endswith(".py"):
+        report.add("error", "files", f"the main file {main} is not a .py file")
+    stdlib = stdlib_modules()
+    server = server_import_names()
+    for f in files:
+        if f.suffix == ".py" and f.name != main and (f.stem in stdlib or f.stem in server):
+            what = "the standard library module" if f.stem in stdlib else "the server package"
+            report.add(
+                "warning", "files", f"{f.name} shadows {what} {f.stem} on the server; rename it"
+            )
+        if f.suffix == ".py" and f.stem in SERVER_SUPPLIED:
+            report.add(
+                "error",
+                "files",
+                f"{f.name} would replace the server's own rps; do not upload Robotarium files",
+            )
+    manifest = read_manifest(folder)
+    if manifest is not None:
+        listed = {e["name"]: e for e in manifest.get("upload", [])}
+        for name, entry in sorted(listed.items()):
+            path = folder / name
+            if not path.is_file():
+                report.add("error", "files", f"{name} is in the bundle manifest but missing")
+            elif hashlib.sha256(path.read_bytes()).hexdigest() != entry["sha256"]:
+                report.add(
+                    "error",
+                    "files",
+                    f"{name} differs from the bundle manifest (changed after bundling); "
+                    "bundle again: python -m rps_shim bundle",
+                )
+        for name in names:
+            if name not in listed:
+                report.add("warning", "files", f"{name} is not in the bundle manifest")
+    if files and not any(f.level == "error" and f.check == "files" for f in report.findings):
+        note = f" ({MANIFEST_NAME}: bundle manifest, not uploaded)" if manifest else ""
+        report.add("ok", "files", f"{len(files)} file(s): {', '.join(names)}{note}")
+    return files
+
+
+# ----------------------------------------------------------------------------------------------
+# 2. imports
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Code:
+    """One unit of uploaded Python code: a file, or one module inside a bundle file."""
+
+    module: str  # dotted module name ("__main__" for the main file)
+    filename: str  # shown in messages
+    source: str
+    package: str | None
+    bundle: str | None = None  # name of the bundle file that carries it
+
+
+def collect_code(folder: Path, files: list[Path], main: str) -> tuple[list[_Code], dict]:
+    """All uploaded Python code, and the upload's module table.
+
+    Returns:
+        (code units, table) where table maps each importable top-level name of the upload to
+        ``("module", None)`` or ``("bundle", {module: is_package})``.
+    """
+    units: list[_Code] = []
+    table: dict[str, tuple[str, dict | None]] = {}
+    for path in files:
+        if path.suffix != ".py":
+            continue
+        source = path.read_bytes().decode("utf-8", errors="replace")
+        bundled = read_bundle_modules(source)
+        if path.name == main:
+            units.append(_Code("__main__", path.name, source, None))
+            continue
+        if bundled is None:
+            table[path.stem] = ("module", None)
+            units.append(_Code(path.stem, path.name, source, None))
+            continue
+        table[path.stem] = ("bundle", {m: v[0] for m, v in bundled.items()})
+        for mod, (is_pkg, rel, src) in sorted(bundled.items()):
+            units.append(_Code(mod, rel, src, package_of(mod, is_pkg), bundle=path.name))
+    return units, table
+
+
+def _upload_has(table: dict, module: str) -> bool:
+    top = module.split(".")[0]
+    kind, modules = table[top]
+    if kind == "module":
+        return module == top
+    return module in modules
+
+
+def _resolve(ref: ImportRef, table: dict, stdlib, server) -> tuple[bool, str]:
+    """(found, why-not message) for one import."""
+    top = ref.top
+    if top in table:
+        if _upload_has(table, ref.module):
+            return True, ""
+        kind, modules = table[top]
+        if kind == "module":
+            return False, (
+                f"{ref.where()} imports {ref.module}, but {top}.py in the upload is a plain "
+                "module, not a package (folders cannot be uploaded): bundle the package with "
+                "python -m rps_shim bundle"
+            )
+        return False, (
+            f"{ref.where()} imports {ref.module}, which {top}.py does not contain (bundled: "
+            f"{', '.join(sorted(modules))}); bundle again from the current sources"
+        )
+    if added_after_3_10(top):
+        hint = " (use tomli: tomli 2.4.0 is on the server)" if top == "tomllib" else ""
+        return False, (
+            f"{ref.where()} imports {top}, which Python {_PY}'s standard library does not have "
+            f"(the server runs Python {_PY}){hint}"
+        )
+    if top in stdlib or top in server:
+        return True, ""
+    if top == "rps":
+        if ref.module in RPS_MODULES:
+            return True, ""
+        return False, (
+            f"{ref.where()} imports {ref.module}, which rps 2.1.0 does not have (modules: "
+            f"{', '.join(RPS_MODULES)})"
+        )
+    hint = MISSING_HINTS.get(top)
+    return False, (
+        f"{ref.where()} imports {ref.module}, which the Robotarium server does not have "
+        f"(server packages: {describe_server_packages()}; plus Python {_PY}'s standard library "
+        f"and the uploaded files {', '.join(sorted(t + '.py' for t in table)) or '(none)'})"
+        + (f"; {hint}" if hint else "")
+    )
+
+
+def _executed_at_start(units: list[_Code], refs: dict[str, list[ImportRef]], table) -> set[str]:
+    """Upload modules that run when the main file starts (eager imports, transitively)."""
+    by_module = {u.module: u for u in units}
+    done: set[str] = set()
+    todo = ["__main__"]
+    while todo:
+        mod = todo.pop()
+        if mod in done or mod not in by_module:
+            continue
+        done.add(mod)
+        for ref in refs.get(mod, []):
+            if ref.kind != "eager" or ref.top not in table:
+                continue
+            parts = ref.module.split(".")
+            targets = [".".join(parts[: i + 1]) for i in range(len(parts))]
+            targets += [f"{ref.module}.{n}" for n in ref.names]
+            todo += [t for t in targets if t in by_module]
+    return done
+
+
+def check_imports(units: list[_Code], table: dict, folders: set[str], report: Report) -> None:
+    """Adds one finding per unresolvable import (see the module docstring for the levels)."""
+    stdlib, server = stdlib_modules(), server_import_names()
+    refs: dict[str, list[ImportRef]] = {}
+    for unit in units:
+        try:
+            refs[unit.module] = scan_imports(unit.source, unit.filename, unit.package)
+        except SyntaxError as exc:
+            report.add(
+                "error",
+                "imports",
+                f"{unit.filename}:{exc.lineno}: syntax error under Python "
+                f"{sys.version_info[0]}.{sys.version_info[1]}: {exc.msg}",
+            )
+        except RelativeImportError as exc:
+            report.add("error", "imports", str(exc))
+    at_start = _executed_at_start(units, refs, table)
+    count = 0
+    for unit in units:
+        for ref in refs.get(unit.module, []):
+            count += 1
+            found, why = _resolve(ref, table, stdlib, server)
+            if found or ref.kind == "typing":
+                continue
+            if ref.top in folders and ref.top not in table:
+                why = (
+                    f"{ref.where()} imports {ref.module} from the folder {ref.top}/, which cannot "
+                    "be uploaded (no folders): bundle it into one file with python -m rps_shim "
+                    "bundle main.py --out upload/"
+                )
+            if ref.kind == "optional":
+                continue  # the script handles ImportError itself (e.g. the rps_shim fallback)
+            if ref.kind == "eager" and unit.module in at_start:
+                report.add("error", "imports", why)
+            elif ref.kind == "eager":
+                report.add(
+                    "warning",
+                    "imports",
+                    f"{why} [only if {unit.module} is imported: nothing imports it at start]",
+                )
+            else:
+                report.add("warning", "imports", f"{why} [inside a function: only if called]")
+    if not any(f.check == "imports" and f.level == "error" for f in report.findings):
+        report.add(
+            "ok",
+            "imports",
+            f"{count} imports in {len(units)} module(s) resolve from the server's packages, "
+            f"Python {_PY}'s standard library, rps and the upload",
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# 3. Python 3.10 (vermin)
+# ----------------------------------------------------------------------------------------------
+
+
+def _vermin_command() -> list[str] | None:
+    import importlib.util
+
+    if importlib.util.find_spec("vermin") is not None:  # its console script: vermin:main
+        return [sys.executable, "-c", "import sys, vermin; sys.exit(vermin.main())"]
+    exe = shutil.which("vermin")
+    return [exe] if exe else None
+
+
+def check_python310(units: list[_Code], bundle_files: list[Path], report: Report) -> None:
+    """vermin ``-t=3.10-`` on every code unit (bundled modules under their original paths)."""
+    command = _vermin_command()
+    if command is None:
+        report.add(
+            "error",
+            "python",
+            "vermin is not installed, so Python 3.10 compatibility was not checked; "
+            "pip install vermin (it is in requirements-dev.txt)",
+        )
+        return
+    with tempfile.TemporaryDirectory(prefix="rps_preflight_vermin_") as tmp:
+        paths = []
+        for unit in units:
+            rel = unit.filename
+            path = Path(tmp, rel)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(unit.source, encoding="utf-8")
+            paths.append(rel)
+        for bundle in bundle_files:
+            shutil.copyfile(bundle, Path(tmp, bundle.name))
+            paths.append(bundle.name)
+        flags = ["-q", "--no-tips", "--violations", f"-t={_PY}-", "--processes", "1"]
+        proc = subprocess.run(
+            [*command, *flags, *sorted(set(paths))],
+            cwd=tmp,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+    problems = _parse_vermin(proc.stdout)
+    for filename, reasons in problems.items():
+        report.add(
+            "error",
+            "python",
+            f"{filename} needs a Python newer than {_PY} (the server's): {'; '.join(reasons)}",
+        )
+    if proc.returncode != 0 and not problems:
+        report.add(
+            "error", "python", f"vermin failed (exit {proc.returncode}): {proc.stderr.strip()}"
+        )
+    if proc.returncode == 0:
+        report.add("ok", "python", f"vermin: all {len(set(paths))} file(s) run on Python {_PY}")
+
+
+def _parse_vermin(stdout: str) -> dict[str, list[str]]:
+    """``{file: [reason, ...]}`` from vermin's ``--violations`` output."""
+    out: dict[str, list[str]] = {}
+    current = None
+    for line in stdout.splitlines():
+        if not line.strip():
+            continue
+        match = re.match(r"^(?:!2, )?[\d.!, ~]+\s{2,}(\S.*)$", line)
+        if match and not line.startswith(" "):
+            current = match.group(1).strip()
+            out.setdefault(current, [])
+        elif current is not None and line.startswith(" "):
+            out[current].append(line.strip())
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# 4. run
+# ----------------------------------------------------------------------------------------------
+
+_RE_V2_TIME = re.compile(r"took approximately ([0-9.]+) real seconds")
+_RE_V1_TIME = re.compile(r"will take approximately ([0-9.]+) real seconds")
+_RE_TOO_CLOSE = re.compile(r"had (\d+) (?:time steps|iteration\(s\)) where robots (?:were too "
+                           r"close|collided)")  # fmt: skip
+_RE_OUTSIDE = re.compile(r"had (\d+) (?:time steps|iteration\(s\)) (?:where )?robots were "
+                         r"outside (?:the )?boundaries")  # fmt: skip
+_RE_ACTUATOR = re.compile(r"(\d+) out of (\d+) \(~(\d+)%\) timesteps had velocity command")
+
+
+def parse_debug_text(text: str) -> dict:
+    """The verdict of rps's ``debug()`` (V2) or ``call_at_scripts_end()`` (V1) printed text.
+
+    Returns:
+        dict with ``seconds`` (float or None), ``verdict`` ("clean", "warnings", "errors" or
+        "unknown"), ``too_close``, ``outside`` (int), ``actuator`` (int or None).
+    """
+    seconds = None
+    match = _RE_V2_TIME.search(text) or _RE_V1_TIME.search(text)
+    if match:
+        seconds = float(match.group(1))
+    too_close = sum(int(m) for m in _RE_TOO_CLOSE.findall(text))
+    outside = sum(int(m) for m in _RE_OUTSIDE.findall(text))
+    act = _RE_ACTUATOR.search(text)
+    if "Errors detected" in text or too_close or outside:
+        verdict = "errors"
+    elif "No hard errors detected" in text:
+        verdict = "warnings"
+    elif "No errors" in text:
+        verdict = "clean"
+    else:
+        verdict = "unknown"
+    return {
+        "seconds": seconds,
+        "verdict": verdict,
+        "too_close": too_close,
+        "outside": outside,
+        "actuator": int(act.group(1)) if act else None,
+    }
+
+
+def _percentile(values: list[float], q: float) -> float:
+    """Nearest-rank percentile (q in [0, 100]) of a non-empty list."""
+    ordered = sorted(values)
+    rank = max(1, math.ceil(q / 100.0 * len(ordered)))
+    return ordered[rank - 1]
+
+
+def compute_times(steps: list[list]) -> dict:
+    """Per-iteration compute time [ms] from the child's step records.
+
+    ``steps`` rows are ``[robotarium index, initializing, t_enter, t_exit]`` (perf_counter [s]).
+    The compute time of an iteration is the gap between the end of one ``step()`` and the start
+    of the next one of the same Robotarium, both after the initialization phase. The first gap
+    after initialization (the script's setup) is reported separately.
+    """
+    gaps: list[float] = []
+    setup = None
+    init_steps = sum(1 for s in steps if s[1])
+    last: dict[int, tuple[bool, float]] = {}
+    for index, initializing, t0, t1 in steps:
+        prev = last.get(index)
+        if prev is not None and not initializing:
+            if prev[0]:
+                setup = (t0 - prev[1]) * 1000.0
+            else:
+                gaps.append((t0 - prev[1]) * 1000.0)
+        last[index] = (initializing, t1)
+    stats = {
+        "steps": len(steps),
+        "initialization_steps": init_steps,
+        "experiment_steps": len(steps) - init_steps,
+        "setup_ms": setup,
+        "iterations_timed": len(gaps),
+    }
+    if gaps:
+        stats.update(
+            max_ms=max(gaps),
+            p99_ms=_percentile(gaps, 99.0),
+            median_ms=_percentile(gaps, 50.0),
+            over_budget=sum(1 for g in gaps if g > BUDGET_MS),
+        )
+    return stats
+
+
+def run_main(
+    folder: Path,
+    files: list[Path],
+    main: str,
+    table: dict,
+    *,
+    args: tuple[str, ...] = (),
+    python: str | None = None,
+    timeout: float = 600.0,
+    keep: Path | None = None,
+) -> dict:
+    """Run the main file in a fresh subprocess from a temporary copy of the upload alone.
+
+    Returns:
+        the child's report (see :mod:`rps_shim._deploy_boot`) plus ``stdout``, ``stderr``,
+        ``wall_s``, ``timed_out``, ``outputs`` (files the run created).
+    """
+    shim_dir = Path(__file__).resolve().parent
+    allowed = set(stdlib_modules()) | set(server_import_names()) | set(SERVER_SUPPLIED)
+    allowed |= set(table) | {main[:-3]}
+    with tempfile.TemporaryDirectory(prefix="rps_preflight_") as tmp:
+        run_dir = Path(tmp, "run")
+        boot_dir = Path(tmp, "boot")
+        run_dir.mkdir()
+        boot_dir.mkdir()
+        for f in files:
+            shutil.copyfile(f, run_dir / f.name)
+        before = {p.name for p in run_dir.iterdir()}
+        boot = boot_dir / "_rps_preflight_boot.py"
+        shutil.copyfile(shim_dir / "_deploy_boot.py", boot)
+        config = {
+            "run_dir": str(run_dir),
+            "shim_dir": str(shim_dir),
+            "main": main,
+            "args": list(args),
+            "report": str(boot_dir / "report.json"),
+            "block_always": list(BLOCK_ALWAYS),
+            "allowed_tops": sorted(allowed - set(BLOCK_ALWAYS)),
+            "user_tops": sorted(set(table) | {main[:-3]}),
+        }
+        (boot_dir / "config.json").write_text(json.dumps(config), encoding="utf-8")
+        env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
+        env.update(MPLBACKEND="Agg", RPS_SHIM_HEADLESS="1")
+        start = time.perf_counter()
+        timed_out = False
+        try:
+            proc = subprocess.run(
+                [python or sys.executable, "-I", str(boot), str(boot_dir / "config.json")],
+                cwd=run_dir,
+                env=env,
+                capture_output=True,
+                text=True,
+                timeout=timeout,
+                check=False,
+            )
+            stdout, stderr, returncode = proc.stdout, proc.stderr, proc.returncode
+        except subprocess.TimeoutExpired as exc:
+            timed_out = True
+            stdout = (exc.stdout or b"").decode() if isinstance(exc.stdout, bytes) else ""
+            stderr = (exc.stderr or b"").decode() if isinstance(exc.stderr, bytes) else ""
+            returncode = None
+        wall = time.perf_counter() - start
+        report_path = boot_dir / "report.json"
+        result = json.loads(report_path.read_text()) if report_path.is_file() else {}
+        outputs = sorted(p.name for p in run_dir.iterdir() if p.name not in before)
+        outputs = [o for o in outputs if o != "__pycache__"]
+        if keep is not None:
+            if keep.exists():
+                shutil.rmtree(keep)
+            shutil.copytree(run_dir, keep)
+            (keep / "log.txt").write_text(stdout, encoding="utf-8")
+    result.update(
+        stdout=stdout,
+        stderr=stderr,
+        returncode=returncode,
+        wall_s=wall,
+        timed_out=timed_out,
+        outputs=outputs,
+    )
+    return result
+
+
+def check_run(
+    result: dict, main: str, robots: int, duration: float, timeout: float, strict_timing: bool,
+    report: Report,
+) -> None:  # fmt: skip
+    """Turn the child's report into findings (exit code, debug verdict, robots, duration, time)."""
+    report.run = result
+    for entry in result.get("blocked", []):
+        where = f"{entry['file']}:{entry['line']}" if "file" in entry else "a package"
+        module = entry["module"].split(".")[0]
+        hint = MISSING_HINTS.get(module)
+        report.add(
+            "warning",
+            "run",
+            f"{where} tried to import {entry['module']}, which the Robotarium server does not "
+            f"have (blocked by the preflight)" + (f"; {hint}" if hint else ""),
+        )
+    if result.get("timed_out"):
+        report.add(
+            "error",
+            "run",
+            f"{main} did not finish within {timeout:g} s (--timeout); a Robotarium script must "
+            "terminate (guide §2.6 item 3)",
+        )
+        return
+    code = result.get("returncode")
+    if code != 0 or result.get("exit_code") not in (0, None):
+        tail = [ln for ln in result.get("stderr", "").strip().splitlines() if ln.strip()]
+        last = tail[-1].strip() if tail else "(no error output)"
+        report.add("error", "run", f"{main} exited with code {code}: {last}")
+    elif "exit_code" not in result:
+        report.add("error", "run", f"{main} exited without the preflight's report (os._exit?)")
+    else:
+        report.add(
+            "ok", "run", f"{main} exited with code 0 in {result['wall_s']:.1f} s "
+            f"(Python {result.get('python', '?')}, headless shim, cvxpy/clarabel blocked)"
+        )  # fmt: skip
+    instances = result.get("robotarium", [])
+    if not instances:
+        report.add("error", "robots", f"{main} never constructed a Robotarium")
+    else:
+        counts = [e.get("number_of_robots") for e in instances]
+        if len(instances) > 1:
+            report.add(
+                "warning",
+                "robots",
+                f"{main} constructed {len(instances)} Robotarium objects; the server runs one",
+            )
+        for e in instances:
+            n = e.get("number_of_robots")
+            if n is None:
+                report.add(
+                    "error", "robots", f"number_of_robots={e['requested']} is not a Python int"
+                )
+            elif n != robots:
+                report.add(
+                    "error",
+                    "robots",
+                    f"{main} asks for number_of_robots={n} but {robots} robot(s) are declared "
+                    "in the form; the Robotarium rejects a mismatch: declare "
+                    f"--robots {n} or change the script",
+                )
+        if all(c == robots for c in counts):
+            report.add("ok", "robots", f"number_of_robots={robots}, as declared")
+        if robots > MAX_ROBOTS_HARDWARE:
+            report.add(
+                "error", "robots", f"{robots} robots: the testbed has at most {MAX_ROBOTS_HARDWARE}"
+            )
+    debug = result.get("debug", [])
+    parsed = None
+    if not debug and instances:
+        report.add(
+            "error",
+            "debug",
+            f"{main} never called r.debug() (rps 2.1; call_at_scripts_end() in the classic API) "
+            "at its end, so there is no verdict",
+        )
+    elif debug:
+        parsed = parse_debug_text(debug[-1]["text"])
+        first = next(
+            (ln.strip() for ln in debug[-1]["text"].splitlines() if "your script" in ln.lower()),
+            "",
+        )
+        if parsed["verdict"] == "errors":
+            parts = []
+            if parsed["too_close"]:
+                parts.append(
+                    f"{parsed['too_close']} time steps where robots were too close "
+                    "(potential collision)"
+                )
+            if parsed["outside"]:
+                parts.append(f"{parsed['outside']} time steps where robots were outside boundaries")
+            report.add(
+                "error",
+                "debug",
+                f"debug() reported {' and '.join(parts) or 'errors'}: the Robotarium rejects "
+                "experiments with collisions or boundary violations",
+            )
+        elif parsed["verdict"] == "warnings":
+            report.add(
+                "warning",
+                "debug",
+                f"debug(): {first} (actuator limits exceeded in {parsed['actuator']} timesteps; "
+                "a warning only)",
+            )
+        elif parsed["verdict"] == "clean":
+            report.add("ok", "debug", f"debug(): {first}")
+        else:
+            report.add("error", "debug", "could not read the debug() verdict from its output")
+    timing = compute_times(result.get("steps", []))
+    seconds = parsed["seconds"] if parsed and parsed["seconds"] is not None else None
+    if seconds is None and timing["steps"]:
+        seconds = timing["steps"] * TIME_STEP
+    report.stats.update(timing)
+    report.stats["simulated_s"] = seconds
+    report.stats["wall_s"] = result.get("wall_s")
+    if seconds is not None:
+        limit = DURATION_FACTOR * duration
+        detail = (
+            f"simulated {seconds:.2f} s ({timing['steps']} iterations, "
+            f"{timing['initialization_steps']} of them in the initialization phase)"
+        )
+        if seconds > limit:
+            report.add(
+                "error",
+                "duration",
+                f"{detail} exceeds {DURATION_FACTOR:g} x the declared {duration:g} s = {limit:g} s;"
+                f" the verifier rejects runs that long: declare at least "
+                f"{math.ceil(seconds):d} s or shorten the run",
+            )
+        elif seconds > duration:
+            report.add(
+                "warning",
+                "duration",
+                f"{detail} is longer than the declared {duration:g} s (within {DURATION_FACTOR:g}"
+                f"x); the experiment may be cut short: declare {math.ceil(seconds):d} s",
+            )
+        else:
+            report.add("ok", "duration", f"{detail} <= declared {duration:g} s")
+    if timing.get("iterations_timed"):
+        msg = (
+            f"compute per iteration: max {timing['max_ms']:.2f} ms, p99 {timing['p99_ms']:.2f} ms"
+            f", median {timing['median_ms']:.2f} ms over {timing['iterations_timed']} iterations "
+            f"(budget {BUDGET_MS:.0f} ms; {timing['over_budget']} over)"
+        )
+        if timing["p99_ms"] > BUDGET_MS:
+            level = "error" if strict_timing else "warning"
+            report.add(
+                level,
+                "timing",
+                f"{msg}: on hardware a loop slower than {BUDGET_MS:.0f} ms stretches the "
+                "experiment",
+            )
+        elif timing["max_ms"] > BUDGET_MS:
+            report.add("warning", "timing", msg)
+        else:
+            report.add("ok", "timing", msg)
+    if result.get("outputs"):
+        report.add(
+            "ok", "run", f"files written (returned as Data Files): {', '.join(result['outputs'])}"
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# entry points
+# ----------------------------------------------------------------------------------------------
+
+
+def verify(
+    folder: Path,
+    *,
+    robots: int | None = None,
+    duration: float | None = None,
+    main: str | None = None,
+    args: tuple[str, ...] = (),
+    python: str | None = None,
+    timeout: float = 600.0,
+    run: bool = True,
+    strict_timing: bool = False,
+    keep: Path | None = None,
+) -> Report:
+    """Check the upload folder as the Robotarium server would (see the module docstring).
+
+    Args:
+        folder: the upload folder (e.g. ``upload/`` from ``rps_shim bundle``).
+        robots: robot count declared in the form (default: the bundle manifest's).
+        duration: duration [s] declared in the form (default: the bundle manifest's).
+        main: the main file's name (default: the manifest's, else ``main.py``).
+        args: command-line arguments for the main file (the server passes none).
+        python: interpreter for the run (default: this one).
+        timeout: wall-clock limit of the run [s].
+        run: False skips the run (static checks only).
+        strict_timing: a p99 compute time over 33 ms is an error instead of a warning.
+        keep: copy the run folder (outputs, ``log.txt`` = stdout) there.
+    """
+    folder = Path(folder)
+    report = Report()
+    if not folder.is_dir():
+        report.add("error", "files", f"{folder} is not a folder")
+        return report
+    manifest = read_manifest(folder) or {}
+    main = main or manifest.get("main") or "main.py"
+    robots = robots if robots is not None else manifest.get("number_of_robots")
+    duration = duration if duration is not None else manifest.get("declared_duration")
+    if robots is None or duration is None:
+        report.add(
+            "error",
+            "declared",
+            "declare the robot count and duration you will type into the Robotarium form: "
+            "--robots N --duration SECONDS (or bundle with --robots/--duration)",
+        )
+    elif not (isinstance(robots, int) and robots >= 1) or not duration > 0:
+        report.add("error", "declared", f"bad declaration: robots={robots}, duration={duration}")
+    files = check_files(folder, main, report)
+    folders = {p.name for p in folder.iterdir() if p.is_dir()}
+    units, table = collect_code(folder, files, main)
+    check_imports(units, table, folders, report)
+    bundles = [folder / f"{t}.py" for t, (kind, _) in table.items() if kind == "bundle"]
+    check_python310(units, bundles, report)
+    if run and main in {f.name for f in files} and robots is not None and duration is not None:
+        result = run_main(
+            folder, files, main, table, args=args, python=python, timeout=timeout, keep=keep
+        )
+        check_run(result, main, int(robots), float(duration), timeout, strict_timing, report)
+    return report
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m rps_shim verify",
+        description="Check a Robotarium upload folder as the server would; exit 1 if it would "
+        "be rejected. Arguments after -- go to the main file.",
+    )
+    p.add_argument("folder", type=Path, help="upload folder (from python -m rps_shim bundle)")
+    p.add_argument("--robots", type=int, default=None, help="robot count declared in the form")
+    p.add_argument("--duration", type=float, default=None, help="duration [s] declared")
+    p.add_argument("--main", default=None, help="main file (default: manifest's, else main.py)")
+    p.add_argument("--python", default=None, help="interpreter for the run (default: this one)")
+    p.add_argument("--timeout", type=float, default=600.0, help="run wall-clock limit [s]")
+    p.add_argument("--static-only", action="store_true", help="skip the run")
+    p.add_argument("--strict-timing", action="store_true", help="p99 > 33 ms is an error")
+    p.add_argument("--keep", type=Path, default=None, help="keep the run folder + log.txt here")
+    p.add_argument("--show-log", action="store_true", help="print the run's stdout/stderr")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m rps_shim verify``; returns 0 if the upload passes, else 1."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    script_args: list[str] = []
+    if "--" in argv:
+        cut = argv.index("--")
+        argv, script_args = argv[:cut], argv[cut + 1 :]
+    args = _parser().parse_args(argv)
+    report = verify(
+        args.folder,
+        robots=args.robots,
+        duration=args.duration,
+        main=args.main,
+        args=tuple(script_args),
+        python=args.python,
+        timeout=args.timeout,
+        run=not args.static_only,
+        strict_timing=args.strict_timing,
+        keep=args.keep,
+    )
+    print(f"verify {args.folder}:")
+    if report.run is not None:
+        for entry in report.run.get("debug", []):
+            print("  --- debug() output ---")
+            print("\n".join("  | " + ln for ln in entry["text"].rstrip().splitlines()))
+        if args.show_log or not report.ok:
+            for name in ("stdout", "stderr"):
+                text = report.run.get(name, "").rstrip()
+                if text and (args.show_log or name == "stderr"):
+                    lines = text.splitlines()
+                    if not args.show_log:
+                        lines = lines[-25:]
+                    print(f"  --- {name} of the run ({'all' if args.show_log else 'end'}) ---")
+                    print("\n".join("  | " + ln for ln in lines))
+    print(report.text())
+    if report.ok:
+        print("verify: PASS (the Robotarium should accept this upload)")
+        return 0
+    print(f"verify: FAIL ({len(report.errors)} error(s)); fix the ERROR lines above")
+    return 1
