@@ -149,7 +149,9 @@ class PathDistance:
     def value(self, w: np.ndarray) -> np.ndarray:
         """``P_⊙(w) = ||w - c||`` for (..., 2) points ``w`` [m]; returns (...)."""
         w = np.asarray(w, dtype=float)
-        return np.sqrt(np.sum((w[..., :2] - self.center) ** 2, axis=-1))
+        dx = w[..., 0] - self.center[0]
+        dy = w[..., 1] - self.center[1]
+        return np.sqrt(dx * dx + dy * dy)  # the same expression as the spec's predicate
 
     def difference(self, w_end: np.ndarray) -> np.ndarray:
         """``ΔP_⊙ = P_⊙(Π x0) - P_⊙(w_end)`` (Eq. (eq:lyapunov_difference)), (..., 2) ``w_end``."""
@@ -243,7 +245,7 @@ def path_distances(
                 center=center,
                 cells=int(d[goal]),
                 path=tuple(reconstruct_path(par, goal)),
-                p0=float(np.hypot(*(x0[:2] - center))),
+                p0=float(np.sqrt((x0[0] - center[0]) ** 2 + (x0[1] - center[1]) ** 2)),
                 feasible=feasible,
             )
         )

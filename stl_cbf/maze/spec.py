@@ -50,22 +50,22 @@ BASING_ROBUSTNESS = 1.0e3  # |rho_B|: larger than any |Φ| on W, so psi is the c
 
 
 def _basing_fn(x, k, exo):
-    return np.where(np.asarray(exo["B"])[k], BASING_ROBUSTNESS, -BASING_ROBUSTNESS)
+    return np.where(np.asarray(exo["B"]), BASING_ROBUSTNESS, -BASING_ROBUSTNESS)
 
 
 def _progress_fn(label: str):
     p0_key, goal_key = f"p0_{label}", f"goal_{label}"
 
     def fn(x, k, exo):
-        d = np.asarray(x)[:, :2] - np.asarray(exo[goal_key])[k]
-        return np.asarray(exo[p0_key])[k] - np.sqrt(np.sum(d * d, axis=1))
+        d = np.asarray(x)[:, :2] - np.asarray(exo[goal_key])
+        return np.asarray(exo[p0_key]) - np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
 
     return fn
 
 
 def _oa_fn(static_centers: np.ndarray):
     def fn(x, k, exo):
-        return obstacle_avoidance(np.asarray(x), static_centers, np.asarray(exo["obstacles"])[k])
+        return obstacle_avoidance(np.asarray(x), static_centers, np.asarray(exo["obstacles"]))
 
     return fn
 
@@ -87,12 +87,13 @@ def oa_predicate(env: MazeEnvironment) -> Predicate:
     return Predicate(_oa_fn(env.static_centers.copy()), lipschitz=1.0, name="OA >= 0", Q=Q_MAZE)
 
 
+def _goal_spec(progress: Predicate, oa: Predicate, horizon: float):
+    return And(Eventually(progress, horizon, horizon), Always(oa, 0.0, horizon))
+
+
 def build_goal_spec(env: MazeEnvironment, label: str, horizon: float = SPEC_HORIZON):
     """``psi_⊙ = F[h,h](ΔP_⊙ >= 0) & G[0,h](OA >= 0)`` (Section V), h = ``horizon`` seconds."""
-    return And(
-        Eventually(progress_predicate(label), horizon, horizon),
-        Always(oa_predicate(env), 0.0, horizon),
-    )
+    return _goal_spec(progress_predicate(label), oa_predicate(env), horizon)
 
 
 def build_spec(env: MazeEnvironment, horizon: float = SPEC_HORIZON):
@@ -104,9 +105,10 @@ def build_spec(env: MazeEnvironment, horizon: float = SPEC_HORIZON):
     if not isinstance(env, MazeEnvironment):
         raise ScenarioError(f"env={env!r}: expected a MazeEnvironment")
     b = basing_predicate()
+    oa = oa_predicate(env)
     return And(
-        Or(b, build_goal_spec(env, "G", horizon)),
-        Or(Not(b), build_goal_spec(env, "H", horizon)),
+        Or(b, _goal_spec(progress_predicate("G"), oa, horizon)),
+        Or(Not(b), _goal_spec(progress_predicate("H"), oa, horizon)),
     )
 
 
