@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from experiments.compare import result_digest
 from experiments.stats import clopper_pearson_upper
 from experiments.storage import atomic_write_json, atomic_write_text
 
@@ -56,6 +57,7 @@ class TrialMetrics:
     min_h: float = math.nan
     min_oa: float = math.nan  # [m]
     final_path_distance: float = math.nan  # [m]
+    digest: str = ""  # experiments.compare.result_digest: equal <=> bit-identical results
     error: str = ""
 
     @property
@@ -71,7 +73,7 @@ def _nanmin(values: np.ndarray) -> float:
 
 def _error_counts(metadata: dict[str, Any]) -> dict[str, int]:
     """The Robotarium's counts from the record metadata (several spellings accepted)."""
-    for key in ("robotarium_errors", "errors", "robotarium_events", "events"):
+    for key in ("robotarium", "robotarium_errors", "errors", "events"):
         value = metadata.get(key)
         if isinstance(value, dict):
             return {
@@ -116,6 +118,7 @@ def trial_metrics(record, index: int) -> TrialMetrics:
         min_h=_nanmin(h_in_force),
         min_oa=_nanmin(oa),
         final_path_distance=final_path,
+        digest=result_digest(record),
     )
 
 
@@ -214,9 +217,18 @@ class CampaignSummary:
             )
         return buffer.getvalue()
 
+    @property
+    def digest(self) -> str:
+        """SHA-256 over the trials' indices and result digests (failed trials: their error)."""
+        import hashlib
+
+        text = "\n".join(f"{m.index}:{m.digest or m.error}" for m in self.metrics)
+        return hashlib.sha256(text.encode()).hexdigest()
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (per-trial metrics included)."""
         return {
+            "digest": self.digest,
             "trials": self.trials,
             "expected": self.expected,
             "errored": self.errored,
