@@ -140,17 +140,7 @@ class TrialScene:
             ax.plot([], [], color="tab:red", lw=0.6, alpha=0.5, zorder=1)[0]
             for _ in range(record.n_robots - 1)
         ]
-        self.label = ax.text(
-            0.01,
-            0.99,
-            "",
-            transform=ax.transAxes,
-            va="top",
-            ha="left",
-            fontsize=8,
-            zorder=7,
-            bbox={"facecolor": "white", "alpha": 0.7, "edgecolor": "none"},
-        )
+        self.label = ax.set_xlabel("", fontsize=8)
         self.title = title
         if title:
             ax.set_title(title, fontsize=9)

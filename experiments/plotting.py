@@ -110,7 +110,7 @@ def figure3(sim_records, hardware_records=(), zoom: float = 0.02, title: str | N
     fig, axes = plt.subplots(3, 2, figsize=(11, 8.5), sharex=True, layout="constrained")
     (ax_rho, ax_h), (ax_rho_zoom, ax_h_zoom), (ax_oa, ax_p) = axes
     groups = [
-        (sim_records, SIM_COLOR, 0.35, 0.6, 3.0),
+        (sim_records, SIM_COLOR, 0.35, 0.6, 4.0),
         (hardware_records, HARDWARE_COLOR, 0.8, 0.9, 5.0),
     ]
     for records, color, alpha, width, size in groups:

@@ -8,7 +8,9 @@ Per trial (``TrialMetrics``), from its TrialRecord:
   Eq. (eq:example_barrier_filter);
 * oa_ok: OA(x(t), t) > 0 at every step, Eq. (eq:obstacle_avoidance);
 * goal_reached: the trial's own flag (final goal reached before ``duration``);
-* final_path_ok: P(x) <= 0.2 m at the last step (half a cell side, Section V);
+* final_path_ok: P(x) <= 0.2 m at the end (half a cell side, Section V): at the last recorded
+  step, or the trial stopped at its final goal (run_trial stops on the step where
+  P <= goal_tolerance <= 0.2 m, before recording it);
 * Robotarium events: the collision, boundary and actuator counts the Robotarium object kept.
 
 A trial that raised counts as a failure of every criterion. For each criterion the table gives the
@@ -100,6 +102,9 @@ def trial_metrics(record, index: int) -> TrialMetrics:
     meta = record.metadata
     counts = _error_counts(meta)
     final_path = float(path[-1]) if path.size else math.nan
+    goal_reached = bool(meta.get("goal_reached", False))
+    tolerance = meta.get("params", {}).get("goal_tolerance", math.inf)
+    tolerance_ok = tolerance <= FINAL_PATH_TOLERANCE
     return TrialMetrics(
         index=index,
         ran=True,
@@ -109,8 +114,10 @@ def trial_metrics(record, index: int) -> TrialMetrics:
         rho_ok=bool(rho_q.size > 0 and np.all(rho_q >= 0.0)),  # NaN >= 0 is False
         h_ok=bool(np.all(h_in_force >= 0.0)),
         oa_ok=bool(oa.size > 0 and np.all(oa > 0.0)),
-        goal_reached=bool(meta.get("goal_reached", False)),
-        final_path_ok=bool(final_path <= FINAL_PATH_TOLERANCE),
+        goal_reached=goal_reached,
+        # run_trial stops on the step where P <= goal_tolerance without recording it, so a trial
+        # that reached its final goal (with goal_tolerance <= 0.2 m) ended within 0.2 m as well.
+        final_path_ok=bool(final_path <= FINAL_PATH_TOLERANCE or (goal_reached and tolerance_ok)),
         collisions=counts["collisions"],
         boundary=counts["boundary"],
         actuator=counts["actuator"],
