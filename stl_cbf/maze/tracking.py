@@ -1,28 +1,31 @@
 """The ego's Lyapunov tracking input u_v for the expert reference s(t) (Section V).
 
-The paper ("Implementation") asks for u_v such that V(t) = ||x(t) - s(t)|| decays as
-dV/dt = -2 V. For the unicycle (Eq. (eq:unicyle_model)) this is not achievable exactly: the centre
-can only move along its heading, so d/dt (p - s) has rank one in u. We use the standard
-near-identity diffeomorphism instead and make the decay exact for a point l = ``offset`` ahead:
+The paper ("Implementation") asks for u_v such that V(t) = ||x(t) - s(t)|| (planar part) decays
+as dV/dt = -2 V. A single integrator x_dot = d achieves it exactly with
 
-    p(x)  = [p_x + l cos(theta), p_y + l sin(theta)]                  (the tracked point)
-    p*(s) = [s_x + l cos(s_theta), s_y + l sin(s_theta)]              (the same point on s)
-    dp/dt = M(theta) u,  M(theta) = [[cos(theta), -l sin(theta)],
-                                     [sin(theta),  l cos(theta)]],  det M = l > 0
-    u_v   = M(theta)^{-1} (ds_xy/dt - lambda (p - p*)),  lambda = 2 [1/s]
+    d = ds_xy/dt - lambda (x_xy - s_xy),  lambda = 2 [1/s]          (dV/dt = -lambda V)
 
-so e = p - p* obeys de/dt = -lambda e whenever s_theta is constant (it is piecewise constant for
-the expert's piecewise-linear waypoint signal), i.e. V_p = ||e|| has dV_p/dt = -2 V_p exactly,
-and ||x_xy - s_xy|| <= V_p + l ||h(theta) - h(s_theta)|| (h = unit heading vector). The
-reference's heading rate is not fed forward (it is a sum of impulses at the waypoints); the
-feedback absorbs the jump of p* at a corner. When the reference is at rest (||ds_xy/dt|| below
-``rest_speed``) its heading is undefined, so p* uses the robot's own heading: a robot sitting on
-a resting reference gets u_v = 0.
+The unicycle (Eq. (eq:unicyle_model)) can only move along its heading h(theta) = (cos, sin), so we
+realize d as far as the heading allows and turn towards it (the form of rps's
+``create_si_to_uni_dynamics``, with our gains):
+
+    v     = h(theta)^T d                                             (the part of d along h)
+    omega = k_theta * wrap(atan2(d_y, d_x) - theta) * min(1, ||d|| / d_ref)
+
+so dV/dt = -lambda V holds EXACTLY whenever the robot heads along d (theta = atan2 d), and in
+general dV/dt = e^T (h h^T d - ds_xy/dt) / V, e = x_xy - s_xy: the projection of d onto the
+heading never increases V faster than the reference moves. When d points backwards the robot
+backs up towards s while turning round at full rate (atan2 gives +-pi, never the zero turn rate
+of a point-offset law at exact anti-alignment). The factor min(1, ||d|| / d_ref) fades the turn
+rate out as d -> 0 (its direction is undefined there): a robot on a resting reference gets
+u_v = (0, 0) exactly.
 
 u_v is unbounded, as in the paper: the CBF filter (Eq. (eq:example_controller)) then projects onto
-the input set U. Why this law rather than e.g. a Kanayama-type tracking law: its Lyapunov function
-decays at exactly the paper's rate 2, it needs no reference acceleration or curvature, and it is a
-handful of scalar operations (the loop runs ~1e5 times per campaign).
+the input set U. Why this law: its Lyapunov function has the paper's exact rate 2 whenever the
+heading allows it, it needs no reference acceleration or curvature (the expert's heading jumps at
+every waypoint), and it is a handful of scalar operations (the loop runs ~1e5 times per
+campaign). A near-identity-diffeomorphism (point-offset) law gives exact decay for a point ahead
+of the robot, but reverses indefinitely with zero turn rate when the reference starts behind it.
 """
 
 from __future__ import annotations
@@ -33,80 +36,90 @@ import numpy as np
 
 from stl_cbf.errors import ScenarioError
 
-#: Default look-ahead distance l of the tracked point [m].
-DEFAULT_OFFSET = 0.1
 #: Default Lyapunov decay rate lambda [1/s]: dV/dt = -2 V (Section V).
 DEFAULT_GAIN = 2.0
-#: Below this reference speed [m/s] the reference is treated as at rest (heading undefined).
-REST_SPEED = 1e-6
+#: Default heading gain k_theta [1/s] (the input box then limits omega to pi/4 rad/s).
+DEFAULT_HEADING_GAIN = 4.0
+#: Desired speeds ||d|| [m/s] below this fade the turn rate out (direction of d ill-defined).
+DEFAULT_D_REF = 0.02
+
+
+def _wrap(angle: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class LyapunovTracker:
-    """u_v(x, s, ds/dt) for the unicycle: exact dV/dt = -gain * V for the point ``offset`` ahead.
+    """u_v(x, s, ds/dt) for the unicycle (module docstring): dV/dt = -gain V along d.
 
     Args:
         gain: decay rate lambda > 0 [1/s] (paper: 2).
-        offset: look-ahead distance l > 0 [m] of the tracked point.
-        rest_speed: reference speeds [m/s] below this count as "at rest" (see module docstring).
+        heading_gain: k_theta > 0 [1/s], turn rate per radian of heading error.
+        d_ref: speed [m/s] below which the turn rate fades out (> 0).
     """
 
     def __init__(
         self,
         gain: float = DEFAULT_GAIN,
-        offset: float = DEFAULT_OFFSET,
-        rest_speed: float = REST_SPEED,
+        heading_gain: float = DEFAULT_HEADING_GAIN,
+        d_ref: float = DEFAULT_D_REF,
     ) -> None:
-        for name, value in (("gain", gain), ("offset", offset), ("rest_speed", rest_speed)):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        for name, value in (("gain", gain), ("heading_gain", heading_gain), ("d_ref", d_ref)):
+            if not (
+                isinstance(value, (int, float))
+                and not isinstance(value, bool)
+                and math.isfinite(value)
+                and value > 0
+            ):
                 raise ScenarioError(
                     f"LyapunovTracker {name} must be a finite number > 0, got {value!r}"
                 )
         self.gain = float(gain)
-        self.offset = float(offset)
-        self.rest_speed = float(rest_speed)
+        self.heading_gain = float(heading_gain)
+        self.d_ref = float(d_ref)
 
     def __repr__(self) -> str:
-        return f"LyapunovTracker(gain={self.gain}, offset={self.offset})"
+        return (
+            f"LyapunovTracker(gain={self.gain}, heading_gain={self.heading_gain}, "
+            f"d_ref={self.d_ref})"
+        )
 
-    def command(
-        self, x: np.ndarray | tuple, s: np.ndarray | tuple, s_dot: np.ndarray | tuple
-    ) -> tuple[float, float]:
+    def desired_velocity(self, x, s, s_dot) -> tuple[float, float]:
+        """d = ds_xy/dt - gain (x_xy - s_xy) [m/s], the single-integrator Lyapunov input."""
+        lam = self.gain
+        return (
+            float(s_dot[0]) - lam * (float(x[0]) - float(s[0])),
+            float(s_dot[1]) - lam * (float(x[1]) - float(s[1])),
+        )
+
+    def command(self, x, s, s_dot) -> tuple[float, float]:
         """The tracking input u_v = (v [m/s], omega [rad/s]) (scalar fast path).
 
         Args:
             x: (3,) ego state [p_x, p_y, theta].
-            s: (3,) reference s(t) = [w_x, w_y, heading] (Eq. of "Expert Signal Construction").
+            s: (3,) reference s(t) = [w_x, w_y, heading] ("Expert Signal Construction").
             s_dot: (3,) its time derivative; only the first two entries are used.
 
         Returns:
             (v, omega), unbounded.
         """
-        px, py, th = float(x[0]), float(x[1]), float(x[2])
-        sx, sy, sth = float(s[0]), float(s[1]), float(s[2])
-        vx, vy = float(s_dot[0]), float(s_dot[1])
-        ell, lam = self.offset, self.gain
+        lam = self.gain
+        th = float(x[2])
+        dx = float(s_dot[0]) - lam * (float(x[0]) - float(s[0]))
+        dy = float(s_dot[1]) - lam * (float(x[1]) - float(s[1]))
         c, sn = math.cos(th), math.sin(th)
-        if math.hypot(vx, vy) < self.rest_speed:
-            cs, ss = c, sn  # resting reference: its heading is undefined, use the robot's own
-        else:
-            cs, ss = math.cos(sth), math.sin(sth)
-        ex = (px + ell * c) - (sx + ell * cs)
-        ey = (py + ell * sn) - (sy + ell * ss)
-        ax = vx - lam * ex  # desired dp/dt
-        ay = vy - lam * ey
-        # M(theta)^{-1} = [[cos, sin], [-sin / l, cos / l]]
-        v = c * ax + sn * ay
-        omega = (c * ay - sn * ax) / ell
+        v = c * dx + sn * dy
+        speed = math.hypot(dx, dy)
+        if speed == 0.0:
+            return v, 0.0
+        fade = speed / self.d_ref if speed < self.d_ref else 1.0
+        omega = self.heading_gain * _wrap(math.atan2(dy, dx) - th) * fade
         return v, omega
 
-    def lyapunov(self, x: np.ndarray, s: np.ndarray, s_dot: np.ndarray) -> float:
-        """V_p = ||p(x) - p*(s)|| [m], the function whose decay rate is exactly ``gain``."""
-        th = float(x[2])
-        resting = math.hypot(float(s_dot[0]), float(s_dot[1])) < self.rest_speed
-        sth = th if resting else float(s[2])
-        ex = float(x[0]) + self.offset * math.cos(th) - float(s[0]) - self.offset * math.cos(sth)
-        ey = float(x[1]) + self.offset * math.sin(th) - float(s[1]) - self.offset * math.sin(sth)
-        return math.hypot(ex, ey)
+    @staticmethod
+    def lyapunov(x, s) -> float:
+        """V = ||x_xy - s_xy|| [m] (Section V)."""
+        return math.hypot(float(x[0]) - float(s[0]), float(x[1]) - float(s[1]))
 
     def __call__(self, x: np.ndarray, s: np.ndarray, s_dot: np.ndarray) -> np.ndarray:
         """Same as ``command`` but returns a (2,) array."""

@@ -79,7 +79,7 @@ class TrialParameters:
         horizon: expert horizon [s] (paper: 10; psi's windows are [0, 10]).
         alpha: class-K gain, alpha(h) = alpha * h (paper: 2).
         lyapunov_gain: decay rate of the tracking Lyapunov function, dV/dt = -gain V (paper: 2).
-        tracking_offset: look-ahead distance l [m] of the tracked point (see tracking.py).
+        heading_gain: turn rate per radian of heading error of the tracker [1/s] (tracking.py).
         filter_backend: "closed_form", "cvxopt" or "cvxpy" (the server has no cvxpy).
         filter_mode: "project" (paper: unbounded QP, then projection onto U) or "qp".
         v_max: linear speed bound of U [m/s] (paper: 0.2).
@@ -90,6 +90,9 @@ class TrialParameters:
         goal_tolerance: the ego has reached a goal within this distance [m] of its centre
             (paper: path distances converge below 0.2, half a cell side).
         stop_at_final_goal: end the run when the final goal is reached (else run to ``duration``).
+        tube_window: the tube is built on the first ``tube_window`` seconds of each expert
+            signal [s] (>= 2 re-query periods): h is identical there, construction is ~5x cheaper
+            than on all 10 s, and a tube kept after a failed query expires at the window's end.
         obstacle_speed: linear speed limit of the moving obstacles [m/s].
         number_of_robots: N = 5 (ego + 4 moving obstacles, Section V).
         show_figure: Robotarium ``show_figure`` (draws the maze, tube and path on the arena).
@@ -104,7 +107,7 @@ class TrialParameters:
     horizon: float = 10.0  # [s]
     alpha: float = 2.0  # [1/s]
     lyapunov_gain: float = 2.0  # [1/s]
-    tracking_offset: float = 0.1  # [m]
+    heading_gain: float = 4.0  # [1/s]
     filter_backend: str = "closed_form"
     filter_mode: str = "project"
     v_max: float = V_MAX  # [m/s]
@@ -114,6 +117,7 @@ class TrialParameters:
     basing_time: float = 30.0  # [s]
     goal_tolerance: float = 0.2  # [m]
     stop_at_final_goal: bool = True
+    tube_window: float = 1.0  # [s]
     obstacle_speed: float = 0.1  # [m/s]
     number_of_robots: int = 5
     show_figure: bool = False
@@ -133,11 +137,12 @@ class TrialParameters:
             "horizon",
             "alpha",
             "lyapunov_gain",
-            "tracking_offset",
+            "heading_gain",
             "v_max",
             "omega_max",
             "goal_tolerance",
             "obstacle_speed",
+            "tube_window",
         )
         for name in positive:
             value = getattr(self, name)
@@ -148,6 +153,11 @@ class TrialParameters:
         if not (isinstance(self.basing_time, (int, float)) and math.isfinite(self.basing_time)):
             raise ScenarioError(
                 f"basing_time must be a finite number [s], got {self.basing_time!r}"
+            )
+        if self.tube_window < 2 * self.expert_period:
+            raise ScenarioError(
+                f"tube_window = {self.tube_window} s is shorter than two expert periods "
+                f"({2 * self.expert_period} s): use tube_window >= 2 * expert_period"
             )
         if self.v_max > V_MAX + 1e-12:
             raise ScenarioError(
@@ -282,19 +292,17 @@ def robotarium_error_counts(r: Any) -> dict[str, int]:
         "actuator": ("exceeded_actuator_limits", "actuator"),
     }
     for name, candidates in keys.items():
+        value = 0  # rps 2.x and the shim add a key only once it is counted: absent = never
         for key in candidates:
             if key in errors:
                 value = errors[key]
-                if isinstance(value, dict):  # classic rps: robot id -> count
-                    value = max(value.values(), default=0)
-                try:
-                    out[name] = int(value)
-                except (TypeError, ValueError):
-                    out[name] = -1
                 break
-        else:
-            if any(k in errors for ks in keys.values() for k in ks):
-                out[name] = 0  # the Robotarium counts lazily: absent key = never happened
+        if isinstance(value, dict):  # classic rps: robot id -> count
+            value = max(value.values(), default=0)
+        try:
+            out[name] = int(value)
+        except (TypeError, ValueError):
+            out[name] = -1
     return out
 
 
@@ -385,7 +393,7 @@ def build_controllers(
 
     if env is None:
         env = generate_environment(params.env_seed)
-    tracker = LyapunovTracker(gain=params.lyapunov_gain, offset=params.tracking_offset)
+    tracker = LyapunovTracker(gain=params.lyapunov_gain, heading_gain=params.heading_gain)
     ego_filter = CBFFilter(
         dynamics=Unicycle(),
         alpha=params.alpha,  # alpha(h) = 2 h, Eq. (eq:example_controller)
@@ -437,7 +445,6 @@ def run_trial(
         counts. The Robotarium itself is left after its last ``get_poses()`` so the caller can
         call ``report(r)`` (``r.debug()``).
     """
-    from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
     from stl_cbf.tube import ExpertTube
 
     wall_start = time.perf_counter()
@@ -446,7 +453,7 @@ def run_trial(
     n_robots = params.number_of_robots
     r = robotarium
     if r is None:
-        r = make_robotarium(bindings, params, initial_conditions(env))
+        r = make_robotarium(bindings, params, initial_conditions(env, c.planner))
     dt = float(getattr(r, "TIME_STEP", getattr(r, "time_step", TIME_STEP)))
     n_steps = math.floor(params.duration / dt + 1e-9)
     rec = TrialRecord.empty(n_steps, n_robots)
@@ -455,9 +462,11 @@ def run_trial(
     perf = time.perf_counter
     ids = np.arange(n_robots)
     dxu = np.zeros((2, n_robots))
-    static_centers = env.static_centers
+    static_xy = [(float(o[0]), float(o[1])) for o in env.static_centers]
     Q = np.diag([1.0, 1.0, 0.0])  # Section V: Q = diag(1, 1, 0)
     ego_filter, tracker, planner, obstacles = c.ego_filter, c.tracker, c.planner, c.obstacles
+    lipschitz = float(planner.spec.lipschitz_bound(Q).constant)  # L_psi = 1 (Section V)
+    window = None  # samples of each expert signal the tube is built on (tube_window)
     final_basing = params.basing != "never"
 
     tube = None
@@ -499,7 +508,11 @@ def run_trial(
             rec.query[k] = True
             rec.rho[k] = rho
             if result.feasible and rho > 0.0:
-                tube = ExpertTube(result.values, result.dt, rho=rho, lipschitz=1.0, Q=Q)
+                if window is None:
+                    window = math.ceil(params.tube_window / result.dt - 1e-9) + 1
+                tube = ExpertTube(
+                    result.values[:window], result.dt, rho=rho, lipschitz=lipschitz, Q=Q
+                )
                 t_reset = t
                 if artist is not None:
                     artist.update(expert=result.values)
@@ -541,7 +554,7 @@ def run_trial(
         rec.poses[k] = x
         rec.commands[k] = dxu
         rec.basing[k] = basing
-        rec.oa[k] = float(obstacle_avoidance(ego, static_centers, obstacle_xy))
+        rec.oa[k] = oa_point(float(ego[0]), float(ego[1]), static_xy, obstacle_xy)
         if distance is not None:
             rec.path_distance[k] = float(distance.value(ego[:2]))
         rec.compute_time[k] = perf() - start
@@ -576,13 +589,46 @@ def run_trial(
     return rec
 
 
-def initial_conditions(env: Any) -> np.ndarray:
+def oa_point(
+    px: float, py: float, static_xy: list[tuple[float, float]], moving: np.ndarray
+) -> float:
+    """OA(x, t) of Eq. (eq:obstacle_avoidance) at one point, in floats (the loop's fast path).
+
+    Equal to ``stl_cbf.maze.obstacle_avoidance.obstacle_avoidance`` (tested); ~10x cheaper for a
+    single point.
+
+    Args:
+        px, py: the point [m].
+        static_xy: centres of the static obstacle cells [m].
+        moving: (M, 2) moving-obstacle positions [m].
+    """
+    from stl_cbf.maze.obstacle_avoidance import MOVING_MARGIN, STATIC_MARGIN
+
+    best = math.inf
+    for ox, oy in static_xy:
+        d = max(abs(px - ox), abs(py - oy))
+        if d < best:
+            best = d
+    best -= STATIC_MARGIN
+    for ox, oy in moving.tolist():
+        d = math.hypot(px - ox, py - oy) - MOVING_MARGIN
+        if d < best:
+            best = d
+    return best
+
+
+def initial_conditions(env: Any, planner: Any = None) -> np.ndarray:
     """(3, 5) initial poses: the ego (column 0) and the 4 obstacles at their cell centres.
 
-    All robots face +x (heading 0); the expert's first direction is not known before the
-    Robotarium exists (its initialization phase only reaches the poses within 5 cm / 0.2 rad).
+    The obstacles face +x. The ego faces +x too, or, given the expert ``planner``, the direction
+    in which the expert's first signal from the start cell leaves it (so the ego does not begin by
+    reversing). The Robotarium's initialization phase reaches these poses within 5 cm / 0.2 rad.
     """
-    return np.array(env.initial_poses(), dtype=float)
+    poses = np.array(env.initial_poses(), dtype=float)
+    if planner is not None:
+        first = planner.query(poses[:, 0], poses[:2, 1:].T, False)
+        poses[2, 0] = float(first.values[0, 2])
+    return poses
 
 
 def _first_true_time(rec: TrialRecord) -> float | None:

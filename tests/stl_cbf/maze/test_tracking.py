@@ -12,25 +12,31 @@ from hypothesis import strategies as st
 from stl_cbf.errors import ScenarioError
 from stl_cbf.maze.tracking import LyapunovTracker
 
-# (x, s, s_dot, offset, expected (v, omega)); each worked out by hand from
-# u = M(theta)^-1 (s_dot_xy - 2 (p - p*)), p = x + l h(theta), p* = s + l h(s_theta).
+# (x, s, s_dot, expected (v, omega)) with gain 2, heading gain 4, d_ref 0.02, each from
+# d = s_dot - 2 (x - s), v = h(theta)^T d, omega = 4 wrap(atan2(d) - theta) min(1, |d| / 0.02).
 HAND_CASES = [
-    # on the reference, aligned, moving at 0.1 m/s: pure feed-forward, e = 0
-    ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.1, 0.0, 0.0), 0.1, (0.1, 0.0)),
-    # resting reference 1 m ahead (robot heading used for p*): e = (-1, 0), dp/dt = (2, 0)
-    ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.1, (2.0, 0.0)),
-    # heading +y, reference 1 m to the right heading +y at 0.1 m/s: p = (0, 0.1), p* = (1, 0.1),
-    # e = (-1, 0), a = (2, 0.1): v = cos*2 + sin*0.1 = 0.1, omega = (cos*0.1 - sin*2)/0.1 = -20
-    ((0.0, 0.0, math.pi / 2), (1.0, 0.0, math.pi / 2), (0.0, 0.1, 0.0), 0.1, (0.1, -20.0)),
-    # heading 0, reference 0.5 m to the left (+y) at rest, l = 0.25: e = (0, -0.5), a = (0, 1):
-    # v = 0, omega = 1 / 0.25 = 4
-    ((0.0, 0.0, 0.0), (0.0, 0.5, 1.0), (0.0, 0.0, 0.0), 0.25, (0.0, 4.0)),
+    # on the reference, aligned, moving at 0.1 m/s: d = (0.1, 0), pure feed-forward
+    ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.1, 0.0, 0.0), (0.1, 0.0)),
+    # resting reference 1 m ahead: d = (2, 0) along the heading
+    ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (2.0, 0.0)),
+    # heading +y, reference 1 m to the right moving +y at 0.1: d = (2, 0.1), v = 0.1,
+    # omega = 4 (atan2(0.1, 2) - pi/2)
+    (
+        (0.0, 0.0, math.pi / 2),
+        (1.0, 0.0, math.pi / 2),
+        (0.0, 0.1, 0.0),
+        (0.1, 4 * (math.atan2(0.1, 2.0) - math.pi / 2)),
+    ),
+    # reference exactly behind: d = (-2, 0), v = -2, wrap(pi) = -pi: turn at -4 pi (never 0)
+    ((0.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (-2.0, -4 * math.pi)),
+    # small d = (0, 0.01) (|d| = d_ref / 2): v = 0, omega = 4 (pi / 2) 0.5 = pi
+    ((0.0, 0.0, 0.0), (0.0, 0.005, 0.0), (0.0, 0.0, 0.0), (0.0, math.pi)),
 ]
 
 
-@pytest.mark.parametrize(("x", "s", "s_dot", "offset", "expected"), HAND_CASES)
-def test_hand_computed_inputs(x, s, s_dot, offset, expected):
-    v, omega = LyapunovTracker(gain=2.0, offset=offset).command(x, s, s_dot)
+@pytest.mark.parametrize(("x", "s", "s_dot", "expected"), HAND_CASES)
+def test_hand_computed_inputs(x, s, s_dot, expected):
+    v, omega = LyapunovTracker(gain=2.0, heading_gain=4.0, d_ref=0.02).command(x, s, s_dot)
     assert v == pytest.approx(expected[0], abs=1e-12)
     assert omega == pytest.approx(expected[1], abs=1e-12)
 
@@ -39,11 +45,22 @@ def test_hand_computed_inputs(x, s, s_dot, offset, expected):
     theta=st.floats(-math.pi, math.pi),
     px=st.floats(-1.5, 1.5),
     py=st.floats(-0.9, 0.9),
+    s_theta=st.floats(-math.pi, math.pi),
 )
-def test_robot_on_a_resting_reference_stays_still(theta, px, py):
+def test_robot_on_a_resting_reference_stays_still(theta, px, py, s_theta):
     """A robot on its resting reference (any reference heading) gets u_v = 0 exactly."""
-    v, omega = LyapunovTracker().command((px, py, theta), (px, py, 2.0), (0.0, 0.0, 0.0))
+    v, omega = LyapunovTracker().command((px, py, theta), (px, py, s_theta), (0.0, 0.0, 0.0))
     assert (v, omega) == (0.0, 0.0)
+
+
+@given(theta=st.floats(-math.pi, math.pi), ex=st.floats(-1, 1), ey=st.floats(-1, 1))
+def test_speed_is_the_part_of_d_along_the_heading(theta, ex, ey):
+    tracker = LyapunovTracker()
+    x, s, s_dot = (ex, ey, theta), (0.0, 0.0, 0.0), (0.05, -0.02, 0.0)
+    dx, dy = tracker.desired_velocity(x, s, s_dot)
+    v, omega = tracker.command(x, s, s_dot)
+    assert v == pytest.approx(math.cos(theta) * dx + math.sin(theta) * dy, abs=1e-12)
+    assert abs(omega) <= 4.0 * math.pi + 1e-12
 
 
 def _rk4(f, x, dt):
@@ -55,39 +72,40 @@ def _rk4(f, x, dt):
 
 
 @pytest.mark.parametrize("heading", [0.0, 1.0, -2.5])
-def test_lyapunov_decays_at_exactly_rate_two(heading):
-    """Closed loop with a straight reference (constant s_theta): V_p(t) = V_p(0) exp(-2 t).
-
-    Theory: de/dt = -2 e for e = p - p*, so V_p = ||e|| decays at rate 2 (module docstring).
-    """
-    tracker = LyapunovTracker(gain=2.0, offset=0.1)
+def test_lyapunov_decays_at_exactly_rate_two_when_heading_along_d(heading):
+    """A straight reference ahead of an aligned robot: d stays along the heading, so
+    V(t) = V(0) exp(-2 t) exactly (module docstring)."""
+    tracker = LyapunovTracker(gain=2.0)
     speed = 0.15
     direction = np.array([math.cos(heading), math.sin(heading), 0.0])
 
     def reference(t):
-        return np.array([0.2, -0.1, heading]) + speed * t * direction, speed * direction
+        return np.array([0.0, 0.0, heading]) + (0.2 + speed * t) * direction, speed * direction
 
     def closed_loop(z):  # z = (px, py, theta, t)
         s, s_dot = reference(z[3])
         v, omega = tracker.command(z[:3], s, s_dot)
         return np.array([v * math.cos(z[2]), v * math.sin(z[2]), omega, 1.0])
 
-    z = np.array([0.0, 0.0, 0.3, 0.0])
-    v0 = tracker.lyapunov(z[:3], *reference(0.0))
+    z = np.array([0.0, 0.0, heading, 0.0])
+    v0 = tracker.lyapunov(z[:3], reference(0.0)[0])
     dt = 1e-3
     for _ in range(1500):  # 1.5 s
         z = _rk4(closed_loop, z, dt)
-    v_end = tracker.lyapunov(z[:3], *reference(z[3]))
-    assert v_end == pytest.approx(v0 * math.exp(-2.0 * 1.5), rel=1e-6)
+    v_end = tracker.lyapunov(z[:3], reference(z[3])[0])
+    assert v0 == pytest.approx(0.2)
+    assert v_end == pytest.approx(0.2 * math.exp(-2.0 * 1.5), rel=1e-6)
 
 
 def test_array_call_matches_command():
-    tracker = LyapunovTracker(offset=0.05)
+    tracker = LyapunovTracker()
     x, s, s_dot = np.array([0.1, 0.2, 0.3]), np.array([0.4, 0.1, -1.0]), np.array([0.1, -0.1, 0])
     np.testing.assert_array_equal(tracker(x, s, s_dot), np.array(tracker.command(x, s, s_dot)))
 
 
-@pytest.mark.parametrize("kwargs", [{"gain": 0.0}, {"offset": -0.1}, {"gain": math.nan}])
+@pytest.mark.parametrize(
+    "kwargs", [{"gain": 0.0}, {"heading_gain": -0.1}, {"gain": math.nan}, {"d_ref": True}]
+)
 def test_bad_parameters_raise(kwargs):
     with pytest.raises(ScenarioError, match="must be a finite number > 0"):
         LyapunovTracker(**kwargs)
