@@ -1,0 +1,48 @@
+"""The command line: usage and config errors give exit code 2 and name the key; listings."""
+
+from __future__ import annotations
+
+import pytest
+
+from experiments.__main__ import main
+
+
+@pytest.mark.parametrize(
+    ("overrides", "fragment"),
+    [
+        (["campaign.trials=-1"], "[campaign] trials = -1: must be an integer in [1, 1000000]"),
+        (["trial.duration=fast"], "[trial] duration = 'fast'"),
+        (["trial.nosuch=1"], "unknown key 'nosuch'"),
+    ],
+)
+def test_run_with_a_bad_override_exits_2_naming_the_key(overrides, fragment, capsys, tmp_path):
+    args = ["run", "quick", "--out", str(tmp_path / "c")]
+    for text in overrides:
+        args += ["--set", text]
+    assert main(args) == 2
+    assert fragment in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()  # nothing was started
+
+
+def test_run_with_a_missing_config_exits_2(capsys):
+    assert main(["run", "no_such_config"]) == 2
+    assert "shipped configs: paper_fig3, quick, stress" in capsys.readouterr().err
+
+
+def test_configs_lists_what_each_reproduces(capsys):
+    assert main(["configs"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in out] == ["paper_fig3", "quick", "stress"]
+    assert "145 trials" in out[0] and "Figure 3" in out[0]
+
+
+def test_keys_lists_campaign_and_trial_keys(capsys):
+    assert main(["keys"]) == 0
+    out = capsys.readouterr().out
+    for key in ("[campaign]", "trials:", "[trial]", "duration:", "obstacle_speed:", "[plot]"):
+        assert key in out
+
+
+def test_plot_of_a_missing_directory_exits_1(tmp_path, capsys):
+    assert main(["plot", str(tmp_path / "nope")]) == 1
+    assert "not a directory" in capsys.readouterr().err
