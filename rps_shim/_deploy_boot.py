@@ -204,12 +204,12 @@ def main():
     sys.path[0] = run_dir
     os.chdir(run_dir)
     code = 0
+    main_path = os.path.join(run_dir, config["main"])
     try:
         _install_blocker(config, report)
         _load_shim(config["shim_dir"])
         _instrument(report)
         report["phase"] = "main"
-        main_path = os.path.join(run_dir, config["main"])
         sys.argv = [main_path, *config["args"]]
         runpy.run_path(main_path, run_name="__main__")
     except SystemExit as exc:
@@ -221,7 +221,10 @@ def main():
             print(exc.code, file=sys.stderr)
             code = 1
     except BaseException as exc:  # report everything, like the interpreter would
-        traceback.print_exc()
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_frame.f_code.co_filename != main_path:
+            tb = tb.tb_next  # drop this bootstrap's and runpy's frames
+        traceback.print_exception(type(exc), exc, tb or exc.__traceback__)
         report["exception"] = f"{type(exc).__name__}: {exc}"
         code = 1
     report["exit_code"] = code

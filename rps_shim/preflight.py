@@ -233,6 +233,8 @@ def _resolve(ref: ImportRef, table: dict, stdlib, server) -> tuple[bool, str]:
         if _upload_has(table, ref.module):
             return True, ""
         kind, modules = table[top]
+        parent = ref.module.rpartition(".")[0]
+        siblings = sorted(m.rpartition(".")[2] for m in modules if m.rpartition(".")[0] == parent)
         if kind == "module":
             return False, (
                 f"{ref.where()} imports {ref.module}, but {top}.py in the upload is a plain "
@@ -240,8 +242,9 @@ def _resolve(ref: ImportRef, table: dict, stdlib, server) -> tuple[bool, str]:
                 "python -m rps_shim bundle"
             )
         return False, (
-            f"{ref.where()} imports {ref.module}, which {top}.py does not contain (bundled: "
-            f"{', '.join(sorted(modules))}); bundle again from the current sources"
+            f"{ref.where()} imports {ref.module}, which {top}.py does not contain ({len(modules)} "
+            f"modules bundled; {parent or top} has: {', '.join(siblings) or 'none'}); if the "
+            "module exists now, bundle again"
         )
     if added_after_3_10(top):
         hint = " (use tomli: tomli 2.4.0 is on the server)" if top == "tomllib" else ""
@@ -608,6 +611,7 @@ def check_run(
         )
         return
     code = result.get("returncode")
+    crashed = code != 0 or result.get("exit_code") not in (0, None)
     if code != 0 or result.get("exit_code") not in (0, None):
         tail = [ln for ln in result.get("stderr", "").strip().splitlines() if ln.strip()]
         last = tail[-1].strip() if tail else "(no error output)"
@@ -652,7 +656,7 @@ def check_run(
             )
     debug = result.get("debug", [])
     parsed = None
-    if not debug and instances:
+    if not debug and instances and not crashed:
         report.add(
             "error",
             "debug",

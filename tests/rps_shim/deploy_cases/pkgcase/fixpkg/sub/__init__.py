@@ -1,0 +1,1 @@
+"""Fixture subpackage (nothing imported here)."""
