@@ -24,8 +24,10 @@ Best effort (never NaN, never an exception for a degenerate state):
   m* = max_{u in U} a . u, margin = ``RELAX_MARGIN`` ||a|| (the points of U within 1e-6 input
   units of its supporting face in the direction a). Status RELAXED.
 
-The constraint is normalized (a / ||a||, c / ||a||) before any backend sees it. If a numerical
-backend fails, the closed-form answer is returned with ``fallback=True``.
+The constraint is normalized (a / ||a||, c / ||a||) before any backend sees it, and a level c
+that is redundant by a wide margin is raised to 1 input unit below the point where it would start
+to matter (the same problem, without huge numbers when ||L_g h|| is tiny). If a numerical backend
+fails, the closed-form answer is returned with ``fallback=True``.
 """
 
 from __future__ import annotations
@@ -224,7 +226,10 @@ class CBFFilter:
             a = tuple(v / norm for v in lg)
             cn = c / norm
             if self.mode == "project" or U is None:
-                u, fallback = self._run("halfspace", w, a, cn)
+                # A level far below a . w changes nothing (w stays feasible, hence optimal) but
+                # would hand the solvers huge numbers when ||L_g h|| is tiny: cap it.
+                level = max(cn, sum(ai * wi for ai, wi in zip(a, w, strict=False)) - 1.0)
+                u, fallback = self._run("halfspace", w, a, level)
                 if U is not None:
                     u, fallback_p = self._run("project", u)
                     fallback = fallback or fallback_p
@@ -235,6 +240,9 @@ class CBFFilter:
                 if cn > best:
                     relaxed = True
                     cn = best - RELAX_MARGIN
+                else:  # a level far below min_U a . u is as redundant as one just below it
+                    worst = -(U.support2(-a[0], -a[1]) if m == 2 else U.support([-v for v in a]))
+                    cn = max(cn, worst - 1.0)
                 u, fallback = self._run("qp", w, a, cn)
                 status = FilterStatus.RELAXED if relaxed else FilterStatus.OK
         constraint = lf + sum(gi * ui for gi, ui in zip(lg, u, strict=False)) + dh_dt + alpha_h

@@ -1,9 +1,15 @@
 """cvxopt backend: the same three problems as interior-point QPs (the Robotarium's only QP solver).
 
-Each problem is min 1/2 u^T (2 I) u - 2 w^T u s.t. G u <= r, with G, r stacked from -a . u <= -c
-and the input set's unit-normal rows A_n u <= b_n. Solver options are passed PER CALL
-(``options=``), so the loose global ``cvxopt.solvers.options`` that rps sets at import (1e-2
-tolerances) do not affect this filter.
+Each problem is min 1/2 k u^T u - k w^T u s.t. G u <= r (the minimizer of ||u - w||^2 for any scale
+k > 0), with G, r stacked from -a . u <= -c and the input set's unit-normal rows A_n u <= b_n.
+
+cvxopt's interior-point method stalls (100 iterations, status 'unknown') on about 1 in 70 of these
+tiny, well-posed problems with the paper's box, mostly at w = 0; the same problem with another
+scale k converges. So each call tries k = 1, then 10, then 0.1, and raises BackendSolveError
+(the filter then uses the closed form, flagged ``fallback``) only if all three stall.
+
+Solver options are passed PER CALL (``options=``), so the loose global ``cvxopt.solvers.options``
+that rps sets at import (1e-2 tolerances) do not affect this filter.
 """
 
 from __future__ import annotations
@@ -13,7 +19,10 @@ import numpy as np
 from stl_cbf.errors import BackendUnavailableError
 from stl_cbf.filter_backends import BackendSolveError
 
-__all__ = ["OPTIONS", "Backend"]
+__all__ = ["OPTIONS", "SCALES", "Backend"]
+
+#: objective scales tried in turn (see the module docstring)
+SCALES = (1.0, 10.0, 0.1)
 
 #: per-call cvxopt options: tight tolerances, silent
 OPTIONS = {
@@ -22,7 +31,6 @@ OPTIONS = {
     "reltol": 1e-12,
     "feastol": 1e-12,
     "maxiters": 100,
-    "refinement": 2,
 }
 
 
@@ -43,28 +51,30 @@ class Backend:
         self._qp = solvers.qp
         self.m = m
         self.input_set = input_set
-        self._P = cvxopt.matrix(2.0 * np.eye(m))
+        self._eye = np.eye(m)
         if input_set is not None:
             self._An = np.array(input_set._An, dtype=float)
             self._bn = np.array(input_set._bn, dtype=float)
 
     def _solve(self, w: tuple, G: np.ndarray, r: np.ndarray) -> tuple:
         matrix = self._matrix
-        q = matrix(-2.0 * np.asarray(w, dtype=float))
-        try:
-            solution = self._qp(self._P, q, matrix(G), matrix(r), options=OPTIONS)
-        except (ValueError, ArithmeticError) as error:
-            raise BackendSolveError(f"cvxopt failed: {error}") from error
-        if solution["x"] is None:
-            raise BackendSolveError(f"cvxopt returned no solution (status {solution['status']})")
-        u = np.array(solution["x"], dtype=float).ravel()
-        # 'unknown' can still be accurate when the tolerances above are not reachable; accept it
-        # only if the point is feasible to 1e-9.
-        if solution["status"] != "optimal" and not np.all(G @ u - r <= 1e-9):
-            raise BackendSolveError(f"cvxopt status {solution['status']}, infeasible point {u}")
-        if not np.all(np.isfinite(u)):
-            raise BackendSolveError(f"cvxopt returned a non-finite point {u}")
-        return tuple(float(v) for v in u)
+        w = np.asarray(w, dtype=float)
+        Gm, rm = matrix(G), matrix(r)
+        status = "not run"
+        for scale in SCALES:
+            try:
+                solution = self._qp(
+                    matrix(scale * self._eye), matrix(-scale * w), Gm, rm, options=OPTIONS
+                )
+            except (ValueError, ArithmeticError) as error:
+                status = f"error {error}"
+                continue
+            status = solution["status"]
+            if status == "optimal" and solution["x"] is not None:
+                u = np.array(solution["x"], dtype=float).ravel()
+                if np.all(np.isfinite(u)):
+                    return tuple(float(v) for v in u)
+        raise BackendSolveError(f"cvxopt did not converge at any scale {SCALES}: {status}")
 
     def halfspace(self, w: tuple, a: tuple, c: float) -> tuple:
         return self._solve(w, -np.array([a], dtype=float), np.array([-c], dtype=float))

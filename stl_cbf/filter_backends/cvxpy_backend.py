@@ -10,6 +10,8 @@ cached canonical form. cvxpy and clarabel are imported when this backend is cons
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 from stl_cbf.errors import BackendUnavailableError
@@ -73,11 +75,13 @@ class Backend:
         cp = self._cp
         problem = self.problems[name]
         try:
-            problem.solve(solver=cp.CLARABEL, **CLARABEL_SETTINGS)
+            with warnings.catch_warnings():  # "may be inaccurate": handled by the status below
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=cp.CLARABEL, **CLARABEL_SETTINGS)
         except cp.error.SolverError as error:
             raise BackendSolveError(f"Clarabel failed on {name!r}: {error}") from error
         value = self._u.value
-        if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or value is None:
+        if problem.status != cp.OPTIMAL or value is None:
             raise BackendSolveError(f"Clarabel status {problem.status!r} on {name!r}")
         if not np.all(np.isfinite(value)):
             raise BackendSolveError(f"Clarabel returned a non-finite point {value}")

@@ -1,0 +1,196 @@
+"""The filter backends agree (1e-6, same status) in both modes; cvxopt ignores global options."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from stl_cbf import (
+    BackendUnavailableError,
+    BoxInputSet,
+    CBFFilter,
+    ExpertTube,
+    FilterStatus,
+    SingleIntegrator,
+    Unicycle,
+    WheelSpeedLimit,
+)
+from stl_cbf.safety_filter import FEASIBILITY_TOL, RELAX_MARGIN
+
+BOX = BoxInputSet.paper()
+HEXAGON = BOX & WheelSpeedLimit()
+INPUT_SETS = {"none": None, "box": BOX, "box&wheels": HEXAGON}
+BACKENDS = ("closed_form", "cvxopt", "cvxpy")
+MODES = ("project", "qp")
+Q_PAPER = np.diag([1.0, 1.0, 0.0])
+
+FILTERS = {
+    (name, mode, backend): CBFFilter(Unicycle(), input_set=U, mode=mode, backend=backend)
+    for name, U in INPUT_SETS.items()
+    for mode in MODES
+    for backend in BACKENDS
+}
+
+
+@st.composite
+def tube_cases(draw):
+    """A unicycle near a straight-line expert: inside, on and outside the tube, any heading."""
+    rho = draw(st.floats(0.0, 0.3))
+    speed = draw(st.floats(0.0, 0.3))
+    direction = draw(st.floats(-math.pi, math.pi))
+    T = 41
+    k = np.arange(T)[:, None] * 0.25
+    values = np.hstack([speed * k * math.cos(direction), speed * k * math.sin(direction), 0 * k])
+    tube = ExpertTube(values, dt=0.25, rho=rho, lipschitz=1.0, Q=Q_PAPER)
+    t = draw(st.floats(0.0, 12.0))
+    s, _ = tube.reference(t)
+    radius = draw(st.floats(0.0, 0.5))
+    phi = draw(st.floats(-math.pi, math.pi))
+    # heading: arbitrary, or exactly perpendicular to the error (L_g h = 0 up to rounding)
+    perpendicular = draw(st.booleans())
+    theta = phi + math.pi / 2 if perpendicular else draw(st.floats(-math.pi, math.pi))
+    x = np.array([s[0] + radius * math.cos(phi), s[1] + radius * math.sin(phi), theta])
+    u_nominal = [draw(st.floats(-0.5, 0.5)), draw(st.floats(-3.0, 3.0))]
+    return x, t, u_nominal, tube
+
+
+def _cases_agree(results, tol=1e-6):
+    reference = results["closed_form"]
+    for name, result in results.items():
+        assert result.status == reference.status, (name, result, reference)
+        np.testing.assert_allclose(result.u, reference.u, atol=tol, rtol=0, err_msg=name)
+        assert not result.fallback, name
+
+
+@pytest.mark.parametrize("set_name", list(INPUT_SETS))
+@pytest.mark.parametrize("mode", MODES)
+@given(case=tube_cases())
+def test_backends_agree_on_the_unicycle_tube(set_name, mode, case):
+    x, t, u_nominal, tube = case
+    results = {b: FILTERS[(set_name, mode, b)].filter_tube(x, t, u_nominal, tube) for b in BACKENDS}
+    _cases_agree(results)
+
+
+raw_vector = st.tuples(st.floats(-2, 2), st.floats(-2, 2))
+
+
+@pytest.mark.parametrize("set_name", ["box", "box&wheels"])
+@given(
+    lg=st.one_of(
+        raw_vector,
+        st.tuples(st.floats(-2, 2), st.just(0.0)),  # normal of a box edge: an edge is supporting
+        st.tuples(st.just(0.0), st.floats(-2, 2)),
+        st.floats(-2, 2).map(lambda s: (s, s * 0.055)),  # normal of a slanted hexagon edge
+    ),
+    c=st.floats(-1.0, 1.5),
+    u_nominal=st.tuples(st.floats(-0.5, 0.5), st.floats(-3, 3)),
+)
+def test_backends_agree_on_raw_constraints_including_supporting_edges(set_name, lg, c, u_nominal):
+    # Single integrator in R^2 with h = -c / 2 (alpha = 2), dh/dx = lg: the constraint lg . u >= c.
+    results = {
+        b: CACHED_SI[(set_name, b)].filter([0, 0], u_nominal, -c / 2, lg, 0.0) for b in BACKENDS
+    }
+    _cases_agree(results)
+
+
+CACHED_SI = {
+    (name, b): CBFFilter(SingleIntegrator(2), input_set=U, mode="qp", backend=b)
+    for name, U in INPUT_SETS.items()
+    if U is not None
+    for b in BACKENDS
+}
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("set_name", list(INPUT_SETS))
+@pytest.mark.parametrize("mode", MODES)
+@given(case=tube_cases())
+def test_status_ok_means_the_cbf_inequality_holds(backend, set_name, mode, case):
+    # Recompute L_f h + L_g h u + dh/dt + alpha(h) from the matrices of Eq. (eq:unicyle_model),
+    # independently of the filter's own bookkeeping.
+    x, t, u_nominal, tube = case
+    filt = FILTERS[(set_name, mode, backend)]
+    result = filt.filter_tube(x, t, u_nominal, tube)
+    h = tube.value(x, t)
+    dh_dx, dh_dt = tube.gradient(x, t)
+    model = Unicycle()
+    lg = dh_dx @ model.g(x)
+    value = dh_dx @ (model.f(x) + model.g(x) @ result.u) + dh_dt + 2.0 * h
+    assert result.constraint == pytest.approx(value, abs=1e-12)
+    U = INPUT_SETS[set_name]
+    if U is not None:
+        assert U.contains(result.u, tol=1e-8)
+    norm = float(np.linalg.norm(lg))
+    c = -2.0 * h - dh_dt
+    if result.status is FilterStatus.OK:
+        assert value >= -FEASIBILITY_TOL * norm - 1e-12
+    elif result.status is FilterStatus.RELAXED:
+        # nothing allowed satisfies it: the best input-set point (or any u if L_g h = 0) fails
+        best = (
+            (U.support(lg) if U is not None and mode == "qp" else math.inf) if norm > 1e-12 else 0
+        )
+        assert best < c
+        if U is not None and mode == "qp" and norm > 1e-12:
+            # and the violation is minimal up to the documented margin
+            assert lg @ result.u >= best - RELAX_MARGIN * norm - 1e-8 * norm
+    else:
+        assert result.status is FilterStatus.CLIPPED and mode == "project"
+
+
+def test_cvxopt_backend_ignores_loose_global_options(capsys):
+    # rps sets solvers.options (show_progress False, 1e-2 tolerances, few iterations) at import.
+    from cvxopt import solvers
+
+    saved = dict(solvers.options)
+    solvers.options.clear()
+    solvers.options.update(
+        {"show_progress": True, "abstol": 1e-2, "reltol": 1e-2, "feastol": 1e-2, "maxiters": 1}
+    )
+    try:
+        args = ([0, 0], [0.0, 0.0], -0.25, [1.0, 1.0], 0.0)  # u0 + u1 >= 0.5
+        for mode in MODES:
+            exact = CBFFilter(SingleIntegrator(2), input_set=HEXAGON, mode=mode).filter(*args)
+            got = CBFFilter(
+                SingleIntegrator(2), input_set=HEXAGON, mode=mode, backend="cvxopt"
+            ).filter(*args)
+            np.testing.assert_allclose(got.u, exact.u, atol=1e-8)
+            assert not got.fallback
+    finally:
+        solvers.options.clear()
+        solvers.options.update(saved)
+    assert capsys.readouterr().out == ""  # show_progress=True globally printed nothing
+
+
+def test_solver_failure_falls_back_to_the_closed_form(monkeypatch):
+    filt = CBFFilter(SingleIntegrator(2), input_set=HEXAGON, mode="qp", backend="cvxopt")
+
+    def broken(*args):
+        raise ArithmeticError("singular KKT matrix")
+
+    monkeypatch.setattr(filt._backend, "qp", broken)
+    result = filt.filter([0, 0], [0.0, 0.0], -0.25, [1.0, 1.0], 0.0)
+    exact = CBFFilter(SingleIntegrator(2), input_set=HEXAGON, mode="qp").filter(
+        [0, 0], [0.0, 0.0], -0.25, [1.0, 1.0], 0.0
+    )
+    assert result.fallback and result.backend == "closed_form"
+    np.testing.assert_array_equal(result.u, exact.u)
+
+
+def test_cvxpy_problems_are_dpp_and_solved_by_clarabel():
+    backend = FILTERS[("box&wheels", "qp", "cvxpy")]._backend
+    assert set(backend.problems) == {"halfspace", "qp", "project"}
+    assert all(problem.is_dpp() for problem in backend.problems.values())
+    FILTERS[("box&wheels", "qp", "cvxpy")].filter([0, 0, 0], [0.1, 0.0], -0.1, [1, 0, 0], 0.0)
+    assert backend.problems["qp"].solver_stats.solver_name == "CLARABEL"
+
+
+@pytest.mark.parametrize("missing", ["cvxpy", "clarabel"])
+def test_missing_cvxpy_or_clarabel_is_a_clear_error(monkeypatch, missing):
+    monkeypatch.setitem(sys.modules, missing, None)  # makes `import <missing>` raise ImportError
+    with pytest.raises(BackendUnavailableError, match="pip install cvxpy clarabel"):
+        CBFFilter(Unicycle(), input_set=BOX, backend="cvxpy")
