@@ -96,8 +96,11 @@ def cell_indices_of(points: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=float)
     if points.shape[-1] != 2:
         raise ScenarioError(f"points of shape {points.shape}: expected (..., 2) [x, y] coordinates")
-    column = np.clip(np.floor((points[..., 0] - X_MIN) / CELL_SIZE), 0, COLUMNS - 1).astype(int)
-    row = np.clip(np.floor((points[..., 1] - Y_MIN) / CELL_SIZE), 0, ROWS - 1).astype(int)
+    # + 1e-9: a point on a border (up to rounding, e.g. (0.2 + 1.0) / 0.4 = 2.9999...) goes up
+    column = np.floor((points[..., 0] - X_MIN) / CELL_SIZE + 1e-9)
+    row = np.floor((points[..., 1] - Y_MIN) / CELL_SIZE + 1e-9)
+    column = np.clip(column, 0, COLUMNS - 1).astype(int)
+    row = np.clip(row, 0, ROWS - 1).astype(int)
     return column * ROWS + row
 
 
