@@ -377,7 +377,8 @@ def check_python310(units: list[_Code], bundle_files: list[Path], report: Report
         for bundle in bundle_files:
             shutil.copyfile(bundle, Path(tmp, bundle.name))
             paths.append(bundle.name)
-        flags = ["-q", "--no-tips", "--violations", f"-t={_PY}-", "--processes", "1"]
+        flags = ["-q", "--no-tips", "--violations", "--no-make-paths-absolute", "--processes"]
+        flags += ["1", f"-t={_PY}-"]
         proc = subprocess.run(
             [*command, *flags, *sorted(set(paths))],
             cwd=tmp,
@@ -385,7 +386,7 @@ def check_python310(units: list[_Code], bundle_files: list[Path], report: Report
             text=True,
             check=False,
         )
-    problems = _parse_vermin(proc.stdout)
+        problems = _parse_vermin(proc.stdout, tmp)
     for filename, reasons in problems.items():
         report.add(
             "error",
@@ -400,8 +401,8 @@ def check_python310(units: list[_Code], bundle_files: list[Path], report: Report
         report.add("ok", "python", f"vermin: all {len(set(paths))} file(s) run on Python {_PY}")
 
 
-def _parse_vermin(stdout: str) -> dict[str, list[str]]:
-    """``{file: [reason, ...]}`` from vermin's ``--violations`` output."""
+def _parse_vermin(stdout: str, folder: str) -> dict[str, list[str]]:
+    """``{file relative to folder: [reason, ...]}`` from vermin's ``--violations`` output."""
     out: dict[str, list[str]] = {}
     current = None
     for line in stdout.splitlines():
@@ -410,6 +411,8 @@ def _parse_vermin(stdout: str) -> dict[str, list[str]]:
         match = re.match(r"^(?:!2, )?[\d.!, ~]+\s{2,}(\S.*)$", line)
         if match and not line.startswith(" "):
             current = match.group(1).strip()
+            if os.path.isabs(current):
+                current = os.path.relpath(current, folder)
             out.setdefault(current, [])
         elif current is not None and line.startswith(" "):
             out[current].append(line.strip())

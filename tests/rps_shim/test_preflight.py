@@ -1,0 +1,323 @@
+"""``rps_shim verify``: each way an upload gets rejected fails with a message naming the problem.
+
+Fixture scripts live in ``deploy_cases/``; each test copies one into a fresh upload folder as
+``main.py``. Static cases use ``run=False``; run cases start one short subprocess each (the shim's
+initialization phase is on, as on the server: 300-900 iterations, i.e. 10-30 simulated seconds,
+so declared durations below leave room for it). The bundle of the real main.py is the one slow
+test.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+from pathlib import Path
+
+import pytest
+
+from rps_shim import preflight
+from rps_shim.bundle import build_bundle
+from rps_shim.preflight import compute_times, parse_debug_text, verify
+from rps_shim.server_packages import (
+    SERVER_PACKAGES,
+    server_import_names,
+    stdlib_modules,
+)
+
+CASES = Path(__file__).parent / "deploy_cases"
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _upload(tmp_path: Path, case: str, extra: dict[str, str] | None = None) -> Path:
+    """A fresh upload folder holding deploy_cases/<case>.py as main.py (+ extra files)."""
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    shutil.copyfile(CASES / f"{case}.py", folder / "main.py")
+    for name, text in (extra or {}).items():
+        path = folder / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return folder
+
+
+def _errors(report, check: str | None = None) -> list[str]:
+    return [f.message for f in report.errors if check is None or f.check == check]
+
+
+def _warnings(report, check: str) -> list[str]:
+    return [f.message for f in report.findings if f.level == "warning" and f.check == check]
+
+
+# ---------------------------------------------------------------------------------------------
+# static checks (no subprocess run)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_import_from_a_folder_fails_naming_the_folder(tmp_path: Path) -> None:
+    folder = _upload(tmp_path, "folder_import", {"helpers/__init__.py": "", "helpers/util.py": ""})
+    report = verify(folder, robots=1, duration=30, run=False)
+    assert not report.ok
+    files = _errors(report, "files")
+    assert files == [
+        "helpers/ is a folder: the Robotarium accepts files only (no folders); bundle the "
+        "package into one file with python -m rps_shim bundle main.py --out upload/ (or delete "
+        "the folder)"
+    ]
+    (imports,) = _errors(report, "imports")
+    assert imports.startswith("main.py:3 imports helpers.util from the folder helpers/")
+    assert "no folders" in imports
+
+
+def test_module_missing_from_the_upload_fails(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "folder_import"), robots=1, duration=30, run=False)
+    (message,) = _errors(report, "imports")
+    assert message.startswith(
+        "main.py:3 imports helpers.util, which the Robotarium server does not have (server "
+        "packages: certifi 2026.1.4,"
+    )
+
+
+def test_cvxpy_import_fails_naming_cvxpy_and_the_server_packages(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "cvxpy_import"), robots=1, duration=30, run=False)
+    (message,) = _errors(report)
+    assert message.startswith(
+        "main.py:3 imports cvxpy, which the Robotarium server does not have (server packages: "
+    )
+    assert "numpy 2.2.6" in message and "cvxopt 1.3.2" in message  # the list, with versions
+    assert message.endswith("solve the QP with cvxopt (cvxopt 1.3.2 is there) or scipy.optimize")
+
+
+def test_tomllib_fails_as_not_in_python_3_10(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "py311_tomllib"), robots=1, duration=30, run=False)
+    assert _errors(report, "imports") == [
+        "main.py:3 imports tomllib, which Python 3.10's standard library does not have (the "
+        "server runs Python 3.10) (use tomli: tomli 2.4.0 is on the server)"
+    ]
+    (vermin,) = _errors(report, "python")
+    assert vermin.startswith("main.py needs a Python newer than 3.10 (the server's): ")
+    assert "'tomllib' module requires !2, 3.11" in vermin
+
+
+def test_exception_group_fails_the_python_3_10_check(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "py311_exceptiongroup"), robots=1, duration=30, run=False)
+    assert _errors(report) == [
+        "main.py needs a Python newer than 3.10 (the server's): 'ExceptionGroup' member "
+        "requires !2, 3.11"
+    ]
+
+
+def test_disallowed_file_type_fails(tmp_path: Path) -> None:
+    folder = _upload(tmp_path, "good", {"gains.json": "{}"})
+    report = verify(folder, robots=2, duration=40, run=False)
+    (message,) = _errors(report)
+    assert message.startswith("gains.json: the Robotarium does not accept .json files (allowed: ")
+
+
+def test_missing_declaration_fails(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "good"), run=False)
+    (message,) = _errors(report, "declared")
+    assert "--robots N --duration SECONDS" in message
+
+
+def test_optional_and_deferred_imports(tmp_path: Path) -> None:
+    source = (
+        "try:\n    import cvxpy\nexcept ImportError:\n    cvxpy = None\n"
+        "def solve():\n    import clarabel\n"
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import pandas\n"
+    )
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    (folder / "main.py").write_text(source)
+    report = verify(folder, robots=1, duration=30, run=False)
+    assert report.ok, report.text()
+    (warning,) = _warnings(report, "imports")
+    assert warning.startswith("main.py:6 imports clarabel, which the Robotarium server")
+    assert warning.endswith("[inside a function: only if called]")
+
+
+def test_edited_bundle_fails_the_manifest_check(tmp_path: Path) -> None:
+    out = tmp_path / "upload"
+    build_bundle(CASES / "pkgcase" / "main.py", out, duration=40.0)
+    with (out / "fixpkg.py").open("a") as f:
+        f.write("# edited\n")
+    report = verify(out, run=False)
+    assert _errors(report) == [
+        "fixpkg.py differs from the bundle manifest (changed after bundling); bundle again: "
+        "python -m rps_shim bundle"
+    ]
+
+
+def test_server_package_data() -> None:
+    # 83 pins in ../shared/robotarium-libraries.txt (robotarium.md §0 says 82; the file has 83)
+    assert len(SERVER_PACKAGES) == 83
+    assert SERVER_PACKAGES["numpy"] == "2.2.6" and SERVER_PACKAGES["cvxopt"] == "1.3.2"
+    names = server_import_names()
+    for module in ("numpy", "scipy", "matplotlib", "cvxopt", "cv2", "sklearn", "yaml", "PIL"):
+        assert module in names
+    for module in ("cvxpy", "clarabel", "osqp", "pandas", "jax", "rps_shim", "stl_cbf"):
+        assert module not in names
+    std = stdlib_modules()
+    assert {"asyncore", "distutils", "imp", "json", "dataclasses"} <= std  # all in 3.10
+    assert "tomllib" not in std  # added in 3.11
+
+
+def test_server_package_data_matches_the_shared_list() -> None:
+    listing = ROOT.parent / "shared" / "robotarium-libraries.txt"
+    if not listing.is_file():
+        pytest.skip(f"{listing} not present (it sits beside the repository in CI)")
+    pins = dict(line.strip().split("==") for line in listing.read_text().splitlines() if line)
+    assert pins == SERVER_PACKAGES
+
+
+# ---------------------------------------------------------------------------------------------
+# parsing and statistics
+# ---------------------------------------------------------------------------------------------
+
+# The V2 debug() texts, as quoted in ../shared/robotarium.md §5.1; the V1 one from §5.2.
+_CLEAN = (
+    "Your simulation took approximately 45.21 real seconds to execute.\n\n"
+    "No errors or warnings in your simulation!  Your script will run on the Robotarium!\n"
+)
+_ACTUATOR = (
+    "Your simulation took approximately 3.30 real seconds to execute.\n\n"
+    "No hard errors detected, your script will run on the Robotarium!\n"
+    "WARNING: 7 out of 100 (~7%) timesteps had velocity command(s) exceed actuator limits.\n"
+)
+_ERRORS = (
+    "Your simulation took approximately 9.90 real seconds to execute.\n\n"
+    "Errors detected, your script will NOT run on the Robotarium!\nErrors:\n"
+    "\t Simulation had 12 time steps where robots were too close (potential collision).\n"
+    "\t Simulation had 3 time steps where robots were outside boundaries.\n"
+    "\nPlease fix the noted errors in your simulation; otherwise, your experiment will be "
+    "rejected.\n"
+)
+_V1 = (
+    "##### DEBUG OUTPUT #####\nYour simulation will take approximately 34 real seconds when "
+    "deployed on the Robotarium. \n\nNo errors in your simulation! Acceptance of your experiment "
+    "is likely!\n"
+)
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (_CLEAN, {"seconds": 45.21, "verdict": "clean", "too_close": 0, "outside": 0}),
+        (_ACTUATOR, {"seconds": 3.3, "verdict": "warnings", "actuator": 7}),
+        (_ERRORS, {"seconds": 9.9, "verdict": "errors", "too_close": 12, "outside": 3}),
+        (_V1, {"seconds": 34.0, "verdict": "clean"}),
+        ("hello", {"seconds": None, "verdict": "unknown"}),
+    ],
+)
+def test_parse_debug_text(text: str, expected: dict) -> None:
+    parsed = parse_debug_text(text)
+    assert {k: parsed[k] for k in expected} == expected
+
+
+def test_compute_times_measure_the_gaps_between_steps() -> None:
+    # robot set 0: two initialization steps, then steps entered at 2.0, 2.1, 2.2, 2.5 [s] that
+    # each take 0.01 s. Gaps (end of one step -> start of the next) [ms]: setup 2.0 - 1.01 =
+    # 990; then 2.1 - 2.01 = 90, 2.2 - 2.11 = 90, 2.5 - 2.21 = 290.
+    steps = [
+        [0, True, 0.0, 0.01],
+        [0, True, 1.0, 1.01],
+        [0, False, 2.0, 2.01],
+        [0, False, 2.1, 2.11],
+        [0, False, 2.2, 2.21],
+        [0, False, 2.5, 2.51],
+    ]
+    stats = compute_times(steps)
+    assert stats["initialization_steps"] == 2 and stats["experiment_steps"] == 4
+    assert stats["setup_ms"] == pytest.approx(990.0)
+    assert stats["iterations_timed"] == 3
+    assert stats["max_ms"] == pytest.approx(290.0)
+    assert stats["p99_ms"] == pytest.approx(290.0)  # nearest rank: ceil(0.99 * 3) = 3rd of 3
+    assert stats["median_ms"] == pytest.approx(90.0)  # ceil(0.5 * 3) = 2nd of [90, 90, 290]
+    assert stats["over_budget"] == 3  # all above 33 ms
+
+
+# ---------------------------------------------------------------------------------------------
+# run checks (one short subprocess each)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_good_script_passes(tmp_path: Path, capsys) -> None:
+    code = preflight.main([str(_upload(tmp_path, "good")), "--robots", "2", "--duration", "40"])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    assert "verify: PASS" in text
+    assert "No errors or warnings in your simulation!" in text  # the shim's debug() text
+    assert "[timing] compute per iteration: max" in text
+
+
+def test_bundle_with_a_subpackage_passes(tmp_path: Path) -> None:
+    out = tmp_path / "upload"
+    build_bundle(CASES / "pkgcase" / "main.py", out, duration=40.0)
+    keep = tmp_path / "returned"
+    report = verify(out, keep=keep)  # robots and duration from the manifest
+    assert report.ok, report.text()
+    assert report.run["robotarium"][0]["number_of_robots"] == 2
+    assert report.run["outputs"] == ["fixture_poses.npy"]  # the data file the server returns
+    assert "answer 42" in (keep / "log.txt").read_text()  # stdout, as the server's log.txt
+
+
+def test_wrong_robot_count_fails(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "good"), robots=3, duration=40)
+    assert _errors(report) == [
+        "main.py asks for number_of_robots=2 but 3 robot(s) are declared in the form; the "
+        "Robotarium rejects a mismatch: declare --robots 2 or change the script"
+    ]
+
+
+def test_run_too_long_fails_the_1_5x_rule(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "too_long"), robots=1, duration=20)
+    (message,) = _errors(report)
+    # 1500 iterations after initialization alone: 1500 * 0.033 = 49.5 s > 1.5 * 20 s = 30 s
+    assert report.stats["experiment_steps"] == 1500
+    assert "exceeds 1.5 x the declared 20 s = 30 s; the verifier rejects runs that long" in message
+    assert message.startswith("simulated ")
+
+
+def test_robots_driving_into_each_other_fail(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "collide"), robots=2, duration=40)
+    (message,) = _errors(report)
+    assert message.startswith("debug() reported ")
+    assert message.endswith(
+        " time steps where robots were too close (potential collision): the Robotarium "
+        "rejects experiments with collisions or boundary violations"
+    )
+
+
+def test_cvxpy_is_unimportable_in_the_run(tmp_path: Path) -> None:
+    # cvxpy and rtamt are installed here; in the run cvxpy is blocked for everyone and rtamt
+    # (not a server package) for the upload's own code, as on the server.
+    report = verify(_upload(tmp_path, "cvxpy_runtime"), robots=1, duration=40)
+    assert _errors(report) == [
+        "main.py exited with code 1: ModuleNotFoundError: No module named 'cvxpy'"
+    ]
+    assert "rtamt available: False" in report.run["stdout"]
+    blocked = {(b["module"], b.get("file"), b.get("line")) for b in report.run["blocked"]}
+    assert ("cvxpy", "main.py", 20) in blocked and ("rtamt", "main.py", 12) in blocked
+
+
+def test_missing_debug_call_fails(tmp_path: Path) -> None:
+    report = verify(_upload(tmp_path, "no_debug"), robots=1, duration=40)
+    assert _errors(report) == [
+        "main.py never called r.debug() (rps 2.1; call_at_scripts_end() in the classic API) at "
+        "its end, so there is no verdict"
+    ]
+
+
+@pytest.mark.slow
+def test_bundle_of_main_py_passes_the_preflight(tmp_path: Path) -> None:
+    out = tmp_path / "upload"
+    build_bundle(ROOT / "main.py", out, robots=5, duration=60.0)
+    main_bytes = (ROOT / "main.py").read_bytes()
+    assert (
+        hashlib.sha256((out / "main.py").read_bytes()).digest()
+        == hashlib.sha256(main_bytes).digest()
+    )
+    # a 10 s trial (main.py --duration 10) keeps the test short; declared 60 s covers it plus
+    # the initialization phase
+    report = verify(out, args=("--duration", "10"), timeout=300)
+    assert report.ok, report.text() + "\n" + report.run.get("stderr", "")[-3000:]
+    assert report.run["robotarium"][0]["number_of_robots"] == 5
