@@ -121,7 +121,8 @@ class ExpertTube:
         """Build the tube of ``spec`` around ``expert_signal``.
 
         rho = ``spec.robustness(expert_signal, 0)``; L and the norm window come from
-        ``spec.lipschitz_bound(Q)`` (Theorem 2).
+        ``spec.lipschitz_bound(Q, dt=expert_signal.dt)`` (Theorem 2; without ``dt`` for a spec
+        whose ``lipschitz_bound`` takes only ``Q``).
 
         Args:
             spec: an STL formula of :mod:`stl_cbf.formulas`.
@@ -129,15 +130,23 @@ class ExpertTube:
             Q: state weighting as in :class:`ExpertTube` (None: identity).
 
         Raises:
-            TubeError: if rho < 0, or the expert is shorter than the norm window [a, b] (then
-                h >= 0 on the window cannot be checked against the expert).
+            TubeError: if rho < 0, if L is infinite under Q, or if the expert is shorter than
+                the norm window [a, b] (its robustness would be computed on truncated windows).
         """
         values = np.asarray(expert_signal.values, dtype=float)
         n = values.shape[1] if values.ndim == 2 else 1
         Qm = _weight_matrix(Q, n)
-        bound = spec.lipschitz_bound(Qm)
-        a, b = (float(w) for w in bound.window)
         dt = float(expert_signal.dt)
+        try:  # on the sample grid when the formula supports it (intervals rounded to samples)
+            bound = spec.lipschitz_bound(Qm, dt=dt)
+        except TypeError:
+            bound = spec.lipschitz_bound(Qm)
+        a, b = (float(w) for w in bound.window)
+        if not math.isfinite(float(bound.constant)):
+            raise TubeError(
+                f"the Lipschitz bound of {spec} is infinite under Q = {Qm.tolist()}: a predicate "
+                "reads a state component that Q gives zero weight; weight it in Q"
+            )
         duration = (len(values) - 1) * dt  # time of the last sample [s]
         if math.isinf(b) or b > duration + 1e-9 * max(1.0, b):
             needed = "an unbounded window" if math.isinf(b) else f"{math.ceil(b / dt - 1e-9) + 1}"
