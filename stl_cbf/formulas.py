@@ -208,6 +208,14 @@ class _Context:
         self.dt = dt
 
 
+def _check_signal(signal: Any) -> None:
+    if not isinstance(signal, Signal):
+        raise SignalError(
+            f"expected a stl_cbf.Signal, got {type(signal).__name__}; wrap the samples as "
+            "Signal(values, dt)"
+        )
+
+
 class Formula:
     """Base class of every STL node; nodes are immutable and compare structurally.
 
@@ -288,11 +296,7 @@ class Formula:
 
     # -- evaluation --------------------------------------------------------------------------
     def _run(self, signal: Signal, start: int, stop: int, boolean: bool) -> np.ndarray:
-        if not isinstance(signal, Signal):
-            raise SignalError(
-                f"expected a stl_cbf.Signal, got {type(signal).__name__}; wrap the samples as "
-                "Signal(values, dt)"
-            )
+        _check_signal(signal)
         x = signal.values[start:stop]
         k = np.arange(start, stop)
         exo = signal._exogenous
@@ -301,6 +305,7 @@ class Formula:
         return self._eval(_Context(x, k, exo, signal.dt), boolean)
 
     def _slice(self, signal: Signal, t: Any) -> tuple[int, int]:
+        _check_signal(signal)
         T = len(signal)
         if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, np.integer)):
             raise SignalError(f"t = {t!r}: expected an integer sample index in [0, {T - 1}]")
