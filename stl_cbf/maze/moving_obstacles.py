@@ -24,8 +24,8 @@ Rule 4 (Section V) with the details the paper leaves open:
   not chatter on the 0.2 m circle);
 * deadlock breaker: the ego may be holding because this very obstacle blocks its only path; an
   obstacle halted for ``replan_after`` = 3 s re-plans to a new random target and may then
-  *retreat*: it moves only while its velocity points away from the ego (``v . (p - ego) > 0``),
-  which can never bring it closer;
+  *retreat*: it moves only while its velocity does not point towards the ego
+  (``v . (p - ego) >= 0``, checked along its actual heading), which never brings it closer;
 * the barrier certificate still acts on halted obstacles (nominal 0), so a halted obstacle can be
   nudged away from a robot that approaches it, but the forward speed of a halted obstacle is
   zeroed whenever it would carry it towards the ego.
@@ -229,14 +229,15 @@ class MovingObstacles:
         """A halted obstacle's nominal velocity: 0, or while retreating one that cannot approach.
 
         A unicycle driven by an si-to-uni map moves along its heading ``e`` with speed
-        ``v_lin ∝ e . v``, so the distance to the ego grows iff ``(e . v) (e . away) > 0``. If not,
-        only the part of ``v`` perpendicular to ``e`` is kept: zero forward speed, a turn in place.
+        ``v_lin ∝ e . v``; the distance to the ego does not shrink if ``(e . v) (e . away) >= 0``
+        (a step perpendicular to ``away`` lengthens it). If not, only the part of ``v``
+        perpendicular to ``e`` is kept: zero forward speed, a turn in place.
         """
-        if not self._retreat[i] or float(v @ away) <= 0.0:
+        if not self._retreat[i] or float(v @ away) < 0.0:
             return np.zeros(2)
         e = np.array([math.cos(theta), math.sin(theta)])
         forward = float(e @ v)
-        if forward * float(e @ away) > 0.0:
+        if forward * float(e @ away) >= 0.0:
             return v
         return v - forward * e
 
