@@ -331,15 +331,27 @@ def _run_serial(tasks: list[TrialTask]) -> Iterator[TrialOutcome]:
         yield execute_trial(task)
 
 
-def _run_processes(tasks: list[TrialTask], workers: int) -> Iterator[TrialOutcome]:
-    """Run tasks in a process pool; a pool broken by a killed worker is rebuilt (twice at most)."""
+def _run_processes(
+    tasks: list[TrialTask], workers: int, function=execute_trial
+) -> Iterator[TrialOutcome]:
+    """Run tasks in a process pool; a pool broken by a killed worker is rebuilt (twice at most).
+
+    A worker process that dies (SIGKILL, out of memory) breaks the whole pool: the trials that
+    were not yet collected are resubmitted to a new pool. Their results do not depend on which
+    process runs them.
+
+    Args:
+        tasks: Trials to run.
+        workers: Pool size.
+        function: What runs one task (``execute_trial``; a picklable module-level function).
+    """
     remaining = {t.index: t for t in tasks}
     for _attempt in range(3):
         executor = concurrent.futures.ProcessPoolExecutor(
             max_workers=min(workers, len(remaining)), mp_context=_pool_context()
         )
         try:
-            futures = [executor.submit(execute_trial, t) for t in remaining.values()]
+            futures = [executor.submit(function, t) for t in remaining.values()]
             for future in concurrent.futures.as_completed(futures):
                 outcome = future.result()
                 remaining.pop(outcome.index, None)

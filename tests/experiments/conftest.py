@@ -16,4 +16,6 @@ def reference(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("reference")
     report = run_campaign(quick_config(), out=out, workers=1, progress=False)
     assert report.ran == TRIALS and report.backend == "serial"
+    failed = sorted(p.read_text()[:2000] for p in (out / "trials").glob("*.failed.json"))
+    assert not failed, failed[0]
     return out

@@ -15,3 +15,26 @@ QUICK = ["trial.duration=1.0", f"campaign.trials={TRIALS}"]
 def quick_config(*extra: str):
     """The shipped quick config with the test overrides (and ``extra`` ones) applied."""
     return load_config("quick", [*QUICK, *extra])
+
+
+class DieOnceThenRun:
+    """Pool function for the worker-death test: the first call for trial 1 SIGKILLs its own
+    process (and leaves the marker file), every other call runs the real trial.
+
+    Args:
+        marker: File created just before the kill (so the kill happens once).
+    """
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = Path(marker)
+
+    def __call__(self, task):
+        import os
+        import signal
+
+        from experiments.worker import execute_trial
+
+        if task.index == 1 and not self.marker.exists():
+            self.marker.write_text(str(os.getpid()))
+            os.kill(os.getpid(), signal.SIGKILL)
+        return execute_trial(task)

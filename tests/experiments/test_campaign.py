@@ -211,3 +211,21 @@ def test_a_trial_that_raises_is_recorded_counted_and_skipped_on_rerun(tmp_path, 
     retried = run_campaign(config, out=tmp_path, workers=1, progress=False, retry_failed=True)
     assert retried.ran == 1 and retried.failures == 0
     assert not (tmp_path / "trials" / f"{trial_name(1)}.failed.json").exists()
+
+
+def test_a_killed_pool_worker_is_replaced_and_its_trial_redone(reference, tmp_path):
+    from experiments.runner import Campaign, _run_processes
+    from tests.experiments.helpers import DieOnceThenRun
+
+    tasks = Campaign(_config(), tmp_path).tasks()
+    function = DieOnceThenRun(tmp_path / "died")
+    outcomes = {o.index: o for o in _run_processes(tasks, 2, function=function)}
+    assert (tmp_path / "died").exists()  # a worker really was SIGKILLed
+    assert sorted(outcomes) == list(range(TRIALS)) and all(o.ok for o in outcomes.values())
+    from stl_cbf.maze.record import TrialRecord
+
+    for k, outcome in outcomes.items():
+        path = tmp_path / f"{k}.npz"
+        path.write_bytes(outcome.npz)
+        expected = TrialRecord.load(reference / "trials" / f"{trial_name(k)}.npz")
+        assert differences(TrialRecord.load(path), expected) == []
