@@ -77,6 +77,7 @@ class TrialParameters:
         duration: time limit [s] of the experiment (after the initialization phase).
         expert_period: expert re-query period [s] (paper: 0.25).
         horizon: expert horizon [s] (paper: 10; psi's windows are [0, 10]).
+        expert_speed: the single-integrator expert's speed [m/s] (paper: <= 0.2).
         alpha: class-K gain, alpha(h) = alpha * h (paper: 2).
         lyapunov_gain: decay rate of the tracking Lyapunov function, dV/dt = -gain V (paper: 2).
         heading_gain: turn rate per radian of heading error of the tracker [1/s] (tracking.py).
@@ -105,6 +106,7 @@ class TrialParameters:
     duration: float = 60.0  # [s]
     expert_period: float = 0.25  # [s]
     horizon: float = 10.0  # [s]
+    expert_speed: float = 0.2  # [m/s]
     alpha: float = 2.0  # [1/s]
     lyapunov_gain: float = 2.0  # [1/s]
     heading_gain: float = 4.0  # [1/s]
@@ -135,6 +137,7 @@ class TrialParameters:
             "duration",
             "expert_period",
             "horizon",
+            "expert_speed",
             "alpha",
             "lyapunov_gain",
             "heading_gain",
@@ -162,6 +165,10 @@ class TrialParameters:
         if self.v_max > V_MAX + 1e-12:
             raise ScenarioError(
                 f"v_max = {self.v_max} exceeds the Robotarium's 0.2 m/s; use v_max <= 0.2"
+            )
+        if self.expert_speed > V_MAX + 1e-12:
+            raise ScenarioError(
+                f"expert_speed = {self.expert_speed} exceeds 0.2 m/s; use a value <= 0.2"
             )
         if self.obstacle_speed > V_MAX + 1e-12:
             raise ScenarioError(
@@ -401,16 +408,60 @@ def build_controllers(
         mode=params.filter_mode,
         backend=params.filter_backend,
     )
-    planner = ExpertPlanner(env, horizon=params.horizon)
-    obstacles = MovingObstacles(
-        env,
-        bindings=bindings,
-        speed=params.obstacle_speed,
-        seed=params.env_seed,
+    planner = ExpertPlanner(env, speed=params.expert_speed, horizon=params.horizon)
+    obstacles = ObstacleDriver(
+        MovingObstacles(
+            env,
+            rng=np.random.default_rng(np.random.SeedSequence([int(params.env_seed), 4])),
+            speed=params.obstacle_speed,
+        ),
+        # rps's own tools, as in the rps examples (robotarium.md §2.3, §2.5): SI -> unicycle map
+        # and the unicycle barrier certificate with the arena boundary (SI radius 0.18 m at
+        # points 0.03 m ahead); the ego's position joins it as an obstacle point
+        si_to_uni=bindings.transformations.create_si_to_uni_dynamics(),
+        barrier=bindings.barrier_certificates.create_uni_barrier_certificate_with_boundary(),
     )
     return TrialControllers(
         env=env, tracker=tracker, ego_filter=ego_filter, planner=planner, obstacles=obstacles
     )
+
+
+class ObstacleDriver:
+    """The moving obstacles' per-step commands: MovingObstacles + the injected rps functions.
+
+    rps's unicycle barrier certificate can return turn rates up to ~6 rad/s, beyond the wheels'
+    12.5 rad/s, which the Robotarium counts as actuator events. All obstacles' commands are
+    therefore scaled by ONE common factor lambda in (0, 1] until every wheel is within
+    ``WHEEL_MARGIN`` x 12.5 rad/s: the certificate's rows A v <= b have b = gamma h^3 >= 0 (h >= 0)
+    and are linear in the commands, so lambda v still satisfies them (scaling robots by different
+    factors does not: a robot that must give way would slow down while the other keeps coming).
+
+    Args:
+        obstacles: a :class:`stl_cbf.maze.moving_obstacles.MovingObstacles`.
+        si_to_uni: rps ``create_si_to_uni_dynamics()`` closure.
+        barrier: rps ``create_uni_barrier_certificate_with_boundary()`` closure.
+    """
+
+    def __init__(self, obstacles: Any, si_to_uni: Any, barrier: Any) -> None:
+        self.obstacles = obstacles
+        self.si_to_uni = si_to_uni
+        self.barrier = barrier
+        self._v_max = WHEEL_RADIUS * MAX_WHEEL_VELOCITY * WHEEL_MARGIN  # [m/s] per wheel
+        self._half = BASE_LENGTH / 2.0  # [m]
+
+    def velocities(self, poses: np.ndarray) -> np.ndarray:
+        """(2, 4) unicycle commands of robots 1..4 from the (3, 5) poses, wheel-limited."""
+        dxu = self.obstacles.commands(poses, barrier_fn=self.barrier, si_to_uni_fn=self.si_to_uni)
+        # the faster wheel of a differential drive runs at (|v| + |omega| d / 2) / r
+        peak = float(np.max(np.abs(dxu[0]) + np.abs(dxu[1]) * self._half))
+        if peak > self._v_max:
+            dxu *= self._v_max / peak
+        return dxu
+
+    @property
+    def halted(self) -> np.ndarray:
+        """(4,) bool: rule-4 state after the last call."""
+        return self.obstacles.halted
 
 
 def _make_artist(r: Any, env: Any) -> Any:
