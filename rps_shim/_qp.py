@@ -12,7 +12,7 @@ which rps hands to cvxopt with tolerances loosened to 1e-2. The shim solves the 
    Least Squares Problems*, ch. 23): u* = argmin_{u ≥ 0} ‖E u − f‖, E = [Gᵀ; hᵀ] ∈ R^{(n+1)×m},
    f = e_{n+1}. With r = E u* − f: r = 0 ⇔ the constraints are inconsistent; otherwise
    w = −r_{1:n} / r_{n+1}. NNLS is scipy's compiled Lawson–Hanson active-set solver.
-3. The answer is checked (A v ≤ b to 1e-9, scaled); if the check fails, cvxopt with tight
+3. The answer is checked (A v ≤ b to 1e-9 (1 + |b|)); if the check fails, cvxopt with tight
    tolerances (1e-10) solves the QP again; if that fails too the QP counts as failed.
 
 Measured at N = 5 with boundary rows (10 variables, 70 constraints): case 1 ≈ 2 µs, case 2
@@ -29,7 +29,7 @@ except ImportError:  # pragma: no cover - older scipy
     _nnls_kernel = None
 from scipy.optimize import nnls as _nnls_public
 
-FEASIBILITY_TOL = 1e-9  # relative, per row: (A v − b)_i ≤ tol · (1 + |b_i| + |A_i| |v|)
+FEASIBILITY_TOL = 1e-9  # per row: (A v − b)_i ≤ tol · (1 + |b_i|)
 
 
 def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray | None:
@@ -46,9 +46,10 @@ def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray | None:
 
 
 def _feasible(A: np.ndarray, b: np.ndarray, v: np.ndarray) -> bool:
-    lhs = A @ v
-    slack = FEASIBILITY_TOL * (1.0 + np.abs(b) + np.abs(A) @ np.abs(v))
-    return bool(np.all(lhs - b <= slack))
+    violation = A @ v
+    violation -= b
+    violation -= FEASIBILITY_TOL * (1.0 + np.abs(b))
+    return bool(violation.max(initial=-np.inf) <= 0.0)
 
 
 def _solve_cvxopt(A: np.ndarray, b: np.ndarray, vhat: np.ndarray) -> np.ndarray | None:
@@ -92,15 +93,16 @@ def solve_least_distance_qp(A: np.ndarray, b: np.ndarray, vhat: np.ndarray) -> n
     Returns:
         (n,) minimiser (a new array), or None.
     """
-    residual = A @ vhat - b
-    if residual.max(initial=-np.inf) <= 0.0:
+    residual = A @ vhat
+    residual -= b
+    worst = residual.max(initial=-np.inf)
+    if worst <= 0.0:
         return vhat.copy()
-    if not (np.all(np.isfinite(residual)) and np.all(np.isfinite(A))):
+    if not (np.isfinite(worst) and np.isfinite(residual).all() and np.isfinite(A).all()):
         return None
     n = vhat.shape[0]
     E = np.empty((n + 1, A.shape[0]))
-    E[:n] = A.T
-    E[:n] *= -1.0
+    np.negative(A.T, out=E[:n])
     E[n] = residual
     f = np.zeros(n + 1)
     f[n] = 1.0

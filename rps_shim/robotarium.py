@@ -274,28 +274,44 @@ class Robotarium(ARobotarium):
         return self._poses.copy()
 
     def step(self) -> None:
-        """Advance every robot one ``TIME_STEP`` with the staged (thresholded) velocities."""
+        """Advance every robot one ``TIME_STEP`` with the staged (thresholded) velocities.
+
+        rps's order: check the call order → ``_validate`` on the pre-step poses and the raw
+        commands (not while initializing) → ``_iteration += 1`` → clip each wheel to
+        ±``MAX_WHEEL_VELOCITY`` → forward Euler with the pre-step heading → wrap the heading →
+        encoders → draw → real-time pacing. Fused here so that cos/sin of the heading and the
+        wheel speeds are computed once per step.
+        """
         if self._called_step_already:
             require(False, "Make sure you call get_poses before calling step()!")
         self._called_step_already = True
         self._checked_poses_already = False
 
-        self._errors = self._validate(self._errors)
+        poses = self._poses
+        theta = poses[2]
+        c = np.cos(theta)
+        s = np.sin(theta)
+        wheels = self._uni_to_diff(self._velocities)  # raw command, (2, N) [rad/s]
+        if not self.initializing:
+            self._count_errors(c, s, wheels)
         self._iteration += 1
 
-        v = self._threshold(self._velocities)
+        limit = self.MAX_WHEEL_VELOCITY
+        np.minimum(wheels, limit, out=wheels)
+        np.maximum(wheels, -limit, out=wheels)
+        v = self._diff_to_uni(wheels)
         self._velocities = v
         self._velocities_old = v.copy()
 
-        poses = self._poses
-        theta = poses[2]
         travel = self.TIME_STEP * v[0]
-        poses[0] += travel * np.cos(theta)
-        poses[1] += travel * np.sin(theta)
+        poses[0] += travel * c
+        poses[1] += travel * s
         theta += self.TIME_STEP * v[1]
         np.arctan2(np.sin(theta), np.cos(theta), out=theta)
 
-        self.simulate_encoder_readings()
+        self._encoder_backlog.append(wheels)  # clipped wheel speeds; noise drawn in batches
+        if len(self._encoder_backlog) >= self._ENCODER_BATCH:
+            self._flush_encoders()
         self._imu_ready = True
 
         if self.show_figure:

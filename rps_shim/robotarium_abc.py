@@ -5,8 +5,9 @@ keeps the same state as rps (3×N ``_poses``, 2×N ``_velocities`` and ``_veloci
 sensor arrays) and implements rps's per-step checks and wheel thresholding, vectorised:
 
 * ``_validate(errors)`` (skipped while ``initializing``): +1 to
-  ``errors['robots_outside_boundaries']`` per step with any centre outside ``BOUNDARIES``; +1 to ``errors['robots_too_close']`` per pair
-  whose points ``COLLISION_OFFSET`` ahead of the centres are within ``COLLISION_DIAMETER`` (≤);
+  ``errors['robots_outside_boundaries']`` per step with any centre outside ``BOUNDARIES``;
+  +1 to ``errors['robots_too_close']`` per pair whose points ``COLLISION_OFFSET`` ahead of the
+  centres are within ``COLLISION_DIAMETER`` (≤);
   +1 to ``errors['exceeded_actuator_limits']`` per step with any raw wheel speed beyond
   ``MAX_WHEEL_VELOCITY``. Keys appear on their first count (``errors.get(key, 0)``), as in rps.
 * ``_threshold(dxu)``: each wheel speed clipped to ±``MAX_WHEEL_VELOCITY`` independently.
@@ -119,8 +120,9 @@ class ARobotarium(ABC):
         self._distance_sensors_enabled = use_distance_sensors
         self.obstacles = obstacles
 
-        # Cached pair indices for the collision check.
+        # Cached pair indices for the collision check; encoder steps not yet integrated.
         self._pairs_i, self._pairs_j = np.triu_indices(N, 1)
+        self._encoder_backlog: list[np.ndarray] = []
 
         if self.show_figure:
             self._initialize_visualization()
@@ -197,6 +199,7 @@ class ARobotarium(ABC):
 
     def get_encoders(self) -> NDArray[np.integer]:
         """(2, N) int32 wheel encoder counts (left, right) since the start."""
+        self._flush_encoders()
         return np.int32(self._encoders) - np.int32(self._initial_encoders)
 
     # ------------------------------------------------------- checks, dynamics
@@ -226,6 +229,36 @@ class ARobotarium(ABC):
         out[1] *= r / l
         return out
 
+    def _count_errors(self, c: np.ndarray, s: np.ndarray, wheels: np.ndarray) -> None:
+        """``_validate``'s three counts from precomputed cos/sin of the headings (N,) and the
+        raw wheel speeds (2, N); adds to ``self._errors``."""
+        errors = self._errors
+        p = self._poses
+        b = self.BOUNDARIES
+        x, y = p[0], p[1]
+        if x.size and (x.min() < b[0] or x.max() > b[1] or y.min() < b[2] or y.max() > b[3]):
+            errors["robots_outside_boundaries"] = errors.get("robots_outside_boundaries", 0) + 1
+        pi = self._pairs_i
+        if pi.size:
+            pj = self._pairs_j
+            cx = self.COLLISION_OFFSET * c
+            cx += x
+            cy = self.COLLISION_OFFSET * s
+            cy += y
+            dx = cx[pi] - cx[pj]
+            dy = cy[pi] - cy[pj]
+            dx *= dx
+            dy *= dy
+            dx += dy
+            np.sqrt(dx, out=dx)
+            close = int(np.count_nonzero(dx <= self.COLLISION_DIAMETER))
+            if close:
+                errors["robots_too_close"] = errors.get("robots_too_close", 0) + close
+        if wheels.size and (
+            wheels.max() > self.MAX_WHEEL_VELOCITY or wheels.min() < -self.MAX_WHEEL_VELOCITY
+        ):
+            errors["exceeded_actuator_limits"] = errors.get("exceeded_actuator_limits", 0) + 1
+
     def _validate(self, errors: dict) -> dict:
         if self.initializing:
             return errors
@@ -250,6 +283,29 @@ class ARobotarium(ABC):
         return errors
 
     # ------------------------------------------------------ simulated sensors
+    _ENCODER_BATCH = 512  # steps of wheel speeds kept before their noise is drawn
+
+    def _flush_encoders(self) -> None:
+        """Integrate the queued steps' wheel speeds (each (2, N), clipped) into the encoders.
+
+        Same model as ``simulate_encoder_readings`` step by step (counts this step, noise with
+        std 0.25·√max(|counts|, 1), rounded, accumulated); the noise of a batch of steps is drawn
+        at once, which changes nothing in distribution and keeps ``step()`` cheap.
+        """
+        if not self._encoder_backlog:
+            return
+        delta = np.array(self._encoder_backlog)  # (K, 2, N) [rad/s]
+        self._encoder_backlog.clear()
+        delta *= (
+            self.TIME_STEP
+            * self.ENCODER_COUNTS_PER_REVOLUTION
+            * self.MOTOR_GEAR_RATIO
+            / (2 * np.pi)
+        )
+        noise_std = self.ENCODER_NOISE_STD * np.sqrt(np.maximum(np.abs(delta), 1.0))
+        delta += noise_std * get_rng().standard_normal(delta.shape)
+        self._encoders += np.round(delta).sum(axis=0)
+
     def simulate_encoder_readings(self) -> None:
         """Add this step's wheel rotation (counts, with √count-scaled noise) to the encoders."""
         delta = self._uni_to_diff(self._velocities)

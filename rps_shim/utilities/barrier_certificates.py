@@ -72,7 +72,7 @@ _WALLS = np.array([[0, 1], [0, -1], [1, 0], [-1, 0]])  # +Y, -Y, +X, -X rows, as
 
 
 class _SingleIntegratorQP:
-    """Builds and solves the SI certificate QP; constant rows are cached per robot count."""
+    """Builds and solves the SI certificate QP; constant rows and buffers are cached per size."""
 
     def __init__(self, safety_radius, barrier_gain, magnitude_limit, with_boundary):
         self.r = safety_radius
@@ -98,24 +98,59 @@ class _SingleIntegratorQP:
             b[rows] = self.limit * _COS_PI_8
             if not W:
                 b[P + 8 * k] = self.limit
+        # Pair rows: A[p, 2i:2i+2] = -2 (x_i - x_j), A[p, 2j:2j+2] = +2 (x_i - x_j), written as
+        # incidence (P, n) times the pair differences into the strided x and y columns.
         pi, pj = np.triu_indices(n, 1)
-        rows = np.arange(P) * (2 * n)
-        flat = np.concatenate((rows + 2 * pi, rows + 2 * pi + 1, rows + 2 * pj, rows + 2 * pj + 1))
-        entry = (A, b, pi, pj, flat, P)
+        incidence = np.zeros((P, n))
+        incidence[np.arange(P), pi] = 1.0
+        incidence[np.arange(P), pj] = -1.0
+        minus_two_incidence = -2.0 * incidence
+        entry = (A, b, incidence, minus_two_incidence, P)
         self._cache[n] = entry
         return entry
 
-    def solve(self, dxi: np.ndarray, x: np.ndarray, boundary) -> np.ndarray | None:
-        """dxi (2, n) nominal, x (≥2, n) positions → (2, n) safe velocities or None."""
-        n = dxi.shape[1]
-        A, b, pi, pj, flat, P = self._template(n)
-        px = x[0]
-        py = x[1]
-        dx = px[pi] - px[pj]
-        dy = py[pi] - py[pj]
-        A.reshape(-1)[flat] = np.concatenate((-2 * dx, -2 * dy, 2 * dx, 2 * dy))
-        h = dx * dx + dy * dy - self.r**2
-        b[:P] = self.gain * (h**3)
+    def _nominal_is_safe(self, vhat, px, py, boundary, incidence) -> bool:
+        """A v̂ ≤ b evaluated row block by row block without assembling A (the common case)."""
+        vx = vhat[0::2]
+        vy = vhat[1::2]
+        speed = _OCTAGON @ np.vstack((vx, vy))  # (8, n) octagon rows
+        first_cap = self.limit * _COS_PI_8 if self.with_boundary else self.limit
+        if speed[1:].max() > self.limit * _COS_PI_8 or speed[0].max() > first_cap:
+            return False
+        if self.with_boundary:
+            half = self.r / 2
+            if (
+                (vy > 0.4 * self.gain * (boundary[3] - half - py) ** 3).any()
+                or (-vy > 0.4 * self.gain * (py - boundary[2] - half) ** 3).any()
+                or (vx > 0.4 * self.gain * (boundary[1] - half - px) ** 3).any()
+                or (-vx > 0.4 * self.gain * (px - boundary[0] - half) ** 3).any()
+            ):
+                return False
+        if incidence.shape[0]:
+            d = incidence @ np.column_stack((px, py, vx, vy))  # (P, 4) pair differences
+            dx, dy = d[:, 0], d[:, 1]
+            h = dx * dx + dy * dy - self.r**2
+            lhs = -2.0 * (dx * d[:, 2] + dy * d[:, 3])
+            if (lhs > self.gain * (h**3)).any():
+                return False
+        return True
+
+    def solve(self, vhat: np.ndarray, px: np.ndarray, py: np.ndarray, boundary):
+        """vhat (2n,) robot-major nominal, px/py (n,) positions → (2n,) safe velocities or None."""
+        n = px.shape[0]
+        A, b, incidence, minus_two_incidence, P = self._template(n)
+        if self._nominal_is_safe(vhat, px, py, boundary, incidence):
+            return vhat.copy()
+        if P:
+            dx = incidence @ px
+            dy = incidence @ py
+            np.multiply(minus_two_incidence, dx[:, None], out=A[:P, 0::2])
+            np.multiply(minus_two_incidence, dy[:, None], out=A[:P, 1::2])
+            h = dx * dx
+            h += dy * dy
+            h -= self.r**2
+            np.power(h, 3, out=h)
+            np.multiply(h, self.gain, out=b[:P])
         if self.with_boundary:
             half = self.r / 2
             walls = b[P : P + 4 * n].reshape(n, 4)
@@ -123,12 +158,15 @@ class _SingleIntegratorQP:
             walls[:, 1] = py - boundary[2] - half
             walls[:, 2] = boundary[1] - half - px
             walls[:, 3] = px - boundary[0] - half
-            walls **= 3
+            np.power(walls, 3, out=walls)
             walls *= 0.4 * self.gain
-        v = solve_least_distance_qp(A, b, dxi.T.reshape(-1))
-        if v is None:
-            return None
-        return v.reshape(n, 2).T
+        return solve_least_distance_qp(A, b, vhat)
+
+    def solve_columns(self, dxi: np.ndarray, x: np.ndarray, boundary):
+        """dxi (2, n) nominal, x (≥2, n) positions → (2, n) safe velocities or None."""
+        n = dxi.shape[1]
+        v = self.solve(dxi.T.reshape(-1), x[0], x[1], boundary)
+        return None if v is None else v.reshape(n, 2).T
 
 
 def create_si_barrier_certificate(safety_radius=0.15, barrier_gain=100.0, magnitude_limit=0.2):
@@ -143,7 +181,7 @@ def create_si_barrier_certificate(safety_radius=0.15, barrier_gain=100.0, magnit
         N = dxi.shape[1]
         if N < 2:
             return dxi
-        vnew = solver.solve(dxi, x, None)
+        vnew = solver.solve_columns(dxi, x, None)
         if vnew is None:
             warnings.warn(
                 "create_si_barrier_certificate: QP failed. Commanding zero velocities.",
@@ -171,7 +209,7 @@ def create_si_barrier_certificate_with_boundary(
         if N < 2:
             return dxi
         bp = boundary_points if boundary_points is not None else np.array([-1.7, 1.7, -1.1, 1.1])
-        vnew = solver.solve(dxi, x, bp)
+        vnew = solver.solve_columns(dxi, x, bp)
         if vnew is None:
             warnings.warn(
                 "create_si_barrier_certificate_with_boundary: QP failed. "
@@ -194,22 +232,27 @@ def _uni_filter(solver, dxu, x, d, boundary, obstacles):
     N = dxu.shape[1]
     c = np.cos(x[2])
     s = np.sin(x[2])
-    lateral = d * dxu[1]
     M = 0 if obstacles is None or obstacles.size == 0 else obstacles.shape[1]
-    xi = np.empty((2, N + M))
-    dxi = np.zeros((2, N + M))
-    xi[0, :N] = x[0] + d * c
-    xi[1, :N] = x[1] + d * s
-    dxi[0, :N] = c * dxu[0] - s * lateral
-    dxi[1, :N] = s * dxu[0] + c * lateral
     if M:
-        xi[:, N:] = obstacles[:2]
-    safe = solver.solve(dxi, xi, boundary)
+        px = np.concatenate((x[0] + d * c, obstacles[0]))
+        py = np.concatenate((x[1] + d * s, obstacles[1]))
+    else:
+        px = d * c
+        px += x[0]
+        py = d * s
+        py += x[1]
+    vhat = np.zeros(2 * (N + M))  # robot-major [ẋ_0, ẏ_0, ẋ_1, …]; obstacles at rest
+    lateral = d * dxu[1]
+    vhat[0 : 2 * N : 2] = c * dxu[0] - s * lateral
+    vhat[1 : 2 * N : 2] = s * dxu[0] + c * lateral
+    safe = solver.solve(vhat, px, py, boundary)
     if safe is None:
         return None
+    sx = safe[0 : 2 * N : 2]
+    sy = safe[1 : 2 * N : 2]
     out = np.empty((2, N))
-    out[0] = c * safe[0, :N] + s * safe[1, :N]
-    out[1] = (c * safe[1, :N] - s * safe[0, :N]) / d
+    out[0] = c * sx + s * sy
+    out[1] = (c * sy - s * sx) / d
     return out
 
 
