@@ -125,6 +125,11 @@ def _load_shim(shim_dir):
     return module
 
 
+def _seed(shim, seed):
+    if seed is not None:
+        shim.seed(seed)
+
+
 def _instrument(report):
     import rps.robotarium  # the shim, through the alias
 
@@ -207,7 +212,8 @@ def main():
     main_path = os.path.join(run_dir, config["main"])
     try:
         _install_blocker(config, report)
-        _load_shim(config["shim_dir"])
+        shim = _load_shim(config["shim_dir"])
+        _seed(shim, config.get("seed"))
         _instrument(report)
         report["phase"] = "main"
         sys.argv = [main_path, *config["args"]]

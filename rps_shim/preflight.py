@@ -517,6 +517,7 @@ def run_main(
     python: str | None = None,
     timeout: float = 600.0,
     keep: Path | None = None,
+    seed: int | None = None,
 ) -> dict:
     """Run the main file in a fresh subprocess from a temporary copy of the upload alone.
 
@@ -546,6 +547,7 @@ def run_main(
             "block_always": list(BLOCK_ALWAYS),
             "allowed_tops": sorted(allowed - set(BLOCK_ALWAYS)),
             "user_tops": sorted(set(table) | {main[:-3]}),
+            "seed": seed,
         }
         (boot_dir / "config.json").write_text(json.dumps(config), encoding="utf-8")
         env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
@@ -769,6 +771,8 @@ def verify(
     run: bool = True,
     strict_timing: bool = False,
     keep: Path | None = None,
+    seed: int | None = None,
+    repeat: int = 1,
 ) -> Report:
     """Check the upload folder as the Robotarium server would (see the module docstring).
 
@@ -782,7 +786,11 @@ def verify(
         timeout: wall-clock limit of the run [s].
         run: False skips the run (static checks only).
         strict_timing: a p99 compute time over 33 ms is an error instead of a warning.
-        keep: copy the run folder (outputs, ``log.txt`` = stdout) there.
+        keep: copy the run folder (outputs, ``log.txt`` = stdout) there (the last run's).
+        seed: ``rps_shim.seed(seed)`` in the run (initialization and other shim randomness);
+            None: unseeded, like the server.
+        repeat: run this many times (seeds ``seed``, ``seed + 1``, ... when seeded): the shim's
+            initialization phase is random, so one clean run does not prove the next one is.
     """
     folder = Path(folder)
     report = Report()
@@ -809,10 +817,23 @@ def verify(
     bundles = [folder / f"{t}.py" for t, (kind, _) in table.items() if kind == "bundle"]
     check_python310(units, bundles, report)
     if run and main in {f.name for f in files} and robots is not None and duration is not None:
-        result = run_main(
-            folder, files, main, table, args=args, python=python, timeout=timeout, keep=keep
-        )
-        check_run(result, main, int(robots), float(duration), timeout, strict_timing, report)
+        for i in range(max(1, repeat)):
+            run_seed = None if seed is None else seed + i
+            result = run_main(
+                folder, files, main, table, args=args, python=python, timeout=timeout,
+                keep=keep, seed=run_seed,
+            )  # fmt: skip
+            if repeat <= 1:
+                check_run(
+                    result, main, int(robots), float(duration), timeout, strict_timing, report
+                )
+                continue
+            one = Report()
+            check_run(result, main, int(robots), float(duration), timeout, strict_timing, one)
+            label = f"run {i + 1}/{repeat}" + ("" if run_seed is None else f", seed {run_seed}")
+            for f in one.findings:
+                report.add(f.level, f.check, f"({label}) {f.message}")
+            report.run, report.stats = one.run, one.stats
     return report
 
 
@@ -831,6 +852,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--static-only", action="store_true", help="skip the run")
     p.add_argument("--strict-timing", action="store_true", help="p99 > 33 ms is an error")
     p.add_argument("--keep", type=Path, default=None, help="keep the run folder + log.txt here")
+    p.add_argument("--seed", type=int, default=None, help="rps_shim.seed(N) in the run")
+    p.add_argument("--repeat", type=int, default=1, help="run K times (seeds N, N+1, ...)")
     p.add_argument("--show-log", action="store_true", help="print the run's stdout/stderr")
     return p
 
@@ -854,6 +877,8 @@ def main(argv: list[str] | None = None) -> int:
         run=not args.static_only,
         strict_timing=args.strict_timing,
         keep=args.keep,
+        seed=args.seed,
+        repeat=args.repeat,
     )
     print(f"verify {args.folder}:")
     if report.run is not None:
