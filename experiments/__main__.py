@@ -158,7 +158,7 @@ def _cmd_run(args) -> int:
         f"{report.backend}"
         + (f" x{report.workers}" if report.workers > 1 else "")
         + f" in {report.wall_time:.1f} s wall, {report.sim_time:.0f} s simulated "
-        f"({per_sim:.4f} s wall per simulated s); failures: {report.failures}",
+        f"({per_sim:.4f} s wall per simulated s); trials that raised: {report.failures}",
         file=sys.stderr,
     )
     return 1 if report.failures else 0

@@ -193,6 +193,7 @@ class Campaign:
         self.trials_dir.mkdir(parents=True, exist_ok=True)
         key = self.config.results_key()
         marker = self.path / "campaign.json"
+        versions = package_versions()
         if marker.exists():
             existing = json.loads(marker.read_text(encoding="utf-8"))
             if existing.get("format") != CAMPAIGN_FORMAT:
@@ -207,6 +208,14 @@ class Campaign:
                     f"({'; '.join(differences[:5])}); resuming would mix two experiments. Use "
                     "another --out directory, or delete this one to start over."
                 )
+            code = (versions["git_commit"], versions["git_dirty"])
+            if existing.get("code") not in (None, list(code)) or versions["git_dirty"]:
+                print(
+                    f"experiments: warning: {self.path} was started with code "
+                    f"{existing.get('code')}, resuming with {list(code)} (commit, dirty); trials "
+                    "run now may differ from the earlier ones if the trial code changed",
+                    file=sys.stderr,
+                )
         else:
             atomic_write_json(
                 marker,
@@ -215,6 +224,7 @@ class Campaign:
                     "results_key": key,
                     "created": _now(),
                     "name": self.config.campaign.name,
+                    "code": [versions["git_commit"], versions["git_dirty"]],
                 },
             )
         for directory in (self.path, self.trials_dir):
@@ -222,7 +232,7 @@ class Campaign:
             for stale in directory.glob(".trial_*.tmp"):  # TrialRecord's own temporaries
                 stale.unlink(missing_ok=True)
         atomic_write_json(self.path / "config.json", self.config.to_dict())
-        atomic_write_json(self.path / "versions.json", package_versions())
+        atomic_write_json(self.path / "versions.json", versions)
         atomic_write_json(
             self.path / "seeds.json",
             {
