@@ -218,7 +218,12 @@ class InputSet:
 
     def support2(self, a0: float, a1: float) -> float:
         """:meth:`support` for m = 2 with float arguments (no numpy)."""
-        return max(a0 * x + a1 * y for x, y in self._verts)
+        best = -math.inf
+        for x, y in self._verts:
+            value = a0 * x + a1 * y
+            if value > best:
+                best = value
+        return best
 
     def project(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
         """Euclidean projection argmin_{w in U} ||w - u||, exact.
@@ -271,15 +276,16 @@ class InputSet:
         for a0, a1, bb in self._half:
             rate = a0 * d0 + a1 * d1
             room = bb - (a0 * p0 + a1 * p1)
-            if abs(rate) <= 1e-15:
+            if -1e-15 <= rate <= 1e-15:
                 if room < -tol:
                     return None
                 continue
             t = room / rate
             if rate > 0.0:
-                hi = min(hi, t)
-            else:
-                lo = max(lo, t)
+                if t < hi:
+                    hi = t
+            elif t > lo:
+                lo = t
         if lo > hi:
             if lo - hi <= tol:
                 mid = 0.5 * (lo + hi)

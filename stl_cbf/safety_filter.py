@@ -55,6 +55,12 @@ FEASIBILITY_TOL = 1e-7
 MODES = ("project", "qp")
 
 
+def _dot(a: tuple, b: tuple) -> float:
+    if len(a) == 2:
+        return a[0] * b[0] + a[1] * b[1]
+    return sum([x * y for x, y in zip(a, b, strict=True)])
+
+
 class FilterStatus(enum.IntEnum):
     """What the returned command guarantees (stored as int8 in trial records)."""
 
@@ -204,48 +210,27 @@ class CBFFilter:
         m = self.m
         if len(u_nominal) != m:
             raise FilterError(f"u_nominal has {len(u_nominal)} entries; the dynamics have m = {m}")
-        w = tuple(float(v) for v in u_nominal)
         h = float(h)
         dh_dt = float(dh_dt)
         lf, lg = self.dynamics.lie_derivatives(x, dh_dx)
-        alpha_h = self.alpha(h)
+        alpha_h = self._gain * h if self._gain is not None else float(self._alpha(h))
         c = -alpha_h - lf - dh_dt
-        norm = math.sqrt(sum(v * v for v in lg))
+        if m == 2:
+            w = (float(u_nominal[0]), float(u_nominal[1]))
+            norm = math.hypot(lg[0], lg[1])
+        else:
+            w = tuple(float(v) for v in u_nominal)
+            norm = math.sqrt(sum([v * v for v in lg]))
         if not (math.isfinite(c) and math.isfinite(norm) and all(map(math.isfinite, w))):
             raise FilterError(
                 f"non-finite filter data: h={h}, dh_dt={dh_dt}, L_f h={lf}, L_g h={lg}, "
                 f"alpha(h)={alpha_h}, u_nominal={w}; check the state and the tube"
             )
-        U = self.input_set
-        relaxed = False
-        if norm <= self.degenerate_tol:
-            relaxed = c > 0.0
-            u, fallback = (w, False) if U is None else self._run("project", w)
-            status = FilterStatus.RELAXED if relaxed else FilterStatus.OK
+        u, status, fallback = self._solve(w, lg, norm, c)
+        if m == 2:
+            constraint = lf + lg[0] * u[0] + lg[1] * u[1] + dh_dt + alpha_h
         else:
-            a = tuple(v / norm for v in lg)
-            cn = c / norm
-            if self.mode == "project" or U is None:
-                # A level far below a . w changes nothing (w stays feasible, hence optimal) but
-                # would hand the solvers huge numbers when ||L_g h|| is tiny: cap it.
-                level = max(cn, sum(ai * wi for ai, wi in zip(a, w, strict=False)) - 1.0)
-                u, fallback = self._run("halfspace", w, a, level)
-                if U is not None:
-                    u, fallback_p = self._run("project", u)
-                    fallback = fallback or fallback_p
-                ok = sum(ai * ui for ai, ui in zip(a, u, strict=False)) >= cn - FEASIBILITY_TOL
-                status = FilterStatus.OK if ok else FilterStatus.CLIPPED
-            else:
-                best = U.support2(a[0], a[1]) if m == 2 else U.support(a)
-                if cn > best:
-                    relaxed = True
-                    cn = best - RELAX_MARGIN
-                else:  # a level far below min_U a . u is as redundant as one just below it
-                    worst = -(U.support2(-a[0], -a[1]) if m == 2 else U.support([-v for v in a]))
-                    cn = max(cn, worst - 1.0)
-                u, fallback = self._run("qp", w, a, cn)
-                status = FilterStatus.RELAXED if relaxed else FilterStatus.OK
-        constraint = lf + sum(gi * ui for gi, ui in zip(lg, u, strict=False)) + dh_dt + alpha_h
+            constraint = lf + sum([gi * ui for gi, ui in zip(lg, u, strict=True)]) + dh_dt + alpha_h
         return FilterResult(
             u=np.array(u),
             status=status,
@@ -254,6 +239,38 @@ class CBFFilter:
             constraint=constraint,
             fallback=fallback,
         )
+
+    def _solve(
+        self, w: tuple, lg: tuple, norm: float, c: float
+    ) -> tuple[tuple, FilterStatus, bool]:
+        """The mode's problem for lg . u >= c (see the module docstring): (u, status, fallback)."""
+        U = self.input_set
+        m = self.m
+        if norm <= self.degenerate_tol:
+            u, fallback = (w, False) if U is None else self._run("project", w)
+            return u, (FilterStatus.RELAXED if c > 0.0 else FilterStatus.OK), fallback
+        a = tuple([v / norm for v in lg])
+        cn = c / norm
+        if self.mode == "project" or U is None:
+            # A level far below a . w changes nothing (w stays feasible, hence optimal) but
+            # would hand the solvers huge numbers when ||L_g h|| is tiny: cap it.
+            level = max(cn, _dot(a, w) - 1.0)
+            u, fallback = self._run("halfspace", w, a, level)
+            if U is not None:
+                u, fallback_p = self._run("project", u)
+                fallback = fallback or fallback_p
+            ok = _dot(a, u) >= cn - FEASIBILITY_TOL
+            return u, (FilterStatus.OK if ok else FilterStatus.CLIPPED), fallback
+        best = U.support2(a[0], a[1]) if m == 2 else U.support(a)
+        relaxed = cn > best
+        if relaxed:
+            cn = best - RELAX_MARGIN
+        else:  # a level far below min_U a . u is as redundant as one just below it
+            worst = -(U.support2(-a[0], -a[1]) if m == 2 else U.support([-v for v in a]))
+            if cn < worst - 1.0:
+                cn = worst - 1.0
+        u, fallback = self._run("qp", w, a, cn)
+        return u, (FilterStatus.RELAXED if relaxed else FilterStatus.OK), fallback
 
     def _run(self, problem: str, *args: Any) -> tuple[tuple, bool]:
         """Solve ``problem`` with the chosen backend; on a solver failure use the closed form."""

@@ -33,6 +33,10 @@ from stl_cbf.errors import TubeError
 __all__ = ["ExpertTube"]
 
 
+def _dot(a: Any, b: Any) -> float:
+    return sum([x * y for x, y in zip(a, b, strict=True)])
+
+
 def _weight_matrix(Q: object, n: int) -> np.ndarray:
     """Validate Q: None (identity), a diagonal (n,), or a symmetric PSD (n, n) matrix."""
     if Q is None:
@@ -191,6 +195,8 @@ class ExpertTube:
 
     def _error(self, x: Any, t: float) -> tuple[list[float], tuple[float, ...] | None]:
         row, slope, tau = self._segment(t)
+        if type(x) is np.ndarray:  # plain floats are faster than numpy scalars for n ~ 3
+            x = x.tolist()
         if len(x) != self.n:
             raise TubeError(f"x has {len(x)} entries; the expert has n = {self.n}")
         if slope is None:
@@ -211,7 +217,7 @@ class ExpertTube:
         """
         e, _ = self._error(x, t)
         qe = self._weighted(e)
-        return self._rho2 - self._L2 * sum(a * b for a, b in zip(e, qe, strict=False))
+        return self._rho2 - self._L2 * _dot(e, qe)
 
     def gradient(self, x: Any, t: float) -> tuple[np.ndarray, float]:
         """Partial derivatives of h.
@@ -246,11 +252,10 @@ class ExpertTube:
         e, slope = self._error(x, t)
         qe = self._weighted(e)
         L2 = self._L2
-        h = self._rho2 - L2 * sum(a * b for a, b in zip(e, qe, strict=False))
-        grad = tuple(-2.0 * L2 * v for v in qe)
-        dh_dt = (
-            0.0 if slope is None else 2.0 * L2 * sum(a * b for a, b in zip(qe, slope, strict=False))
-        )
+        h = self._rho2 - L2 * _dot(e, qe)
+        k = -2.0 * L2
+        grad = tuple([k * v for v in qe])
+        dh_dt = 0.0 if slope is None else -k * _dot(qe, slope)
         return h, grad, dh_dt
 
     def __repr__(self) -> str:

@@ -33,10 +33,13 @@ class Backend:
         self._planar = m == 2
 
     def halfspace(self, w: tuple, a: tuple, c: float) -> tuple:
-        gap = c - sum(ai * wi for ai, wi in zip(a, w, strict=False))
+        if self._planar:
+            gap = c - (a[0] * w[0] + a[1] * w[1])
+            return w if gap <= 0.0 else (w[0] + gap * a[0], w[1] + gap * a[1])
+        gap = c - sum([ai * wi for ai, wi in zip(a, w, strict=True)])
         if gap <= 0.0:
             return tuple(w)
-        return tuple(wi + gap * ai for wi, ai in zip(w, a, strict=False))
+        return tuple([wi + gap * ai for wi, ai in zip(w, a, strict=True)])
 
     def project(self, w: tuple) -> tuple:
         if self._planar:
