@@ -55,6 +55,8 @@ def atomic_write_with(path: Path | str, writer: Callable[[Any], object]) -> Path
     path = Path(path)
     fd, tmp_name = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=path.suffix, dir=path.parent)
     try:
+        if hasattr(os, "fchmod"):  # mkstemp makes 0600 files; give the usual 0666 & ~umask
+            os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as handle:
             writer(handle)
             handle.flush()
@@ -65,6 +67,12 @@ def atomic_write_with(path: Path | str, writer: Callable[[Any], object]) -> Path
             os.unlink(tmp_name)
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def remove_stale_temporaries(directory: Path | str) -> int:

@@ -85,3 +85,14 @@ def test_progress_on_a_pipe_prints_one_line_per_tenth():
     lines = out.getvalue().splitlines()
     assert len(lines) == 11  # 0/20, then every 2 trials (a tenth) up to 20/20
     assert lines[-1].startswith("trials [") and " 20/20 " in lines[-1]
+
+
+def test_atomic_files_get_the_usual_permissions(tmp_path):
+    import os
+
+    mask = os.umask(0o022)
+    try:
+        path = atomic_write_text(tmp_path / "p.txt", "x")
+    finally:
+        os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o644  # 0666 & ~022, not mkstemp's 0600
