@@ -321,3 +321,61 @@ def test_bundle_of_main_py_passes_the_preflight(tmp_path: Path) -> None:
     report = verify(out, args=("--duration", "10"), timeout=300)
     assert report.ok, report.text() + "\n" + report.run.get("stderr", "")[-3000:]
     assert report.run["robotarium"][0]["number_of_robots"] == 5
+
+
+# ---------------------------------------------------------------------------------------------
+# import classification (shared by bundle and verify)
+# ---------------------------------------------------------------------------------------------
+
+
+def test_scan_imports_classifies_when_each_import_runs() -> None:
+    from rps_shim._deploy_imports import scan_imports
+
+    source = (
+        "import os, numpy.linalg\n"  # 1: eager (two refs)
+        "from . import sibling\n"  # 2: relative, resolved against the package
+        "try:\n    import rps.robotarium\n"  # 4: optional (try body)
+        "except ImportError:\n    from rps_shim import install_rps_alias\n"  # 6: fallback
+        "def f():\n    import cvxpy\n"  # 8: deferred
+        "if TYPE_CHECKING:\n    import pandas\n"  # 10: typing only
+        "class C:\n    import json\n"  # 12: class bodies run on import
+        "importlib.import_module('scipy.sparse')\n"  # 13: literal dynamic import
+        "try:\n    import yaml\nexcept KeyError:\n    pass\n"  # 15: KeyError: still eager
+    )
+    refs = scan_imports(source, "pkg/mod.py", package="pkg")
+    got = [(r.lineno, r.module, r.kind) for r in refs]
+    assert got == [
+        (1, "numpy.linalg", "eager"),
+        (1, "os", "eager"),
+        (2, "pkg", "eager"),
+        (4, "rps.robotarium", "optional"),
+        (6, "rps_shim", "optional"),
+        (8, "cvxpy", "deferred"),
+        (10, "pandas", "typing"),
+        (12, "json", "eager"),
+        (13, "scipy.sparse", "eager"),
+        (15, "yaml", "eager"),
+    ]
+    assert refs[2].names == ("sibling",)
+
+
+def test_relative_import_in_the_main_file_is_an_error(tmp_path: Path) -> None:
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    (folder / "main.py").write_text("from . import helpers\n")
+    report = verify(folder, robots=1, duration=30, run=False)
+    assert _errors(report, "imports") == [
+        "main.py: relative import . in a top-level script; use an absolute import (the main "
+        "file is not part of a package)"
+    ]
+
+
+def test_unknown_rps_module_fails(tmp_path: Path) -> None:
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    (folder / "main.py").write_text("import rps.utilities.barrier_certificates2\n")  # V1 only
+    report = verify(folder, robots=1, duration=30, run=False)
+    (message,) = _errors(report, "imports")
+    assert message.startswith(
+        "main.py:1 imports rps.utilities.barrier_certificates2, which rps 2.1.0 does not have"
+    )
