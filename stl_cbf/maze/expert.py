@@ -200,9 +200,10 @@ class ExpertPlanner:
         return obstacle_avoidance(w, self.env.static_centers, obstacles)
 
     def _plan(self, xy0: np.ndarray, pd: PathDistance, obstacles: np.ndarray):
-        """Best candidate for a feasible query: (w (T, 2), margin, kind).
+        """Best candidate for a feasible query: (w (T, 2) or None for hold, margin, kind).
 
-        All candidate points go through one vectorized OA evaluation.
+        No signal can beat ``min(OA(x0), P_⊙(x0))`` (it starts at x0, and ``ΔP_⊙ <= P_⊙(x0)``),
+        so the search stops as soon as a candidate reaches that bound.
         """
         steps = self.steps
         step = self.speed * self.dt  # [m] per sample
@@ -214,44 +215,48 @@ class ExpertPlanner:
                 variants.append(("forward-via-centre", np.vstack([xy0, own, centres])))
         else:  # x0 is in the goal cell: go to its centre
             variants = [("forward", np.vstack([xy0, own]))]
-        w_all = np.stack([_polyline_samples(p, self._arc) for _, p in variants])  # (V, T, 2)
-        nv = len(variants)
         p0 = pd.p0
-        # detour tips x0 + delta u towards the goal, delta = step, 2 step, ... <= min(0.2, p0)
-        n_tip_max = min(math.ceil(0.2 / step - 1e-9), math.floor(p0 / step + 1e-9))
-        u = (pd.center - xy0) / p0 if p0 > _STILL else np.zeros(2)
-        delta = step * np.arange(1, n_tip_max + 1)
-        tips = xy0 + delta[:, None] * u
-        oa = self._oa(np.concatenate([w_all.reshape(-1, 2), tips]), obstacles)
-        oa_run = np.minimum.accumulate(oa[: nv * (steps + 1)].reshape(nv, steps + 1), axis=1)
-        score = np.minimum(pd.difference(w_all), oa_run)  # (V, T)
-
-        best_w, best_margin, kind = None, min(0.0, float(oa_run[0, 0])), "hold"
-        for v, (name, _) in enumerate(variants):
-            top = float(np.max(score[v]))
+        best_w, best_margin, kind = None, -math.inf, "hold"
+        bound = math.inf
+        runs = []
+        for name, waypoints in variants:
+            w = _polyline_samples(waypoints, self._arc)
+            oa_run = np.minimum.accumulate(self._oa(w, obstacles))
+            if not runs:  # every candidate starts at x0
+                bound = min(float(oa_run[0]), p0)
+                best_margin = min(0.0, float(oa_run[0]))  # hold
+            runs.append((name, w, oa_run))
+            score = np.minimum(pd.difference(w), oa_run)
+            top = float(np.max(score))
             if top > best_margin:
                 # the latest sample within 1e-9 of the best (more progress, same margin)
-                k = int(np.flatnonzero(score[v] >= top - 1e-9)[-1])
-                w = w_all[v].copy()
+                k = int(np.flatnonzero(score >= top - 1e-9)[-1])
+                w = w.copy()
                 w[k + 1 :] = w[k]
                 best_w, best_margin, kind = w, top, name
-        if n_tip_max < 1:
+            if best_margin >= bound - 1e-12:
+                return best_w, best_margin, kind
+        # detour tips x0 + delta u towards the goal, delta = step, 2 step, ... <= min(0.2, p0)
+        n_tip_max = min(math.ceil(0.2 / step - 1e-9), math.floor(p0 / step + 1e-9))
+        if n_tip_max < 1 or min(bound, step * n_tip_max) <= best_margin:
             return best_w, best_margin, kind
-        tip_score = np.minimum(delta, np.minimum.accumulate(oa[nv * (steps + 1) :]))
+        u = (pd.center - xy0) / p0
+        delta = step * np.arange(1, n_tip_max + 1)
+        tips = xy0 + delta[:, None] * u
+        tip_score = np.minimum(delta, np.minimum.accumulate(self._oa(tips, obstacles)))
         i = int(np.argmax(tip_score))
         n_tip = i + 1
         j_max = (steps - n_tip) // 2
         if j_max < 1:
             return best_w, best_margin, kind
         j_min = min(j_max, max(1, round(QUERY_PERIOD / self.dt)))
-        for v, (name, _) in enumerate(variants):
-            run = oa_run[v]
+        for name, w_out, run in runs:
             target = min(float(tip_score[i]), float(run[j_min]))
             if target <= best_margin:
                 continue
             # go out as long as the running OA margin stays at the target (at least j_min samples)
             j = max(j_min, int(np.flatnonzero(run[: j_max + 1] >= target)[-1]))
-            out = w_all[v, : j + 1]
+            out = w_out[: j + 1]
             w = np.vstack([out, out[-2::-1], tips[:n_tip]])
             w = np.vstack([w, np.repeat(w[-1:], steps + 1 - w.shape[0], axis=0)])
             best_w, best_margin, kind = w, target, name.replace("forward", "detour")

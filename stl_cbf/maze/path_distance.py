@@ -25,6 +25,7 @@ Choices the paper leaves open (also in the README ``maze`` block):
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -34,14 +35,65 @@ from stl_cbf.errors import ScenarioError
 from stl_cbf.maze.grid import (
     CELL_CENTERS,
     CELL_SIZE,
+    COLUMNS,
     NEIGHBOR_INDICES,
     NUM_CELLS,
+    ROWS,
+    X_MIN,
+    Y_MIN,
     cell_index,
-    cell_indices_of,
     index_cell,
 )
 
 OBSTACLE_CELL_CLEARANCE = 0.03  # [m] a frozen obstacle this close to a cell's square blocks it too
+_CENTERS_LIST = CELL_CENTERS.tolist()
+
+
+def _bfs_lists(start: int, free: list) -> tuple[list, list]:
+    dist = [-1] * NUM_CELLS
+    parent = [-1] * NUM_CELLS
+    dist[start] = 0
+    queue = deque((start,))
+    while queue:
+        i = queue.popleft()
+        d = dist[i] + 1
+        for j in NEIGHBOR_INDICES[i]:
+            if dist[j] < 0 and free[j]:
+                dist[j] = d
+                parent[j] = i
+                queue.append(j)
+    return dist, parent
+
+
+def _cell_index_xy(x: float, y: float) -> int:
+    """Flat index of the cell of (x, y); the same rule as grid.cell_indices_of, for one point."""
+    column = min(max(math.floor((x - X_MIN) / CELL_SIZE + 1e-9), 0), COLUMNS - 1)
+    row = min(max(math.floor((y - Y_MIN) / CELL_SIZE + 1e-9), 0), ROWS - 1)
+    return column * ROWS + row
+
+
+def _blocked_by(obstacles: np.ndarray, clearance: float) -> set:
+    """Flat indices of the cells blocked by frozen obstacles (see frozen_obstacle_mask)."""
+    out = set()
+    half = CELL_SIZE / 2
+    for x, y in obstacles.tolist():
+        i = _cell_index_xy(x, y)
+        out.add(i)
+        if clearance <= 0:
+            continue
+        c, r = divmod(i, ROWS)
+        # offset from the cell centre; a neighbour is blocked if its square is within clearance
+        dx = x - (X_MIN + (c + 0.5) * CELL_SIZE)
+        dy = y - (Y_MIN + (r + 0.5) * CELL_SIZE)
+        for sc in (-1, 0, 1):
+            gx = max(abs(dx - sc * CELL_SIZE) - half, 0.0)
+            if gx > clearance or not 0 <= c + sc < COLUMNS:
+                continue
+            for sr in (-1, 0, 1):
+                gy = max(abs(dy - sr * CELL_SIZE) - half, 0.0)
+                if gy <= clearance and 0 <= r + sr < ROWS:
+                    out.add((c + sc) * ROWS + r + sr)
+    return out
 
 
 def bfs(start: int, blocked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -62,19 +114,7 @@ def bfs(start: int, blocked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     start = int(start)
     if not 0 <= start < NUM_CELLS:
         raise ScenarioError(f"start cell index {start} is outside 0..{NUM_CELLS - 1}")
-    free = (~blocked).tolist()
-    dist = [-1] * NUM_CELLS
-    parent = [-1] * NUM_CELLS
-    dist[start] = 0
-    queue = deque((start,))
-    while queue:
-        i = queue.popleft()
-        d = dist[i] + 1
-        for j in NEIGHBOR_INDICES[i]:
-            if dist[j] < 0 and free[j]:
-                dist[j] = d
-                parent[j] = i
-                queue.append(j)
+    dist, parent = _bfs_lists(start, (~blocked).tolist())
     return np.array(dist), np.array(parent)
 
 
@@ -116,12 +156,7 @@ def frozen_obstacle_mask(
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
     if obstacles.shape[0] == 0:
         return mask
-    mask[cell_indices_of(obstacles)] = True
-    if clearance > 0:
-        # Chebyshev distance from each obstacle to each cell's square: (M, 40).
-        gap = np.abs(obstacles[:, None, :] - CELL_CENTERS[None, :, :]) - CELL_SIZE / 2
-        cheb = np.max(np.maximum(gap, 0.0), axis=-1)
-        mask |= np.any(cheb <= clearance, axis=0)
+    mask[sorted(_blocked_by(obstacles, float(clearance)))] = True
     return mask
 
 
@@ -169,14 +204,15 @@ def select_goal(dist: np.ndarray, goal_indices, x0: np.ndarray) -> int | None:
     Returns:
         The flat index of the selected goal, or None if none is reachable.
     """
-    x0 = np.asarray(x0, dtype=float)[:2]
+    x, y = (float(v) for v in np.asarray(x0, dtype=float).reshape(-1)[:2])
     best = None
     best_key = None
     for g in goal_indices:
         d = int(dist[g])
         if d < 0:
             continue
-        key = (d, float(np.hypot(*(CELL_CENTERS[g] - x0))), int(g))
+        cx, cy = _CENTERS_LIST[g]
+        key = (d, math.hypot(x - cx, y - cy), int(g))
         if best_key is None or key < best_key:
             best, best_key = int(g), key
     return best
@@ -213,10 +249,14 @@ def path_distances(
     x0 = np.asarray(x0, dtype=float).reshape(-1)
     if x0.size < 2 or not np.all(np.isfinite(x0[:2])):
         raise ScenarioError(f"x0={x0!r}: expected a finite (2,) position or (3,) pose")
-    start = int(cell_indices_of(x0[:2]))
-    blocked = blocked_static | frozen_obstacle_mask(obstacles, clearance)
-    blocked[start] = False
-    dist, parent = bfs(start, blocked)
+    start = _cell_index_xy(float(x0[0]), float(x0[1]))
+    free = (~np.asarray(blocked_static, dtype=bool)).tolist()
+    if obstacles is not None:
+        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+        for i in _blocked_by(obstacles, float(clearance)):
+            free[i] = False
+    free[start] = True
+    dist, parent = _bfs_lists(start, free)
     fallback = None
     out = []
     for goal_cells in goal_sets:
@@ -228,9 +268,9 @@ def path_distances(
         d, par = dist, parent
         if not feasible:
             if fallback is None:
-                free_static = blocked_static.copy()
-                free_static[start] = False
-                fallback = bfs(start, free_static)
+                free_static = (~np.asarray(blocked_static, dtype=bool)).tolist()
+                free_static[start] = True
+                fallback = _bfs_lists(start, free_static)
             d, par = fallback
             goal = select_goal(d, goal_indices, x0)
             if goal is None:
@@ -239,6 +279,7 @@ def path_distances(
                     "even ignoring moving obstacles: the environment is disconnected"
                 )
         center = CELL_CENTERS[goal].copy()
+        center.setflags(write=False)
         out.append(
             PathDistance(
                 goal_cell=index_cell(goal),

@@ -64,8 +64,20 @@ def _progress_fn(label: str):
 
 
 def _oa_fn(static_centers: np.ndarray):
+    # psi reads OA in both branches (psi_G and psi_H) of one evaluation, on the same read-only
+    # arrays: a one-entry cache keyed on the array objects (kept alive here, so `is` is safe)
+    # halves the cost of a query's robustness.
+    last: list = [None, None, None]
+
     def fn(x, k, exo):
-        return obstacle_avoidance(np.asarray(x), static_centers, np.asarray(exo["obstacles"]))
+        obstacles = exo["obstacles"]
+        if last[0] is x and last[1] is obstacles:
+            return last[2]
+        out = obstacle_avoidance(np.asarray(x), static_centers, np.asarray(obstacles))
+        frozen = isinstance(x, np.ndarray) and isinstance(obstacles, np.ndarray)
+        if frozen and not x.flags.writeable and not obstacles.flags.writeable:
+            last[:] = [x, obstacles, out]
+        return out
 
     return fn
 

@@ -107,3 +107,26 @@ def test_disconnected_goal_raises():
     box = ((1, 0), (0, 1), (1, 1))  # (0, 0) walled in
     with pytest.raises(ScenarioError, match="disconnected"):
         path_distance(cell_center((0, 0)), [(5, 2)], box)
+
+
+def test_frozen_mask_matches_the_chebyshev_definition():
+    # brute force: cell blocked iff the obstacle is in it or its square is within clearance
+    from stl_cbf.maze.grid import CELL_CENTERS
+
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        obs = rng.uniform([-1.7, -1.1], [1.7, 1.1], size=(rng.integers(1, 5), 2))
+        clearance = float(rng.choice([0.0, 0.03, 0.1]))
+        gap = np.abs(obs[:, None, :] - CELL_CENTERS[None]) - 0.2
+        cheb = np.max(np.maximum(gap, 0.0), axis=-1)
+        own = np.zeros(40, dtype=bool)
+        for o in obs:
+            own[cell_index(cell_of_clamped(o))] = True
+        expected = own | np.any(cheb <= clearance, axis=0) if clearance > 0 else own
+        np.testing.assert_array_equal(frozen_obstacle_mask(obs, clearance), expected)
+
+
+def cell_of_clamped(p):
+    from stl_cbf.maze.grid import cell_of
+
+    return cell_of(p)
