@@ -11,7 +11,9 @@ The Robotarium accepts files only, no folders (``../shared/robotarium.md`` §0 i
   (``import stl_cbf``, ``import stl_cbf.errors``, ``from stl_cbf.maze.trial import run_trial``,
   relative imports) and each module runs only when it is first imported (``import stl_cbf`` loads
   no more than the package's ``__init__`` does). Tracebacks name the original files
-  (``stl_cbf/maze/trial.py [bundled in stl_cbf.py]``) and show their lines;
+  (``stl_cbf/maze/trial.py [bundled in stl_cbf.py]``, also each module's ``__file__``) and show
+  their lines (the file installs a ``sys.excepthook`` that prints with :mod:`traceback`, which
+  asks the loader for source lines, if the hook is still the interpreter's default);
 * local plain modules it imports (``helpers.py``), byte-identical; files passed with ``--include``;
 * a hidden manifest ``.manifest.json`` (NOT uploaded; the preflight reads it): the files to
   upload with their sha256, the main file, the declared robot count and duration.
