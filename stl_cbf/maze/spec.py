@@ -76,6 +76,7 @@ def _oa_fn(static_centers: np.ndarray):
         out = obstacle_avoidance(np.asarray(x), static_centers, np.asarray(obstacles))
         frozen = isinstance(x, np.ndarray) and isinstance(obstacles, np.ndarray)
         if frozen and not x.flags.writeable and not obstacles.flags.writeable:
+            out.setflags(write=False)  # shared by both branches: nobody may change it
             last[:] = [x, obstacles, out]
         return out
 
