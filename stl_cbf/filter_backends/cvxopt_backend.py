@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from stl_cbf.errors import BackendUnavailableError
-from stl_cbf.filter_backends import BackendSolveError
+from stl_cbf.filter_backends import BackendSolveError, polish
 
 __all__ = ["OPTIONS", "SCALES", "Backend"]
 
@@ -73,7 +73,7 @@ class Backend:
             if status == "optimal" and solution["x"] is not None:
                 u = np.array(solution["x"], dtype=float).ravel()
                 if np.all(np.isfinite(u)):
-                    return tuple(float(v) for v in u)
+                    return tuple(float(v) for v in polish(G, r, w, u))
         raise BackendSolveError(f"cvxopt did not converge at any scale {SCALES}: {status}")
 
     def halfspace(self, w: tuple, a: tuple, c: float) -> tuple:

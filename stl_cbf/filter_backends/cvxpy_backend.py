@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 
 from stl_cbf.errors import BackendUnavailableError
-from stl_cbf.filter_backends import BackendSolveError
+from stl_cbf.filter_backends import BackendSolveError, polish
 
 __all__ = ["CLARABEL_SETTINGS", "Backend"]
 
@@ -64,14 +64,16 @@ class Backend:
         cbf = self._a @ u >= self._c
         self.problems = {"halfspace": cp.Problem(objective, [cbf])}
         if input_set is not None:
-            limits = np.asarray(input_set._An) @ u <= np.asarray(input_set._bn)
+            self._An = np.array(input_set._An, dtype=float)
+            self._bn = np.array(input_set._bn, dtype=float)
+            limits = self._An @ u <= self._bn
             self.problems["qp"] = cp.Problem(objective, [cbf, limits])
             self.problems["project"] = cp.Problem(objective, [limits])
         for name, problem in self.problems.items():
             if not problem.is_dpp():  # pragma: no cover - guards the definition above
                 raise BackendSolveError(f"the cvxpy problem {name!r} is not DPP")
 
-    def _solve(self, name: str) -> tuple:
+    def _solve(self, name: str, G: np.ndarray, r: np.ndarray) -> tuple:
         cp = self._cp
         problem = self.problems[name]
         try:
@@ -85,20 +87,21 @@ class Backend:
             raise BackendSolveError(f"Clarabel status {problem.status!r} on {name!r}")
         if not np.all(np.isfinite(value)):
             raise BackendSolveError(f"Clarabel returned a non-finite point {value}")
-        return tuple(float(v) for v in value)
+        return tuple(float(v) for v in polish(G, r, self._w.value, np.asarray(value, dtype=float)))
 
     def halfspace(self, w: tuple, a: tuple, c: float) -> tuple:
         self._w.value = np.asarray(w, dtype=float)
         self._a.value = np.asarray(a, dtype=float)
         self._c.value = float(c)
-        return self._solve("halfspace")
+        return self._solve("halfspace", -self._a.value[None, :], np.array([-c]))
 
     def project(self, w: tuple) -> tuple:
         self._w.value = np.asarray(w, dtype=float)
-        return self._solve("project")
+        return self._solve("project", self._An, self._bn)
 
     def qp(self, w: tuple, a: tuple, c: float) -> tuple:
         self._w.value = np.asarray(w, dtype=float)
         self._a.value = np.asarray(a, dtype=float)
         self._c.value = float(c)
-        return self._solve("qp")
+        G = np.vstack([self._An, -self._a.value[None, :]])
+        return self._solve("qp", G, np.concatenate([self._bn, [-float(c)]]))

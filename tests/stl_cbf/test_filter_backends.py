@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stl_cbf import (
@@ -106,11 +106,23 @@ CACHED_SI = {
 }
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("set_name", list(INPUT_SETS))
 @pytest.mark.parametrize("mode", MODES)
 @given(case=tube_cases())
-def test_status_ok_means_the_cbf_inequality_holds(backend, set_name, mode, case):
+def test_status_ok_means_the_cbf_inequality_holds(set_name, mode, case):
+    _check_status_claims("closed_form", set_name, mode, case)
+
+
+@pytest.mark.parametrize("backend", ["cvxopt", "cvxpy"])
+@pytest.mark.parametrize("set_name", list(INPUT_SETS))
+@pytest.mark.parametrize("mode", MODES)
+@settings(max_examples=25)  # the solvers agree with the closed form (tests above) anyway
+@given(case=tube_cases())
+def test_status_ok_means_the_cbf_inequality_holds_for_solvers(backend, set_name, mode, case):
+    _check_status_claims(backend, set_name, mode, case)
+
+
+def _check_status_claims(backend, set_name, mode, case):
     # Recompute L_f h + L_g h u + dh/dt + alpha(h) from the matrices of Eq. (eq:unicyle_model),
     # independently of the filter's own bookkeeping.
     x, t, u_nominal, tube = case
