@@ -1,10 +1,10 @@
 """``rps_shim verify``: each way an upload gets rejected fails with a message naming the problem.
 
 Fixture scripts live in ``deploy_cases/``; each test copies one into a fresh upload folder as
-``main.py``. Static cases use ``run=False``; run cases start one short subprocess each (the shim's
-initialization phase is on, as on the server: 300-900 iterations, i.e. 10-30 simulated seconds,
-so declared durations below leave room for it). The bundle of the real main.py is the one slow
-test.
+``main.py``. Static cases use ``run=False``; run cases start one short subprocess each, seeded
+(``rps_shim.seed(0)`` in the run: reproducible). The shim's initialization phase is on, as on the
+server: 300-1300 iterations, i.e. 10-43 simulated seconds, so declared durations leave room.
+The bundle of the real main.py is the one slow test.
 """
 
 from __future__ import annotations
@@ -241,7 +241,9 @@ def test_compute_times_measure_the_gaps_between_steps() -> None:
 
 
 def test_good_script_passes(tmp_path: Path, capsys) -> None:
-    code = preflight.main([str(_upload(tmp_path, "good")), "--robots", "2", "--duration", "40"])
+    code = preflight.main(
+        [str(_upload(tmp_path, "good")), "--robots", "2", "--duration", "40", "--seed", "0"]
+    )
     text = capsys.readouterr().out
     assert code == 0, text
     assert "verify: PASS" in text
@@ -253,7 +255,7 @@ def test_bundle_with_a_subpackage_passes(tmp_path: Path) -> None:
     out = tmp_path / "upload"
     build_bundle(CASES / "pkgcase" / "main.py", out, duration=40.0)
     keep = tmp_path / "returned"
-    report = verify(out, keep=keep)  # robots and duration from the manifest
+    report = verify(out, keep=keep, seed=0)  # robots and duration from the manifest
     assert report.ok, report.text()
     assert report.run["robotarium"][0]["number_of_robots"] == 2
     assert report.run["outputs"] == ["fixture_poses.npy"]  # the data file the server returns
@@ -261,7 +263,7 @@ def test_bundle_with_a_subpackage_passes(tmp_path: Path) -> None:
 
 
 def test_wrong_robot_count_fails(tmp_path: Path) -> None:
-    report = verify(_upload(tmp_path, "good"), robots=3, duration=40)
+    report = verify(_upload(tmp_path, "good"), robots=3, duration=40, seed=0)
     assert _errors(report) == [
         "main.py asks for number_of_robots=2 but 3 robot(s) are declared in the form; the "
         "Robotarium rejects a mismatch: declare --robots 2 or change the script"
@@ -269,7 +271,7 @@ def test_wrong_robot_count_fails(tmp_path: Path) -> None:
 
 
 def test_run_too_long_fails_the_1_5x_rule(tmp_path: Path) -> None:
-    report = verify(_upload(tmp_path, "too_long"), robots=1, duration=20)
+    report = verify(_upload(tmp_path, "too_long"), robots=1, duration=20, seed=0)
     (message,) = _errors(report)
     # 1500 iterations after initialization alone: 1500 * 0.033 = 49.5 s > 1.5 * 20 s = 30 s
     assert report.stats["experiment_steps"] == 1500
@@ -278,7 +280,7 @@ def test_run_too_long_fails_the_1_5x_rule(tmp_path: Path) -> None:
 
 
 def test_robots_driving_into_each_other_fail(tmp_path: Path) -> None:
-    report = verify(_upload(tmp_path, "collide"), robots=2, duration=40)
+    report = verify(_upload(tmp_path, "collide"), robots=2, duration=40, seed=0)
     (message,) = _errors(report)
     assert message.startswith("debug() reported ")
     assert message.endswith(
@@ -290,7 +292,7 @@ def test_robots_driving_into_each_other_fail(tmp_path: Path) -> None:
 def test_cvxpy_is_unimportable_in_the_run(tmp_path: Path) -> None:
     # cvxpy and rtamt are installed here; in the run cvxpy is blocked for everyone and rtamt
     # (not a server package) for the upload's own code, as on the server.
-    report = verify(_upload(tmp_path, "cvxpy_runtime"), robots=1, duration=40)
+    report = verify(_upload(tmp_path, "cvxpy_runtime"), robots=1, duration=40, seed=0)
     assert _errors(report) == [
         "main.py exited with code 1: ModuleNotFoundError: No module named 'cvxpy'"
     ]
@@ -300,7 +302,7 @@ def test_cvxpy_is_unimportable_in_the_run(tmp_path: Path) -> None:
 
 
 def test_missing_debug_call_fails(tmp_path: Path) -> None:
-    report = verify(_upload(tmp_path, "no_debug"), robots=1, duration=40)
+    report = verify(_upload(tmp_path, "no_debug"), robots=1, duration=40, seed=0)
     assert _errors(report) == [
         "main.py never called r.debug() (rps 2.1; call_at_scripts_end() in the classic API) at "
         "its end, so there is no verdict"
@@ -318,7 +320,7 @@ def test_bundle_of_main_py_passes_the_preflight(tmp_path: Path) -> None:
     )
     # a 10 s trial (main.py --duration 10) keeps the test short; declared 60 s covers it plus
     # the initialization phase
-    report = verify(out, args=("--duration", "10"), timeout=300)
+    report = verify(out, args=("--duration", "10"), timeout=300, seed=0)
     assert report.ok, report.text() + "\n" + report.run.get("stderr", "")[-3000:]
     assert report.run["robotarium"][0]["number_of_robots"] == 5
 
