@@ -426,15 +426,37 @@ def build_controllers(
     )
 
 
-class ObstacleDriver:
-    """The moving obstacles' per-step commands: MovingObstacles + the injected rps functions.
+#: An obstacle never drives forward towards the ego when their centres are closer than this [m]
+#: (rule 4's 0.2 m plus one step at 0.2 m/s, rounded up).
+CLOSE_RADIUS = 0.21
 
-    rps's unicycle barrier certificate can return turn rates up to ~6 rad/s, beyond the wheels'
+
+class ObstacleDriver:
+    """The moving obstacles' per-step commands: rule-4 nominal velocities + the injected rps tools.
+
+    Per step, for the 4 obstacles (robots 1..4):
+
+    1. ``MovingObstacles.nominal_velocities`` (random BFS targets, rule-4 halt and retreat);
+    2. rps ``si_to_uni``; a halted obstacle's forward speed towards the ego is zeroed (rule 4);
+    3. rps barrier certificate (obstacles among themselves and the arena boundary; the ego's
+       position joins as an obstacle point);
+    4. no obstacle drives forward towards the ego while their centres are within
+       ``CLOSE_RADIUS`` = 0.21 m (turning in place and backing away stay allowed);
+    5. one common wheel-limit scale factor.
+
+    Why step 4: rps's certificate treats ``obstacles=`` points as extra *free* agents of its QP,
+    so it assigns half of every avoidance manoeuvre to the (actually uncontrolled) ego, and
+    zeroing a halted robot after the joint QP likewise leaves its partner half the work: both were
+    observed to end in collisions (too close per the Robotarium's 0.135 m test). Step 4 gives
+    each obstacle full responsibility for not closing in on the ego (among the obstacles the QP
+    is exact: every agent is controlled, and its SI radius 0.18 m at points 0.03 m ahead keeps
+    collision points >= 0.175 m apart).
+
+    Why step 5: rps's unicycle certificate returns turn rates up to ~6 rad/s, beyond the wheels'
     12.5 rad/s, which the Robotarium counts as actuator events. All obstacles' commands are
-    therefore scaled by ONE common factor lambda in (0, 1] until every wheel is within
-    ``WHEEL_MARGIN`` x 12.5 rad/s: the certificate's rows A v <= b have b = gamma h^3 >= 0 (h >= 0)
-    and are linear in the commands, so lambda v still satisfies them (scaling robots by different
-    factors does not: a robot that must give way would slow down while the other keeps coming).
+    scaled by ONE factor lambda in (0, 1] until every wheel is within ``WHEEL_MARGIN`` x
+    12.5 rad/s; the certificate's rows A v <= b with b = gamma h^3 >= 0 are linear in the
+    commands, so lambda v still satisfies them (different factors per robot would not).
 
     Args:
         obstacles: a :class:`stl_cbf.maze.moving_obstacles.MovingObstacles`.
@@ -446,13 +468,29 @@ class ObstacleDriver:
         self.obstacles = obstacles
         self.si_to_uni = si_to_uni
         self.barrier = barrier
+        self.ids = list(obstacles.ids)
+        self.ego_index = int(obstacles.ego_index)
         self._v_max = WHEEL_RADIUS * MAX_WHEEL_VELOCITY * WHEEL_MARGIN  # [m/s] per wheel
         self._half = BASE_LENGTH / 2.0  # [m]
 
     def velocities(self, poses: np.ndarray) -> np.ndarray:
-        """(2, 4) unicycle commands of robots 1..4 from the (3, 5) poses, wheel-limited."""
-        dxu = self.obstacles.commands(poses, barrier_fn=self.barrier, si_to_uni_fn=self.si_to_uni)
-        # the faster wheel of a differential drive runs at (|v| + |omega| d / 2) / r
+        """(2, 4) unicycle commands of robots 1..4 from the (3, N) poses."""
+        dxi = self.obstacles.nominal_velocities(poses)
+        x = poses[:, self.ids]
+        dxu = np.array(self.si_to_uni(dxi, x), dtype=float)
+        ego = poses[:2, self.ego_index : self.ego_index + 1]
+        cos, sin = np.cos(x[2]), np.sin(x[2])
+        halted = self.obstacles.halted
+        if halted.any():
+            towards = cos * (ego[0, 0] - x[0]) + sin * (ego[1, 0] - x[1])
+            dxu[0, halted & (dxu[0] * towards > 0.0)] = 0.0
+        dxu = np.array(self.barrier(dxu, x, obstacles=ego), dtype=float)
+        # step 4: no forward motion towards a close ego
+        ox = ego[0, 0] - x[0]
+        oy = ego[1, 0] - x[1]
+        close = ox * ox + oy * oy < CLOSE_RADIUS * CLOSE_RADIUS
+        dxu[0, close & ((cos * ox + sin * oy) * dxu[0] > 0.0)] = 0.0
+        # step 5: the faster wheel of a differential drive runs at (|v| + |omega| d / 2) / r
         peak = float(np.max(np.abs(dxu[0]) + np.abs(dxu[1]) * self._half))
         if peak > self._v_max:
             dxu *= self._v_max / peak
