@@ -22,10 +22,12 @@ Rule 4 (Section V) with the details the paper leaves open:
   ``d < stop_radius + speed * time_step``), so it never drives itself inside 0.2 m;
 * it moves on only once the ego is ``resume_radius`` = 0.25 m away (0.05 m hysteresis, so it does
   not chatter on the 0.2 m circle);
-* deadlock breaker: the ego may be holding because this very obstacle blocks its only path; an
-  obstacle halted for ``replan_after`` = 3 s re-plans to a new random target and may then
-  *retreat*: it moves only while its velocity does not point towards the ego
-  (``v . (p - ego) >= 0``, checked along its actual heading), which never brings it closer;
+* deadlock breaker: the ego may be holding because this very obstacle blocks its only path, and
+  obstacles can jam each other in the barrier certificate. An obstacle that has moved less than
+  2 cm in ``replan_after`` = 3 s re-plans to a new random target whose path does not start into a
+  cell occupied by another robot; if it is halted it may then *retreat*: it moves only while its
+  velocity does not point towards the ego (``v . (p - ego) >= 0``, checked along its actual
+  heading) and its first cell is farther from the ego, which never brings it closer;
 * the barrier certificate still acts on halted obstacles (nominal 0), so a halted obstacle can be
   nudged away from a robot that approaches it, but the forward speed of a halted obstacle is
   zeroed whenever it would carry it towards the ego.
@@ -49,7 +51,8 @@ from stl_cbf.maze.path_distance import bfs, reconstruct_path
 OBSTACLE_SPEED = 0.1  # [m/s] default moving-obstacle speed
 STOP_RADIUS = 0.2  # [m] rule 4: halt within this distance of the ego (Section V)
 RESUME_RADIUS = 0.25  # [m] move on once the ego is this far away (hysteresis)
-REPLAN_AFTER = 3.0  # [s] halted this long: re-plan and allow retreating moves
+REPLAN_AFTER = 3.0  # [s] stuck this long (halted or jammed): re-plan (retreat if halted)
+STUCK_DISTANCE = 0.02  # [m] an obstacle that moved less than this since the last check is stuck
 WAYPOINT_TOLERANCE = 0.05  # [m] a waypoint within this distance counts as reached
 POSITION_GAIN = 1.0  # [1/s] proportional gain of the single-integrator law
 TIME_STEP = 0.033  # [s] Robotarium step, one commands() call per step
@@ -64,7 +67,7 @@ class MovingObstacles:
         speed: maximum single-integrator speed [m/s], in (0, 0.2].
         stop_radius: rule-4 halt radius [m].
         resume_radius: [m] >= ``stop_radius``.
-        replan_after: [s] halted this long before re-planning / retreating (inf disables).
+        replan_after: [s] stuck this long before re-planning / retreating (inf disables).
         lookahead: halt one step early (see module docstring).
         time_step: [s] time between two :meth:`commands` calls.
         gain: [1/s] proportional gain towards the current waypoint.
@@ -132,7 +135,8 @@ class MovingObstacles:
         self.ego_index = int(ego_index)
         self.halted = np.zeros(m, dtype=bool)
         self.targets = np.full(m, -1, dtype=int)
-        self._halted_steps = np.zeros(m, dtype=int)
+        self._anchor = np.full((m, 2), np.inf)  # position at the last "moved" check
+        self._stuck_steps = np.zeros(m, dtype=int)
         self._paths: list[list[int]] = [[] for _ in range(m)]
         self._retreat = np.zeros(m, dtype=bool)
 
@@ -147,21 +151,32 @@ class MovingObstacles:
         return CELL_CENTERS[path].copy() if path else np.zeros((0, 2))
 
     # -- planning -----------------------------------------------------------------------------
-    def _new_target(self, i: int, position: np.ndarray, ego: np.ndarray | None) -> None:
-        """Draw a target for obstacle i and its BFS path of cells (rng draws: exactly one)."""
+    def _new_target(
+        self, i: int, position: np.ndarray, ego: np.ndarray | None = None, occupied=()
+    ) -> None:
+        """Draw a target for obstacle i and its BFS path of cells (rng draws: exactly one).
+
+        Targets already taken by another obstacle are excluded. When re-planning (``occupied``:
+        the cells of the other robots; ``ego``: retreat mode) targets whose path starts into an
+        occupied cell, or (retreat) whose first cell centre is not farther from the ego, are
+        excluded too, unless that leaves none.
+        """
         start = int(cell_indices_of(position))
         blocked = self.env.static_blocked.copy()
         blocked[start] = False
         dist, parent = bfs(start, blocked)
         taken = {int(t) for j, t in enumerate(self.targets) if j != i and t >= 0}
         candidates = [c for c in range(NUM_CELLS) if dist[c] > 0 and c not in taken]
-        if ego is not None:  # retreat: only targets whose first step does not approach the ego
-            d_now = float(np.hypot(*(position - ego)))
+        if occupied or ego is not None:
+            d_now = None if ego is None else float(np.hypot(*(position - ego)))
             keep = []
             for c in candidates:
                 first = reconstruct_path(parent, c)[1]
-                if np.hypot(*(CELL_CENTERS[first] - ego)) > d_now:
-                    keep.append(c)
+                if first in occupied:
+                    continue
+                if d_now is not None and np.hypot(*(CELL_CENTERS[first] - ego)) <= d_now:
+                    continue
+                keep.append(c)
             candidates = keep or candidates
         if not candidates:  # walled in (not in valid environments): stay
             self.targets[i] = start
@@ -205,16 +220,21 @@ class MovingObstacles:
         d = np.hypot(xy[:, 0] - ego[0], xy[:, 1] - ego[1])
         stop_at = self.stop_radius + (self.speed * self.time_step if self.lookahead else 0.0)
         self.halted = np.where(self.halted, d < self.resume_radius, d < stop_at)
-        self._halted_steps = np.where(self.halted, self._halted_steps + 1, 0)
+        moved = np.hypot(*(xy - self._anchor).T) > STUCK_DISTANCE
+        self._anchor[moved] = xy[moved]
+        self._stuck_steps = np.where(moved, 0, self._stuck_steps + 1)
+        cells = cell_indices_of(poses[:2].T)  # (N,) cells of all robots
         out = np.zeros((2, self.count))
         for i in range(self.count):
             if not self.halted[i]:
                 self._retreat[i] = False
-            elif (
-                self._halted_steps[i] * self.time_step >= self.replan_after and not self._retreat[i]
-            ):
-                self._retreat[i] = True
-                self._new_target(i, xy[i], ego)
+            if self._stuck_steps[i] * self.time_step >= self.replan_after:
+                # stuck (halted by rule 4, or jammed by the barrier): re-plan, away from the
+                # other robots' cells; while halted, in retreat mode
+                others = {int(c) for j, c in enumerate(cells) if j != self.ids[i]}
+                self._retreat[i] = bool(self.halted[i])
+                self._new_target(i, xy[i], ego if self.halted[i] else None, others)
+                self._stuck_steps[i] = 0
             wp = self._waypoint(i, xy[i])
             v = self.gain * (wp - xy[i])
             norm = float(np.hypot(*v))
