@@ -145,3 +145,26 @@ def test_bad_arguments():
         MovingObstacles(ENV, "seed")
     with pytest.raises(ScenarioError, match="si_to_uni"):
         MovingObstacles(ENV, 0).commands(ENV.initial_poses())
+
+
+def test_a_jammed_obstacle_replans_away_from_occupied_cells():
+    # a barrier that freezes obstacle 1 (robot id 1) completely: after replan_after = 1 s without
+    # motion it draws a new target whose path does not start into another robot's cell
+    def jam(dxu, x, obstacles=None):
+        out = dxu.copy()
+        out[:, 0] = 0.0
+        return out
+
+    mo = MovingObstacles(ENV, 5, replan_after=1.0)
+    poses = ENV.initial_poses()
+    poses[:2, 0] = [5.0, 5.0]  # ego far away: rule 4 plays no part
+    mo.commands(poses, jam, si_to_uni)
+    first_target = int(mo.targets[0])
+    changes = 0
+    for _ in range(int(1.0 / 0.033) + 2):
+        step(poses, mo.ids, mo.commands(poses, jam, si_to_uni))
+        changes += int(mo.targets[0]) != first_target
+        first_target = int(mo.targets[0])
+    assert changes == 1 and not mo.halted[0]
+    others = set(cell_indices_of(poses[:2, [0, 2, 3, 4]].T).tolist())
+    assert int(cell_indices_of(mo.waypoints(0)[0])) not in others
