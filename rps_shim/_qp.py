@@ -12,8 +12,10 @@ which rps hands to cvxopt with tolerances loosened to 1e-2. The shim solves the 
    Least Squares Problems*, ch. 23): u* = argmin_{u ≥ 0} ‖E u − f‖, E = [Gᵀ; hᵀ] ∈ R^{(n+1)×m},
    f = e_{n+1}. With r = E u* − f: r = 0 ⇔ the constraints are inconsistent; otherwise
    w = −r_{1:n} / r_{n+1}. NNLS is scipy's compiled Lawson–Hanson active-set solver.
-3. The answer is checked (A v ≤ b to 1e-9 (1 + |b|)); if the check fails, cvxopt with tight
-   tolerances (1e-10) solves the QP again; if that fails too the QP counts as failed.
+   It runs on a working set of rows (violated or nearly active at v̂), grown by every row the
+   answer violates until none is (constraint generation: exact for a convex QP).
+3. The answer is checked (A v ≤ b to 1e-9 (1 + |b|)); if NNLS fails, cvxopt with tight
+   tolerances (1e-10) solves the full QP; if that fails too the QP counts as failed.
 
 Measured at N = 5 with boundary rows (10 variables, 70 constraints): case 1 ≈ 2 µs, case 2
 ≈ 15–40 µs, against ≈ 1 ms for rps's cvxopt call (benchmarks/shim_speed.py).
@@ -82,11 +84,41 @@ def _solve_cvxopt(A: np.ndarray, b: np.ndarray, vhat: np.ndarray) -> np.ndarray 
     return v if _feasible(A, b, v) else None
 
 
+_INCONSISTENT = "inconsistent"
+WORKING_MARGIN = 0.05  # rows with slack < margin · (1 + ‖A_i‖₁) at v̂ start in the working set
+MAX_ROUNDS = 25
+
+
+def _ldp(A: np.ndarray, residual: np.ndarray, vhat: np.ndarray):
+    """argmin ‖v − v̂‖ s.t. A v ≤ A v̂ − residual by NNLS on the dual; v, _INCONSISTENT or None."""
+    n = vhat.shape[0]
+    E = np.empty((n + 1, A.shape[0]))
+    np.negative(A.T, out=E[:n])
+    E[n] = residual
+    f = np.zeros(n + 1)
+    f[n] = 1.0
+    u = _nnls(E, f)
+    if u is None:
+        return None
+    r = E @ u
+    r[n] -= 1.0
+    if r[n] < -1e-12:
+        return vhat - r[:n] / r[n]
+    if float(r @ r) < 1e-20:  # E u = f with u >= 0: these rows are inconsistent
+        return _INCONSISTENT
+    return None
+
+
 def solve_least_distance_qp(A: np.ndarray, b: np.ndarray, vhat: np.ndarray) -> np.ndarray | None:
     """argmin_v ‖v − v̂‖² s.t. A v ≤ b, or None when infeasible or unsolvable.
 
+    Constraint generation keeps NNLS small: solve on a working set of rows (violated or nearly
+    active at v̂), add every row the answer violates, repeat. A convex QP's minimiser over a
+    subset of its constraints that satisfies all of them is the full minimiser, and a subset
+    that is inconsistent proves the full set inconsistent, so the result is exact.
+
     Args:
-        A: (m, n) C-contiguous float array.
+        A: (m, n) float array.
         b: (m,) float array.
         vhat: (n,) nominal point.
 
@@ -100,20 +132,22 @@ def solve_least_distance_qp(A: np.ndarray, b: np.ndarray, vhat: np.ndarray) -> n
         return vhat.copy()
     if not (np.isfinite(worst) and np.isfinite(residual).all() and np.isfinite(A).all()):
         return None
-    n = vhat.shape[0]
-    E = np.empty((n + 1, A.shape[0]))
-    np.negative(A.T, out=E[:n])
-    E[n] = residual
-    f = np.zeros(n + 1)
-    f[n] = 1.0
-    u = _nnls(E, f)
-    if u is not None:
-        r = E @ u
-        r[n] -= 1.0
-        if r[n] < -1e-12:
-            v = vhat - r[:n] / r[n]
-            if _feasible(A, b, v):
-                return v
-        elif float(r @ r) < 1e-20:  # E u = f with u >= 0: the constraints are inconsistent
+    margin = WORKING_MARGIN * (1.0 + np.abs(A).sum(axis=1))
+    working = residual > -margin
+    for _ in range(MAX_ROUNDS):
+        rows = np.flatnonzero(working)
+        v = _ldp(A[rows], residual[rows], vhat)
+        if v is _INCONSISTENT:
             return None
+        if v is None:
+            break
+        slack = A @ v
+        slack -= b
+        violated = slack > FEASIBILITY_TOL * (1.0 + np.abs(b))
+        if not violated.any():
+            return v
+        grown = working | violated | (slack > -margin)
+        if (grown == working).all():
+            break
+        working = grown
     return _solve_cvxopt(A, b, vhat)

@@ -40,12 +40,13 @@ from numpy.typing import NDArray
 
 from rps_shim._config import is_headless
 from rps_shim._errors import require
+from rps_shim._initialization import drive
 from rps_shim._random import get_rng
 from rps_shim.robotarium_abc import ARobotarium
 from rps_shim.utilities.barrier_certificates import create_uni_barrier_certificate
 from rps_shim.utilities.controllers import create_pose_controller_hybrid
 from rps_shim.utilities.misc import (
-    create_at_pose,
+    create_at_pose,  # noqa: F401  (rps surface)
     determine_font_size,
     generate_initial_poses,
     generate_random_poses,
@@ -201,65 +202,8 @@ class Robotarium(ARobotarium):
             position_error=0.05,
             rotation_error=0.1,
         )
-        at_pose = create_at_pose(position_error=0.05, rotation_error=0.2)
-        rng = get_rng()
-        bounds = self.BOUNDARIES
-
-        def random_waypoint(pose):
-            def between(low, high):  # rps: np.random.uniform(low, high), low may exceed high
-                return low + (high - low) * rng.random()
-
-            return np.array(
-                [
-                    between(min(pose[0] + 0.25, bounds[1]), max(pose[0] - 0.25, bounds[0])),
-                    between(min(pose[1] + 0.25, bounds[3]), max(pose[1] - 0.25, bounds[2])),
-                    between(-np.pi, np.pi),
-                ]
-            )
-
-        x = self.get_poses()
-        step = 0
-        deadlock_steps = 5 * 30
-        deadlock_epsilon = 0.1
-        timers = np.zeros(N, dtype=int)
-        last_deadlock_poses = x.copy()
-        waypointing = np.zeros(N, dtype=bool)
-        waypoints = generate_random_poses(N, spacing=0.4, width=2.75, height=1.75)
-        ids = np.arange(N)
-
-        def moved(i):
-            d = last_deadlock_poses[:2, i] - x[:2, i]
-            return float(np.sqrt(d @ d))
-
-        self.step()
-        while not at_pose(x, initial_conditions)[0]:
-            x = self.get_poses()
-            dxu = controller(x, initial_conditions)
-            initialized_ids = at_pose(x, initial_conditions)[1]
-            uninit_ids = ids[~np.isin(ids, initialized_ids)]  # rps's quirk, kept (see docstring)
-            for i in uninit_ids:
-                if waypointing[i]:
-                    dxu[:, i] = controller(x[:, i : i + 1], waypoints[:, i : i + 1])[:, 0]
-                    if moved(i) > 0.1:
-                        waypointing[i] = False
-                    elif step - timers[i] > deadlock_steps:
-                        waypoints[:, i] = random_waypoint(x[:, i])
-                        timers[i] = step
-                elif step - timers[i] > deadlock_steps and moved(i) < deadlock_epsilon:
-                    waypointing[i] = True
-                    waypoints[:, i] = random_waypoint(x[:, i])
-                    timers[i] = step
-                elif moved(i) > deadlock_epsilon or (
-                    np.linalg.norm(
-                        controller(x[:, i : i + 1], initial_conditions[:, i : i + 1])[:, 0]
-                    )
-                    <= 0.1
-                ):
-                    timers[i] = step
-                    last_deadlock_poses[:, i] = x[:, i]
-            step += 1
-            self.set_velocities(ids, barrier(dxu, x))
-            self.step()
+        # at_pose = create_at_pose(position_error=0.05, rotation_error=0.2), inlined in drive()
+        drive(self, initial_conditions, controller, barrier, get_rng())
 
         print("At initial conditions... Starting Experiment")
         if init_label is not None:

@@ -109,41 +109,14 @@ class _SingleIntegratorQP:
         self._cache[n] = entry
         return entry
 
-    def _nominal_is_safe(self, vhat, px, py, boundary, incidence) -> bool:
-        """A v̂ ≤ b evaluated row block by row block without assembling A (the common case)."""
-        vx = vhat[0::2]
-        vy = vhat[1::2]
-        speed = _OCTAGON @ np.vstack((vx, vy))  # (8, n) octagon rows
-        first_cap = self.limit * _COS_PI_8 if self.with_boundary else self.limit
-        if speed[1:].max() > self.limit * _COS_PI_8 or speed[0].max() > first_cap:
-            return False
-        if self.with_boundary:
-            half = self.r / 2
-            if (
-                (vy > 0.4 * self.gain * (boundary[3] - half - py) ** 3).any()
-                or (-vy > 0.4 * self.gain * (py - boundary[2] - half) ** 3).any()
-                or (vx > 0.4 * self.gain * (boundary[1] - half - px) ** 3).any()
-                or (-vx > 0.4 * self.gain * (px - boundary[0] - half) ** 3).any()
-            ):
-                return False
-        if incidence.shape[0]:
-            d = incidence @ np.column_stack((px, py, vx, vy))  # (P, 4) pair differences
-            dx, dy = d[:, 0], d[:, 1]
-            h = dx * dx + dy * dy - self.r**2
-            lhs = -2.0 * (dx * d[:, 2] + dy * d[:, 3])
-            if (lhs > self.gain * (h**3)).any():
-                return False
-        return True
-
     def solve(self, vhat: np.ndarray, px: np.ndarray, py: np.ndarray, boundary):
         """vhat (2n,) robot-major nominal, px/py (n,) positions → (2n,) safe velocities or None."""
         n = px.shape[0]
         A, b, incidence, minus_two_incidence, P = self._template(n)
-        if self._nominal_is_safe(vhat, px, py, boundary, incidence):
-            return vhat.copy()
         if P:
-            dx = incidence @ px
-            dy = incidence @ py
+            d = incidence @ np.column_stack((px, py))  # (P, 2) pair differences p_i - p_j
+            dx = d[:, 0]
+            dy = d[:, 1]
             np.multiply(minus_two_incidence, dx[:, None], out=A[:P, 0::2])
             np.multiply(minus_two_incidence, dy[:, None], out=A[:P, 1::2])
             h = dx * dx
@@ -154,10 +127,10 @@ class _SingleIntegratorQP:
         if self.with_boundary:
             half = self.r / 2
             walls = b[P : P + 4 * n].reshape(n, 4)
-            walls[:, 0] = boundary[3] - half - py
-            walls[:, 1] = py - boundary[2] - half
-            walls[:, 2] = boundary[1] - half - px
-            walls[:, 3] = px - boundary[0] - half
+            np.subtract(boundary[3] - half, py, out=walls[:, 0])
+            np.subtract(py, boundary[2] + half, out=walls[:, 1])
+            np.subtract(boundary[1] - half, px, out=walls[:, 2])
+            np.subtract(px, boundary[0] + half, out=walls[:, 3])
             np.power(walls, 3, out=walls)
             walls *= 0.4 * self.gain
         return solve_least_distance_qp(A, b, vhat)

@@ -154,6 +154,41 @@ def create_pose_controller_clf(
     return controller_clf
 
 
+def _hybrid_kernel(states, poses, approach_state, gains):
+    """One call of rps's hybrid pose controller for all N robots; updates approach_state (N,).
+
+    ``gains`` = (linear gain, ω limit, speed limit, position_error − position_epsilon,
+    position_error, rotation_error).
+    """
+    lvg, avl, limit, approach_threshold, position_error, rotation_error = gains
+    N = states.shape[1]
+    dx = poses[0, :N] - states[0]
+    dy = poses[1, :N] - states[1]
+    dist = np.sqrt(dx * dx + dy * dy)
+    heading_err = _wrap(poses[2, :N] - states[2])
+    approach = (approach_state != 0) & (dist > approach_threshold)
+    rotate = ~approach & (np.abs(heading_err) > rotation_error)
+    dxu = np.zeros((2, N))
+    if approach.any():
+        # clamp the position error to the speed limit (rps: limit * e / |e|), then map it with
+        # create_si_to_uni_dynamics(linear_velocity_gain, angular_velocity_limit)
+        far = dist > limit
+        if far.any():
+            safe = np.where(far, dist, 1.0)
+            dx = np.where(far, limit * dx / safe, dx)
+            dy = np.where(far, limit * dy / safe, dy)
+        c = np.cos(states[2])
+        s = np.sin(states[2])
+        along = c * dx + s * dy
+        across = c * dy - s * dx
+        dxu[0] = np.where(approach, lvg * along, 0.0)
+        dxu[1] = np.where(approach, (avl / (np.pi / 2)) * np.arctan2(across, along), 0.0)
+    if rotate.any():
+        approach_state[rotate] = dist[rotate] > position_error
+        dxu[1, rotate] = 2 * heading_err[rotate]
+    return dxu
+
+
 def create_pose_controller_hybrid(
     linear_velocity_gain=0.8,
     angular_velocity_limit=np.pi,
@@ -175,12 +210,19 @@ def create_pose_controller_hybrid(
         or ``(dxu, approach_state)`` when an approach-state array (N,) is passed (it is updated
         in place and the closure's own state is left alone).
     """
-    si_to_uni = create_si_to_uni_dynamics(
+    # Same preconditions (and messages) as the si_to_uni map rps builds here.
+    create_si_to_uni_dynamics(
         linear_velocity_gain=linear_velocity_gain, angular_velocity_limit=angular_velocity_limit
     )
+    gains = (
+        linear_velocity_gain,
+        angular_velocity_limit,
+        velocity_magnitude_limit,
+        position_error - position_epsilon,
+        position_error,
+        rotation_error,
+    )
     internal_state = {"approach_state": np.array([])}
-    approach_threshold = position_error - position_epsilon
-    limit = velocity_magnitude_limit
 
     def controller_hybrid(states, poses, in_approach_state=None):
         N = states.shape[1]
@@ -190,32 +232,12 @@ def create_pose_controller_hybrid(
             if internal_state["approach_state"].shape[0] != N:
                 internal_state["approach_state"] = np.ones(N)
             approach_state = internal_state["approach_state"]
-
-        dx = poses[0, :N] - states[0]
-        dy = poses[1, :N] - states[1]
-        dist = np.sqrt(dx * dx + dy * dy)
-        heading_err = _wrap(poses[2, :N] - states[2])
-
-        approach = (approach_state != 0) & (dist > approach_threshold)
-        rotate = ~approach & (np.abs(heading_err) > rotation_error)
-
-        dxu = np.zeros((2, N))
-        if approach.any():
-            d, ax, ay = dist[approach], dx[approach], dy[approach]
-            far = d > limit
-            if far.any():  # clamp the position error to the speed limit, as rps: limit * e / |e|
-                ax = np.where(far, limit * ax / np.where(far, d, 1.0), ax)
-                ay = np.where(far, limit * ay / np.where(far, d, 1.0), ay)
-            vec = np.vstack((ax, ay))
-            dxu[:, approach] = si_to_uni(vec, states[:, approach])
-        if rotate.any():
-            approach_state[rotate] = dist[rotate] > position_error
-            dxu[1, rotate] = 2 * heading_err[rotate]
-
+        dxu = _hybrid_kernel(states, poses, approach_state, gains)
         if in_approach_state is not None:
             return dxu, approach_state
         return dxu
 
+    controller_hybrid._gains = gains  # for the initialization replica (rps_shim._initialization)
     return controller_hybrid
 
 
