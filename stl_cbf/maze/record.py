@@ -247,6 +247,12 @@ class TrialRecord:
             return cls(**{name: data[name] for name in STEP_FIELDS}, metadata=metadata)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_write(path: str | os.PathLike[str], write: Any) -> Path:
     """Call ``write(file)`` on a temporary file next to ``path``, then rename it onto ``path``."""
     path = Path(path)
@@ -257,6 +263,7 @@ def _atomic_write(path: str | os.PathLike[str], write: Any) -> Path:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp creates 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

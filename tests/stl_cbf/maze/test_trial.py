@@ -1,0 +1,257 @@
+"""The trial loop (stl_cbf/maze/trial.py): parameters, helpers, and closed-loop runs in the shim."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from stl_cbf.errors import ScenarioError
+from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
+from stl_cbf.maze.record import HELD, TrialRecord
+from stl_cbf.maze.trial import (
+    RobotariumBindings,
+    TrialParameters,
+    input_set,
+    make_robotarium,
+    oa_point,
+    query_steps,
+    report,
+    robotarium_error_counts,
+    run_trial,
+)
+
+
+@pytest.fixture(scope="module")
+def bindings() -> RobotariumBindings:
+    import rps_shim.robotarium as robotarium
+    from rps_shim.utilities import barrier_certificates, controllers, misc, transformations
+
+    return RobotariumBindings(
+        robotarium=robotarium,
+        barrier_certificates=barrier_certificates,
+        controllers=controllers,
+        transformations=transformations,
+        misc=misc,
+    )
+
+
+# ----------------------------------------------------------------------------- parameters
+def test_defaults_are_the_papers_values():
+    p = TrialParameters()
+    assert (p.expert_period, p.horizon, p.alpha, p.lyapunov_gain) == (0.25, 10.0, 2.0, 2.0)
+    assert (p.v_max, p.omega_max) == (0.2, math.pi / 4)  # U = [-0.2, 0.2] x [-pi/4, pi/4]
+    assert p.number_of_robots == 5 and p.filter_backend == "closed_form"
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"duration": 0.0}, "duration must be finite and > 0"),
+        ({"alpha": -2.0}, "alpha must be finite and > 0"),
+        ({"v_max": 0.3}, "exceeds the Robotarium's 0.2 m/s"),
+        ({"filter_backend": "osqp"}, "filter_backend must be one of"),
+        ({"basing": "sometimes"}, "basing must be one of"),
+        ({"number_of_robots": 6}, "number_of_robots must be 5"),
+        ({"env_seed": -1}, "env_seed must be >= 0"),
+        ({"env_seed": 1.5}, "env_seed must be an int"),
+        ({"show_figure": 1}, "show_figure must be a bool"),
+        ({"tube_window": 0.3}, "tube_window = 0.3 s is shorter than two expert periods"),
+    ],
+)
+def test_bad_parameters_raise(changes, message):
+    with pytest.raises(ScenarioError, match=message):
+        TrialParameters(**changes)
+
+
+def test_parameters_round_trip_through_a_dict():
+    p = TrialParameters(env_seed=7, basing="at_time", basing_time=12.0)
+    assert TrialParameters.from_dict(p.to_dict()) == p
+    with pytest.raises(ScenarioError, match="unknown TrialParameters keys"):
+        TrialParameters.from_dict({**p.to_dict(), "speed": 1})
+
+
+# ----------------------------------------------------------------------------- helpers
+def test_query_steps_by_hand():
+    # dt = 0.033, period 0.25: the first steps at or after 0, 0.25, 0.5, 0.75, 1.0 s are
+    # k = 0, 8 (0.264), 16 (0.528), 23 (0.759), 31 (1.023)
+    q = query_steps(40, 0.033, 0.25)
+    assert np.flatnonzero(q).tolist() == [0, 8, 16, 23, 31, 38]
+
+
+def test_query_period_averages_exactly_a_quarter_second():
+    # over 60 s of 0.033 s steps there is one query per started 0.25 s slot: 1818 steps span
+    # [0, 59.961] s, i.e. 240 slots (floor(59.961 / 0.25) + 1)
+    assert int(query_steps(1818, 0.033, 0.25).sum()) == 240
+
+
+def test_input_set_never_exceeds_the_wheel_cap():
+    """Every vertex of U (box & wheels) keeps both wheels under 12.5 rad/s with rps 2.1.0's
+    base length 0.11 m and wheel radius 0.016 m (robotarium.md §2.2)."""
+    U = input_set(TrialParameters())
+    for v, w in U._verts:
+        for wheel in ((v - w * 0.055) / 0.016, (v + w * 0.055) / 0.016):
+            assert abs(wheel) <= 12.5
+    assert U.contains([0.0, math.pi / 4]) and U.contains([0.19, 0.0])
+
+
+def test_oa_point_equals_the_vectorized_oa():
+    rng = np.random.default_rng(0)
+    static = rng.uniform([-1.6, -1], [1.6, 1], size=(8, 2))
+    moving = rng.uniform([-1.6, -1], [1.6, 1], size=(4, 2))
+    points = rng.uniform([-1.6, -1], [1.6, 1], size=(200, 2))
+    expected = obstacle_avoidance(points, static, moving)
+    static_xy = [tuple(o) for o in static.tolist()]
+    got = [oa_point(px, py, static_xy, moving) for px, py in points.tolist()]
+    np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+
+
+class _V2Errors:
+    def __init__(self):
+        self._errors = {"robots_too_close": 3, "exceeded_actuator_limits": 1}  # no boundary key
+
+
+class _V1Errors:
+    def __init__(self):
+        self._errors = {"collision": {1: 2, 3: 5}, "boundary": {}, "actuator": 4}
+
+
+@pytest.mark.parametrize(
+    ("robot", "expected"),
+    [
+        (_V2Errors(), {"collisions": 3, "boundary": 0, "actuator": 1}),
+        (_V1Errors(), {"collisions": 5, "boundary": 0, "actuator": 4}),
+        (object(), {"collisions": -1, "boundary": -1, "actuator": -1}),
+    ],
+)
+def test_error_counts_read_defensively(robot, expected):
+    assert robotarium_error_counts(robot) == expected
+
+
+def test_report_feature_detects_debug_and_call_at_scripts_end():
+    calls = []
+
+    class V2:
+        def debug(self):
+            calls.append("debug")
+
+    class V1:
+        def call_at_scripts_end(self):
+            calls.append("call_at_scripts_end")
+
+    report(V2())
+    report(V1())
+    assert calls == ["debug", "call_at_scripts_end"]
+
+
+def test_make_robotarium_drops_keywords_classic_rps_lacks():
+    class ClassicRobotarium:  # rps V1 signature (robotarium.md §3)
+        def __init__(
+            self,
+            number_of_robots=-1,
+            show_figure=True,
+            sim_in_real_time=True,
+            initial_conditions=None,
+        ):
+            self.kwargs = dict(number_of_robots=number_of_robots, show_figure=show_figure)
+
+    class Module:
+        Robotarium = ClassicRobotarium
+
+    b = RobotariumBindings(Module, None, None, None, None)
+    r = make_robotarium(b, TrialParameters(skip_initialization=True), np.zeros((3, 5)))
+    assert r.kwargs == {"number_of_robots": 5, "show_figure": False}
+
+
+def test_bindings_need_a_robotarium_module():
+    with pytest.raises(ScenarioError, match=r"rps\.robotarium"):
+        RobotariumBindings(object(), None, None, None, None)
+
+
+# ----------------------------------------------------------------------------- closed loop
+def test_short_trial_record_contents(bindings):
+    """8 s of seed 0 without the initialization phase: the record is consistent with the loop."""
+    params = TrialParameters(env_seed=0, duration=8.0, skip_initialization=True)
+    rec = run_trial(params, bindings)
+    k = len(rec)
+    assert k == math.floor(8.0 / 0.033 + 1e-9)  # 242 steps, no goal reached in 8 s
+    np.testing.assert_allclose(rec.t, np.arange(k) * 0.033)
+    np.testing.assert_array_equal(rec.query, query_steps(k, 0.033, 0.25))
+    assert np.all(np.isfinite(rec.rho[rec.query])) and np.all(np.isnan(rec.rho[~rec.query]))
+    assert np.all(rec.rho[rec.query] >= 0)  # the expert's rho(s, 0) >= 0 at every query
+    tube = rec.filter_status != HELD
+    assert np.all(rec.h[tube] <= rec.rho_active[tube] ** 2 + 1e-12)  # h <= rho^2 by definition
+    # h = rho^2 - ||x - s||_Q^2 recomputed from the record (Eq. (eq:example_barrier_filter))
+    err = rec.poses[:, :2, 0] - rec.reference[:, :2]
+    np.testing.assert_allclose(
+        rec.h[tube], (rec.rho_active**2 - np.sum(err**2, axis=1))[tube], atol=1e-12
+    )
+    U = input_set(params)
+    assert all(U.contains(u, tol=1e-9) for u in rec.commands[:, :, 0])
+    assert np.all(rec.path_distance > 0) and np.all(np.isfinite(rec.oa))
+    assert rec.basing.dtype == bool and not rec.basing[0]
+    assert np.all(rec.compute_time > 0)
+    meta = rec.metadata
+    assert meta["robotarium"] == {"collisions": 0, "boundary": 0, "actuator": 0}
+    assert meta["params"] == params.to_dict() and meta["steps"] == k
+    assert meta["environment"]["ego_start_cell"] == [6, 0]
+
+
+def test_same_seed_same_record(bindings):
+    params = TrialParameters(env_seed=3, duration=3.0, skip_initialization=True)
+    a, b = run_trial(params, bindings), run_trial(params, bindings)
+    for name in ("poses", "commands", "h", "rho", "oa"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_basing_at_time_switches_the_goal_set(bindings):
+    params = TrialParameters(
+        env_seed=2,
+        duration=4.0,
+        basing="at_time",
+        basing_time=1.0,
+        skip_initialization=True,
+        stop_at_final_goal=False,
+    )
+    rec = run_trial(params, bindings)
+    assert not rec.basing[rec.t < 1.0].any() and rec.basing[rec.t >= 1.0].all()
+    first = np.flatnonzero(rec.basing)[0]
+    assert rec.query[first]  # the expert is re-queried at once when B switches
+
+
+@pytest.mark.slow
+def test_sixty_second_closed_loop_trial_is_safe(bindings, tmp_path):
+    """Issue 4: a 60 s closed-loop trial (seed 0, with the initialization phase, as main.py runs
+    it) keeps OA > 0 and h >= 0 at every step, with zero Robotarium errors."""
+    rec = run_trial(TrialParameters(env_seed=0, duration=60.0), bindings)
+    assert rec.metadata["robotarium"] == {"collisions": 0, "boundary": 0, "actuator": 0}
+    assert np.all(rec.oa > 0), f"min OA {rec.oa.min()}"
+    tube = rec.filter_status != HELD
+    assert np.all(rec.h[tube] >= 0), f"min h {np.min(rec.h[tube])}"
+    assert rec.metadata["goal_reached"]  # G, then home: both within 60 s
+    assert rec.metadata["basing_time"] is not None
+    path = rec.save_npy(tmp_path / "trial.npy")
+    assert TrialRecord.load(path).metadata == rec.metadata
+
+
+def test_figure_mode_draws_the_maze_on_the_robotarium_axes(bindings):
+    """show_figure=True (main.py's testbed configuration) draws via MazeArtist on
+    r._axes_handle; headless Agg backend, 1 s of steps."""
+    params = TrialParameters(
+        env_seed=0, duration=1.0, show_figure=True, skip_initialization=True, draw_every=5
+    )
+    from stl_cbf.maze.trial import build_controllers, initial_conditions, make_robotarium
+
+    controllers = build_controllers(params, bindings)
+    r = make_robotarium(bindings, params, initial_conditions(controllers.env, controllers.planner))
+    rec = run_trial(params, bindings, robotarium=r, controllers=controllers)
+    ax = r._axes_handle
+    assert len(rec) == 30
+    # 8 static cells + 3 goals + 4 home cells + 4 obstacle discs + the tube disc
+    assert len(ax.patches) >= 8 + 3 + 4 + 4 + 1
+    labels = [line.get_label() for line in ax.lines]
+    assert "expert s" in labels and "ego" in labels
+    import matplotlib.pyplot as plt
+
+    plt.close(r._fig)
