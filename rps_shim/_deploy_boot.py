@@ -7,7 +7,8 @@ only local code the main file can import is the upload copy itself. The bootstra
 1. makes ``cvxpy`` and ``clarabel`` unimportable for everyone, and every top-level module that
    is not on the server (standard library, server packages, upload files, ``rps``) unimportable
    for the upload's own code (``ModuleNotFoundError: No module named ...``, as on the server);
-2. loads ``rps_shim`` from its folder (not from sys.path), installs the ``rps`` alias, headless;
+2. loads ``rps_shim`` from its folder (not from sys.path), installs the ``rps`` alias, headless
+   (or, with ``figure``, the script's own ``show_figure`` drawn under Agg, never real time);
 3. wraps the shim's ``Robotarium`` (constructor, ``step``, ``debug``/``call_at_scripts_end``)
    to record robot counts, step timestamps and the debug text;
 4. runs the main file as ``__main__`` from the upload copy (cwd and ``sys.path[0]``), and writes
@@ -112,7 +113,7 @@ def _install_blocker(config, report):
     importlib.invalidate_caches()
 
 
-def _load_shim(shim_dir):
+def _load_shim(shim_dir, headless=True):
     spec = importlib.util.spec_from_file_location(
         "rps_shim", os.path.join(shim_dir, "__init__.py"), submodule_search_locations=[shim_dir]
     )
@@ -120,7 +121,7 @@ def _load_shim(shim_dir):
     sys.modules["rps_shim"] = module
     spec.loader.exec_module(module)
     module.install_rps_alias()
-    if hasattr(module, "set_headless"):
+    if headless and hasattr(module, "set_headless"):
         module.set_headless(True)
     return module
 
@@ -130,7 +131,7 @@ def _seed(shim, seed):
         shim.seed(seed)
 
 
-def _instrument(report):
+def _instrument(report, figure=False):
     import rps.robotarium  # the shim, through the alias
 
     cls = rps.robotarium.Robotarium
@@ -146,8 +147,11 @@ def _instrument(report):
         if isinstance(requested, int):
             entry["number_of_robots"] = requested
         report["robotarium"].append(entry)
+        if figure:  # keep the script's figure (drawn under Agg), never wait for wall time
+            kwargs["sim_in_real_time"] = False
         orig_init(self, *args, **kwargs)
         entry["initial_iterations"] = getattr(self, "_iteration", None)
+        entry["show_figure"] = bool(getattr(self, "show_figure", False))
 
     def step(self, *args, **kwargs):
         initializing = bool(getattr(self, "initializing", False))
@@ -204,6 +208,7 @@ def main():
         "exit_code": None,
         "exception": None,
         "phase": "bootstrap",
+        "figure": bool(config.get("figure")),
     }
     run_dir = config["run_dir"]
     sys.path[0] = run_dir
@@ -212,9 +217,10 @@ def main():
     main_path = os.path.join(run_dir, config["main"])
     try:
         _install_blocker(config, report)
-        shim = _load_shim(config["shim_dir"])
+        figure = bool(config.get("figure"))
+        shim = _load_shim(config["shim_dir"], headless=not figure)
         _seed(shim, config.get("seed"))
-        _instrument(report)
+        _instrument(report, figure=figure)
         report["phase"] = "main"
         sys.argv = [main_path, *config["args"]]
         runpy.run_path(main_path, run_name="__main__")

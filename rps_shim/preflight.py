@@ -476,13 +476,17 @@ def compute_times(steps: list[list]) -> dict:
     ``steps`` rows are ``[robotarium index, initializing, t_enter, t_exit]`` (perf_counter [s]).
     The compute time of an iteration is the gap between the end of one ``step()`` and the start
     of the next one of the same Robotarium, both after the initialization phase. The first gap
-    after initialization (the script's setup) is reported separately.
+    after initialization (the script's setup) is reported separately, and so is the time spent
+    inside ``step()`` (``step_p99_ms``, ``step_max_ms``: the shim's integration and drawing).
     """
     gaps: list[float] = []
+    inside: list[float] = []  # time spent in step() itself (the shim's cost: drawing, pacing)
     setup = None
     init_steps = sum(1 for s in steps if s[1])
     last: dict[int, tuple[bool, float]] = {}
     for index, initializing, t0, t1 in steps:
+        if not initializing:
+            inside.append((t1 - t0) * 1000.0)
         prev = last.get(index)
         if prev is not None and not initializing:
             if prev[0]:
@@ -504,6 +508,8 @@ def compute_times(steps: list[list]) -> dict:
             median_ms=_percentile(gaps, 50.0),
             over_budget=sum(1 for g in gaps if g > BUDGET_MS),
         )
+    if inside:
+        stats.update(step_p99_ms=_percentile(inside, 99.0), step_max_ms=max(inside))
     return stats
 
 
@@ -518,6 +524,7 @@ def run_main(
     timeout: float = 600.0,
     keep: Path | None = None,
     seed: int | None = None,
+    figure: bool = False,
 ) -> dict:
     """Run the main file in a fresh subprocess from a temporary copy of the upload alone.
 
@@ -548,10 +555,12 @@ def run_main(
             "allowed_tops": sorted(allowed - set(BLOCK_ALWAYS)),
             "user_tops": sorted(set(table) | {main[:-3]}),
             "seed": seed,
+            "figure": figure,
         }
         (boot_dir / "config.json").write_text(json.dumps(config), encoding="utf-8")
         env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
-        env.update(MPLBACKEND="Agg", RPS_SHIM_HEADLESS="1")
+        env["MPLBACKEND"] = "Agg"
+        env["RPS_SHIM_HEADLESS"] = "0" if figure else "1"
         start = time.perf_counter()
         timed_out = False
         try:
@@ -624,9 +633,10 @@ def check_run(
     elif "exit_code" not in result:
         report.add("error", "run", f"{main} exited without the preflight's report (os._exit?)")
     else:
+        mode = "figure under Agg" if result.get("figure") else "headless"
         report.add(
             "ok", "run", f"{main} exited with code 0 in {result['wall_s']:.1f} s "
-            f"(Python {result.get('python', '?')}, headless shim, cvxpy/clarabel blocked)"
+            f"(Python {result.get('python', '?')}, shim {mode}, cvxpy/clarabel blocked)"
         )  # fmt: skip
     instances = result.get("robotarium", [])
     if not instances:
@@ -734,7 +744,8 @@ def check_run(
         msg = (
             f"compute per iteration: max {timing['max_ms']:.2f} ms, p99 {timing['p99_ms']:.2f} ms"
             f", median {timing['median_ms']:.2f} ms over {timing['iterations_timed']} iterations "
-            f"(budget {BUDGET_MS:.0f} ms; {timing['over_budget']} over)"
+            f"(budget {BUDGET_MS:.0f} ms; {timing['over_budget']} over); step() itself: p99 "
+            f"{timing['step_p99_ms']:.2f} ms"
         )
         if timing["p99_ms"] > BUDGET_MS:
             level = "error" if strict_timing else "warning"
@@ -773,6 +784,7 @@ def verify(
     keep: Path | None = None,
     seed: int | None = None,
     repeat: int = 1,
+    figure: bool = False,
 ) -> Report:
     """Check the upload folder as the Robotarium server would (see the module docstring).
 
@@ -791,6 +803,8 @@ def verify(
             None: unseeded, like the server.
         repeat: run this many times (seeds ``seed``, ``seed + 1``, ... when seeded): the shim's
             initialization phase is random, so one clean run does not prove the next one is.
+        figure: keep the script's ``show_figure`` (drawn under Agg, as the server draws what is
+            projected onto the testbed) instead of headless; ``sim_in_real_time`` is still off.
     """
     folder = Path(folder)
     report = Report()
@@ -821,7 +835,7 @@ def verify(
             run_seed = None if seed is None else seed + i
             result = run_main(
                 folder, files, main, table, args=args, python=python, timeout=timeout,
-                keep=keep, seed=run_seed,
+                keep=keep, seed=run_seed, figure=figure,
             )  # fmt: skip
             if repeat <= 1:
                 check_run(
@@ -854,6 +868,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--keep", type=Path, default=None, help="keep the run folder + log.txt here")
     p.add_argument("--seed", type=int, default=None, help="rps_shim.seed(N) in the run")
     p.add_argument("--repeat", type=int, default=1, help="run K times (seeds N, N+1, ...)")
+    p.add_argument(
+        "--figure", action="store_true", help="keep the script's figure (Agg) instead of headless"
+    )
     p.add_argument("--show-log", action="store_true", help="print the run's stdout/stderr")
     return p
 
@@ -879,6 +896,7 @@ def main(argv: list[str] | None = None) -> int:
         keep=args.keep,
         seed=args.seed,
         repeat=args.repeat,
+        figure=args.figure,
     )
     print(f"verify {args.folder}:")
     if report.run is not None:

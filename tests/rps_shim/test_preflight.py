@@ -233,6 +233,22 @@ def test_compute_times_measure_the_gaps_between_steps() -> None:
     assert stats["p99_ms"] == pytest.approx(290.0)  # nearest rank: ceil(0.99 * 3) = 3rd of 3
     assert stats["median_ms"] == pytest.approx(90.0)  # ceil(0.5 * 3) = 2nd of [90, 90, 290]
     assert stats["over_budget"] == 3  # all above 33 ms
+    assert stats["step_p99_ms"] == pytest.approx(10.0)  # each experiment step lasts 0.01 s
+
+
+def test_figure_mode_keeps_the_scripts_figure(tmp_path: Path) -> None:
+    # good.py with show_figure=True, and skip_initialization=True so that only its 40 steps are
+    # drawn (keeps the test short)
+    source = (CASES / "good.py").read_text()
+    source = source.replace("show_figure=False", "show_figure=True, skip_initialization=True")
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    (folder / "main.py").write_text(source)
+    report = verify(folder, robots=2, duration=40, seed=0, figure=True)
+    assert report.ok, report.text()
+    assert report.run["robotarium"][0]["show_figure"] is True  # drawn under Agg
+    headless = verify(folder, robots=2, duration=40, seed=0)
+    assert headless.run["robotarium"][0]["show_figure"] is False  # the headless override
 
 
 # ---------------------------------------------------------------------------------------------
