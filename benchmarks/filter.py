@@ -7,8 +7,10 @@ wheel limit. One call = ``CBFFilter.filter_tube`` (tube evaluation + filter), as
 does.
 
 Targets: closed form <= 20 us, cvxpy (DPP + Clarabel) <= 1.5 ms. Each figure is the median over
-runs of (time per pass / cases), after a warm-up pass. Ratios are against cvxpy, and a machine
-baseline (a 3-vector numpy dot product) is measured in the same run, since the machine is shared.
+runs of (time per pass / cases), after a warm-up pass, in CPU time of this process
+(``time.process_time``: robust to other jobs on a shared machine); wall-clock medians are printed
+too. Ratios are against cvxpy, and a machine baseline (a 3-vector numpy dot product) is measured
+in the same run.
 
 Usage: python benchmarks/filter.py [--quick]
 """
@@ -58,17 +60,18 @@ def make_cases(count: int, seed: int = SEED):
     return tube, cases
 
 
-def time_backend(filt: CBFFilter, tube, cases, runs: int) -> tuple[float, list[float]]:
-    """Median microseconds per call over ``runs`` passes (after one warm-up pass)."""
+def time_backend(filt: CBFFilter, tube, cases, runs: int) -> tuple[float, float]:
+    """Median (CPU, wall) microseconds per call over ``runs`` passes, after a warm-up pass."""
     for x, t, u in cases:
         filt.filter_tube(x, t, u, tube)
-    per_call = []
+    cpu, wall = [], []
     for _ in range(runs):
-        start = time.perf_counter()
+        start_cpu, start_wall = time.process_time(), time.perf_counter()
         for x, t, u in cases:
             filt.filter_tube(x, t, u, tube)
-        per_call.append((time.perf_counter() - start) / len(cases) * 1e6)
-    return statistics.median(per_call), per_call
+        cpu.append((time.process_time() - start_cpu) / len(cases) * 1e6)
+        wall.append((time.perf_counter() - start_wall) / len(cases) * 1e6)
+    return statistics.median(cpu), statistics.median(wall)
 
 
 def time_baseline(runs: int) -> float:
@@ -76,10 +79,10 @@ def time_baseline(runs: int) -> float:
     a, b = np.ones(3), np.arange(3.0)
     samples = []
     for _ in range(runs):
-        start = time.perf_counter()
+        start = time.process_time()
         for _ in range(20000):
             np.dot(a, b)
-        samples.append((time.perf_counter() - start) / 20000 * 1e6)
+        samples.append((time.process_time() - start) / 20000 * 1e6)
     return statistics.median(samples)
 
 
@@ -101,15 +104,16 @@ def main(argv: list[str] | None = None) -> int:
         for backend in BACKENDS:
             filt = CBFFilter(Unicycle(), input_set=U, mode=mode, backend=backend)
             subset = cases if backend == "closed_form" else cases[:slow_cases]
-            median, _ = time_backend(filt, tube, subset, runs)
+            median, wall = time_backend(filt, tube, subset, runs)
             figures[f"{backend}_{mode}_us"] = round(median, 2)
-            rows.append((mode, backend, len(subset), median, statuses))
-    print(f"machine baseline: np.dot on 3-vectors = {baseline:.3f} us (same run)")
-    print(f"{'mode':8} {'backend':12} {'cases':>6} {'us/call':>10} {'vs cvxpy':>9}  statuses")
-    for mode, backend, count, median, statuses in rows:
+            rows.append((mode, backend, len(subset), median, wall, statuses))
+    print(f"machine baseline: np.dot on 3-vectors = {baseline:.3f} us CPU (same run)")
+    print(f"{'mode':8} {'backend':12} {'cases':>6} {'CPU us':>10} {'wall us':>10} {'vs cvxpy':>9}")
+    for mode, backend, count, median, wall, _ in rows:
         speedup = figures[f"cvxpy_{mode}_us"] / median
-        mix = ", ".join(f"{k} {v}" for k, v in statuses.items()) if backend == "closed_form" else ""
-        print(f"{mode:8} {backend:12} {count:6d} {median:10.2f} {speedup:8.1f}x  {mix}")
+        print(f"{mode:8} {backend:12} {count:6d} {median:10.2f} {wall:10.2f} {speedup:8.1f}x")
+    for mode, _, _, _, _, statuses in rows[:: len(BACKENDS)]:
+        print(f"statuses ({mode}): " + ", ".join(f"{k} {v}" for k, v in statuses.items()))
     figures["closed_form_target_us"] = 20.0
     figures["cvxpy_target_us"] = 1500.0
     figures["closed_form_meets_target"] = all(figures[f"closed_form_{m}_us"] <= 20.0 for m in MODES)

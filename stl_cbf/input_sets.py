@@ -173,12 +173,19 @@ class InputSet:
         return True
 
     def _setup_planar(self) -> None:
-        """Float tuples for the fast 2-D routines: halfspaces and counter-clockwise edges."""
-        self._half = tuple(
-            (float(a0), float(a1), float(bb))
-            for (a0, a1), bb in zip(self._An, self._bn, strict=False)
-        )
+        """Float tuples for the fast 2-D routines: halfspaces and counter-clockwise edges.
+
+        Rows that hold fewer than two vertices are redundant for a polygon (e.g. the box's
+        v <= 0.2 in box & wheels only touches the vertex (0.2, 0)) and are left out here.
+        """
         verts = [(float(p[0]), float(p[1])) for p in self.vertices]
+        tol = 1e-9 * (1.0 + float(np.max(np.abs(self.vertices))))
+        rows = []
+        for (a0, a1), bb in zip(self._An, self._bn, strict=True):
+            on_row = sum(1 for x, y in verts if abs(a0 * x + a1 * y - bb) <= tol)
+            if on_row >= 2 or len(verts) < 3:
+                rows.append((float(a0), float(a1), float(bb)))
+        self._half = tuple(rows)
         edges = []
         count = len(verts)
         for i in range(count if count > 2 else count - 1):
@@ -193,6 +200,14 @@ class InputSet:
         self._scale = 1.0 + max(abs(c) for p in verts for c in p)
 
     # ----------------------------------------------------------------------------- queries
+    def irredundant(self) -> tuple[np.ndarray, np.ndarray]:
+        """Unit-normal rows (A_n (k', m), b_n (k',)) describing U; for m = 2 without the rows
+        that hold fewer than two vertices. The solver backends use these."""
+        if self.m == 2:
+            rows = np.array(self._half, dtype=float)
+            return rows[:, :2].copy(), rows[:, 2].copy()
+        return self._An.copy(), self._bn.copy()
+
     def contains(self, u: Sequence[float] | np.ndarray, tol: float = 1e-9) -> bool:
         """True iff A u <= b + tol (row-normalized, i.e. tol is a distance in input units).
 
@@ -215,6 +230,17 @@ class InputSet:
         if self.m == 2:
             return self.support2(float(a[0]), float(a[1]))
         return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
+
+    def support_range2(self, a0: float, a1: float) -> tuple[float, float]:
+        """(min, max) of a . w over U for m = 2 (one pass over the vertices)."""
+        lo, hi = math.inf, -math.inf
+        for x, y in self._verts:
+            value = a0 * x + a1 * y
+            if value > hi:
+                hi = value
+            if value < lo:
+                lo = value
+        return lo, hi
 
     def support2(self, a0: float, a1: float) -> float:
         """:meth:`support` for m = 2 with float arguments (no numpy)."""

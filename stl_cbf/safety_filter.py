@@ -261,14 +261,15 @@ class CBFFilter:
                 fallback = fallback or fallback_p
             ok = _dot(a, u) >= cn - FEASIBILITY_TOL
             return u, (FilterStatus.OK if ok else FilterStatus.CLIPPED), fallback
-        best = U.support2(a[0], a[1]) if m == 2 else U.support(a)
+        if m == 2:
+            worst, best = U.support_range2(a[0], a[1])
+        else:
+            worst, best = -U.support([-v for v in a]), U.support(a)
         relaxed = cn > best
         if relaxed:
             cn = best - RELAX_MARGIN
-        else:  # a level far below min_U a . u is as redundant as one just below it
-            worst = -(U.support2(-a[0], -a[1]) if m == 2 else U.support([-v for v in a]))
-            if cn < worst - 1.0:
-                cn = worst - 1.0
+        elif cn < worst - 1.0:  # far below min_U a . u is as redundant as just below it
+            cn = worst - 1.0
         u, fallback = self._run("qp", w, a, cn)
         return u, (FilterStatus.RELAXED if relaxed else FilterStatus.OK), fallback
 

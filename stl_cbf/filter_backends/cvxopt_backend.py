@@ -53,8 +53,7 @@ class Backend:
         self.input_set = input_set
         self._eye = np.eye(m)
         if input_set is not None:
-            self._An = np.array(input_set._An, dtype=float)
-            self._bn = np.array(input_set._bn, dtype=float)
+            self._An, self._bn = input_set.irredundant()
 
     def _solve(self, w: tuple, G: np.ndarray, r: np.ndarray) -> tuple:
         matrix = self._matrix

@@ -64,8 +64,7 @@ class Backend:
         cbf = self._a @ u >= self._c
         self.problems = {"halfspace": cp.Problem(objective, [cbf])}
         if input_set is not None:
-            self._An = np.array(input_set._An, dtype=float)
-            self._bn = np.array(input_set._bn, dtype=float)
+            self._An, self._bn = input_set.irredundant()
             limits = self._An @ u <= self._bn
             self.problems["qp"] = cp.Problem(objective, [cbf, limits])
             self.problems["project"] = cp.Problem(objective, [limits])
