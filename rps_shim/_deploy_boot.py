@@ -10,7 +10,9 @@ only local code the main file can import is the upload copy itself. The bootstra
 2. loads ``rps_shim`` from its folder (not from sys.path), installs the ``rps`` alias, headless
    (or, with ``figure``, the script's own ``show_figure`` drawn under Agg, never real time);
 3. wraps the shim's ``Robotarium`` (constructor, ``step``, ``debug``/``call_at_scripts_end``)
-   to record robot counts, step timestamps and the debug text;
+   to record robot counts, step timestamps and the debug text; ``skip_initialization=True`` is
+   overridden (rps 2.1: "the verifier will always use the initialization phase") unless the
+   config allows it;
 4. runs the main file as ``__main__`` from the upload copy (cwd and ``sys.path[0]``), and writes
    what it saw to the report file named in the config, whatever the outcome.
 
@@ -131,7 +133,7 @@ def _seed(shim, seed):
         shim.seed(seed)
 
 
-def _instrument(report, figure=False):
+def _instrument(report, figure=False, allow_skip=False):
     import rps.robotarium  # the shim, through the alias
 
     cls = rps.robotarium.Robotarium
@@ -149,6 +151,9 @@ def _instrument(report, figure=False):
         report["robotarium"].append(entry)
         if figure:  # keep the script's figure (drawn under Agg), never wait for wall time
             kwargs["sim_in_real_time"] = False
+        if kwargs.get("skip_initialization") and not allow_skip:
+            entry["skip_initialization_ignored"] = True  # "the verifier will always use the
+            kwargs["skip_initialization"] = False  # initialization phase" (rps 2.1 docstring)
         orig_init(self, *args, **kwargs)
         entry["initial_iterations"] = getattr(self, "_iteration", None)
         entry["show_figure"] = bool(getattr(self, "show_figure", False))
@@ -220,7 +225,7 @@ def main():
         figure = bool(config.get("figure"))
         shim = _load_shim(config["shim_dir"], headless=not figure)
         _seed(shim, config.get("seed"))
-        _instrument(report, figure=figure)
+        _instrument(report, figure=figure, allow_skip=bool(config.get("allow_skip_init")))
         report["phase"] = "main"
         sys.argv = [main_path, *config["args"]]
         runpy.run_path(main_path, run_name="__main__")

@@ -58,6 +58,7 @@ from rps_shim.server_packages import (
 
 BUDGET_MS = TIME_STEP * 1000.0  # one Robotarium iteration [ms]
 BLOCK_ALWAYS = ("cvxpy", "clarabel")
+RETURNED_TYPES = (".npy", ".txt", ".mat")  # outputs seen returned (robotarium.md §8, Results)
 _PY = f"{SERVER_PYTHON[0]}.{SERVER_PYTHON[1]}"
 
 
@@ -513,6 +514,12 @@ def compute_times(steps: list[list]) -> dict:
     return stats
 
 
+def _text(data: bytes | str | None) -> str:
+    if isinstance(data, bytes):
+        return data.decode("utf-8", errors="replace")
+    return data or ""
+
+
 def run_main(
     folder: Path,
     files: list[Path],
@@ -525,6 +532,7 @@ def run_main(
     keep: Path | None = None,
     seed: int | None = None,
     figure: bool = False,
+    allow_skip_init: bool = False,
 ) -> dict:
     """Run the main file in a fresh subprocess from a temporary copy of the upload alone.
 
@@ -556,6 +564,7 @@ def run_main(
             "user_tops": sorted(set(table) | {main[:-3]}),
             "seed": seed,
             "figure": figure,
+            "allow_skip_init": allow_skip_init,
         }
         (boot_dir / "config.json").write_text(json.dumps(config), encoding="utf-8")
         env = {k: v for k, v in os.environ.items() if not k.startswith("PYTHON")}
@@ -576,8 +585,7 @@ def run_main(
             stdout, stderr, returncode = proc.stdout, proc.stderr, proc.returncode
         except subprocess.TimeoutExpired as exc:
             timed_out = True
-            stdout = (exc.stdout or b"").decode() if isinstance(exc.stdout, bytes) else ""
-            stderr = (exc.stderr or b"").decode() if isinstance(exc.stderr, bytes) else ""
+            stdout, stderr = _text(exc.stdout), _text(exc.stderr)
             returncode = None
         wall = time.perf_counter() - start
         report_path = boot_dir / "report.json"
@@ -607,7 +615,9 @@ def check_run(
     """Turn the child's report into findings (exit code, debug verdict, robots, duration, time)."""
     report.run = result
     for entry in result.get("blocked", []):
-        where = f"{entry['file']}:{entry['line']}" if "file" in entry else "a package"
+        if "file" not in entry:
+            continue  # a library probing for cvxpy/clarabel: its own business
+        where = f"{entry['file']}:{entry['line']}"
         module = entry["module"].split(".")[0]
         hint = MISSING_HINTS.get(module)
         report.add(
@@ -650,6 +660,14 @@ def check_run(
                 f"{main} constructed {len(instances)} Robotarium objects; the server runs one",
             )
         for e in instances:
+            if e.get("skip_initialization_ignored"):
+                report.add(
+                    "warning",
+                    "robots",
+                    f"{main} passes skip_initialization=True; the verifier ignores it (rps 2.1: "
+                    '"the verifier will always use the initialization phase"), so the preflight '
+                    "ran the initialization phase too",
+                )
             n = e.get("number_of_robots")
             if n is None:
                 report.add(
@@ -763,6 +781,14 @@ def check_run(
         report.add(
             "ok", "run", f"files written (returned as Data Files): {', '.join(result['outputs'])}"
         )
+        odd = [o for o in result["outputs"] if Path(o).suffix.lower() not in RETURNED_TYPES]
+        if odd:
+            report.add(
+                "warning",
+                "run",
+                f"{', '.join(odd)}: which output types the Robotarium returns is unverified; "
+                f"{' '.join(RETURNED_TYPES)} are the ones seen in official examples (prefer .npy)",
+            )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -785,6 +811,7 @@ def verify(
     seed: int | None = None,
     repeat: int = 1,
     figure: bool = False,
+    allow_skip_init: bool = False,
 ) -> Report:
     """Check the upload folder as the Robotarium server would (see the module docstring).
 
@@ -805,6 +832,8 @@ def verify(
             initialization phase is random, so one clean run does not prove the next one is.
         figure: keep the script's ``show_figure`` (drawn under Agg, as the server draws what is
             projected onto the testbed) instead of headless; ``sim_in_real_time`` is still off.
+        allow_skip_init: honour the script's ``skip_initialization=True`` (debugging only; the
+            verifier always runs the initialization phase, so by default it is overridden).
     """
     folder = Path(folder)
     report = Report()
@@ -835,7 +864,7 @@ def verify(
             run_seed = None if seed is None else seed + i
             result = run_main(
                 folder, files, main, table, args=args, python=python, timeout=timeout,
-                keep=keep, seed=run_seed, figure=figure,
+                keep=keep, seed=run_seed, figure=figure, allow_skip_init=allow_skip_init,
             )  # fmt: skip
             if repeat <= 1:
                 check_run(
@@ -871,6 +900,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--figure", action="store_true", help="keep the script's figure (Agg) instead of headless"
     )
+    p.add_argument(
+        "--allow-skip-init",
+        action="store_true",
+        help="honour skip_initialization=True (the verifier does not; debugging only)",
+    )
     p.add_argument("--show-log", action="store_true", help="print the run's stdout/stderr")
     return p
 
@@ -897,6 +931,7 @@ def main(argv: list[str] | None = None) -> int:
         seed=args.seed,
         repeat=args.repeat,
         figure=args.figure,
+        allow_skip_init=args.allow_skip_init,
     )
     print(f"verify {args.folder}:")
     if report.run is not None:

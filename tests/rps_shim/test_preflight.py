@@ -244,11 +244,36 @@ def test_figure_mode_keeps_the_scripts_figure(tmp_path: Path) -> None:
     folder = tmp_path / "upload"
     folder.mkdir()
     (folder / "main.py").write_text(source)
-    report = verify(folder, robots=2, duration=40, seed=0, figure=True)
+    report = verify(folder, robots=2, duration=40, seed=0, figure=True, allow_skip_init=True)
     assert report.ok, report.text()
     assert report.run["robotarium"][0]["show_figure"] is True  # drawn under Agg
-    headless = verify(folder, robots=2, duration=40, seed=0)
+    assert report.stats["initialization_steps"] == 0  # skipped, as allowed
+    headless = verify(folder, robots=2, duration=40, seed=0, allow_skip_init=True)
     assert headless.run["robotarium"][0]["show_figure"] is False  # the headless override
+
+
+def test_skip_initialization_is_overridden_like_the_verifier(tmp_path: Path) -> None:
+    source = (CASES / "good.py").read_text()
+    source = source.replace("show_figure=False", "show_figure=False, skip_initialization=True")
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    (folder / "main.py").write_text(source)
+    report = verify(folder, robots=2, duration=40, seed=0)
+    assert report.ok, report.text()
+    assert report.stats["initialization_steps"] > 0  # the phase ran anyway
+    (warning,) = _warnings(report, "robots")
+    assert warning.startswith("main.py passes skip_initialization=True; the verifier ignores it")
+
+
+def test_script_that_never_ends_fails_on_the_timeout(tmp_path: Path) -> None:
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    (folder / "main.py").write_text("import time\nwhile True:\n    time.sleep(0.05)\n")
+    report = verify(folder, robots=1, duration=30, timeout=1)
+    assert _errors(report, "run") == [
+        "main.py did not finish within 1 s (--timeout); a Robotarium script must terminate "
+        "(guide §2.6 item 3)"
+    ]
 
 
 # ---------------------------------------------------------------------------------------------
