@@ -255,3 +255,60 @@ def test_figure_mode_draws_the_maze_on_the_robotarium_axes(bindings):
     import matplotlib.pyplot as plt
 
     plt.close(r._fig)
+
+
+# ----------------------------------------------------------------------------- obstacle driver
+class _FakeObstacles:
+    """Stands in for MovingObstacles: fixed nominal velocities and halted flags."""
+
+    ids = (1, 2, 3, 4)
+    ego_index = 0
+
+    def __init__(self, halted=(False,) * 4):
+        self.halted = np.array(halted)
+
+    def nominal_velocities(self, poses):
+        return np.zeros((2, 4))
+
+
+def _driver(barrier_output, halted=(False,) * 4):
+    from stl_cbf.maze.trial import ObstacleDriver
+
+    return ObstacleDriver(
+        _FakeObstacles(halted),
+        si_to_uni=lambda dxi, x: np.zeros((2, x.shape[1])),
+        barrier=lambda dxu, x, obstacles=None: np.array(barrier_output, dtype=float),
+    )
+
+
+# ego at the origin facing +x; obstacles at (0.15, 0) facing -x (towards the ego), (1, 0) facing
+# -x, (0, 0.15) facing +y (away), (-1, -0.5) facing +x
+POSES = np.array(
+    [
+        [0.0, 0.15, 1.0, 0.0, -1.0],
+        [0.0, 0.0, 0.0, 0.15, -0.5],
+        [0.0, math.pi, math.pi, math.pi / 2, 0.0],
+    ]
+)
+
+
+def test_driver_stops_forward_motion_towards_a_close_ego():
+    out = _driver([[0.1, 0.1, 0.1, 0.1], [0.0, 0.0, 0.0, 0.0]]).velocities(POSES)
+    # obstacle 1 is 0.15 m < 0.21 m from the ego and heads at it: stopped; obstacle 2 heads at
+    # the ego but is 1 m away; obstacle 3 is close but drives away; obstacle 4 is far
+    np.testing.assert_array_equal(out[0], [0.0, 0.1, 0.1, 0.1])
+    # backing away from the close ego stays allowed
+    out = _driver([[-0.1, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]).velocities(POSES)
+    assert out[0, 0] == -0.1
+
+
+def test_driver_scales_all_obstacles_by_one_wheel_factor():
+    # obstacle 2: |v| + |omega| d / 2 = 0.05 + 6 * 0.055 = 0.38 m/s at the rim, above
+    # 0.99 * 0.016 * 12.5 = 0.198: every command is scaled by 0.198 / 0.38
+    out = _driver([[0.0, 0.05, 0.1, 0.1], [0.0, 6.0, 0.0, 1.0]]).velocities(POSES)
+    factor = 0.99 * 0.016 * 12.5 / (0.05 + 6.0 * 0.055)
+    np.testing.assert_allclose(
+        out, np.array([[0.0, 0.05, 0.1, 0.1], [0.0, 6.0, 0.0, 1.0]]) * factor
+    )
+    wheels = (np.abs(out[0]) + np.abs(out[1]) * 0.055) / 0.016
+    assert wheels.max() == pytest.approx(0.99 * 12.5)
