@@ -23,6 +23,7 @@ element (``+inf`` for min, ``-inf`` for max and until).
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -30,6 +31,24 @@ __all__ = ["until", "until_unbounded", "window_max", "window_min"]
 
 _SHIFT_MAX = 8  # widths up to this use shifted element-wise min/max (measured faster)
 _ROW_LOOP_MAX = 256  # vHGW scans as one call per block position up to this width, else accumulate
+
+
+_SCRATCH = threading.local()
+
+
+def _scratch(slot: int, n: int) -> np.ndarray:
+    """A reusable ``(n,)`` work array (per thread, per slot); never returned to callers.
+
+    Fresh arrays of 10^5 floats cost more in page faults than the arithmetic done on them, so
+    the few temporaries of the kernels are kept between calls (at most 3 arrays of the longest
+    signal seen so far).
+    """
+    bufs = getattr(_SCRATCH, "bufs", None)
+    if bufs is None:
+        bufs = _SCRATCH.bufs = [np.empty(0), np.empty(0), np.empty(0)]
+    if bufs[slot].shape[0] < n:
+        bufs[slot] = np.empty(n)
+    return bufs[slot][:n]
 
 
 def _forward(r: np.ndarray, w: int, op: np.ufunc, out: np.ndarray) -> np.ndarray:
@@ -52,14 +71,15 @@ def _forward(r: np.ndarray, w: int, op: np.ufunc, out: np.ndarray) -> np.ndarray
     # and S = suffix scan inside each block; the window [i, i + w - 1] is S[i] op P[i + w - 1].
     nbf = T // w
     F = nbf * w
-    pre = np.empty(T)
+    pre = _scratch(0, T)
     suf = out  # S is built in place of the output
     main = r[:F].reshape(nbf, w)
     pre_main = pre[:F].reshape(nbf, w)
     suf_main = suf[:F].reshape(nbf, w)
     if w <= _ROW_LOOP_MAX:
         # (w, nbf) layout: one vectorized call per position inside the blocks.
-        p_t = main.T.copy()
+        p_t = _scratch(1, F).reshape(w, nbf)
+        p_t[...] = main.T
         for j in range(1, w):
             op(p_t[j], p_t[j - 1], out=p_t[j])
         pre_main[...] = p_t.T
@@ -136,15 +156,24 @@ def until_unbounded(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
     r1 = np.asarray(r1, dtype=float)
     r2 = np.asarray(r2, dtype=float)
     T = r1.shape[0]
+    if T == 0:
+        return np.empty(0)
     B = max(1, math.isqrt(T))
     nb = -(-T // B)
-    # Step s is the clamp u -> clip(u, lo[s], hi[s]); padding steps are the identity clamp.
-    lo = np.full(nb * B, -math.inf)
-    hi = np.full(nb * B, math.inf)
-    np.minimum(r1, r2, out=lo[:T])
-    hi[:T] = r1
-    LO = lo.reshape(nb, B).T.copy()  # (B, nb): row j = position j of every block
-    HI = hi.reshape(nb, B).T.copy()
+    full = T // B
+    # Step s is the clamp u -> clip(u, lo[s], hi[s]) with lo = min(r1, r2), hi = r1. Layout
+    # (B, nb): row j = position j of every block; padding steps are the identity clamp.
+    LO = _scratch(0, nb * B).reshape(B, nb)
+    HI = _scratch(1, nb * B).reshape(B, nb)
+    lo_t, hi_t = LO.T, HI.T  # (nb, B) views: row = block
+    np.minimum(r1[: full * B].reshape(full, B), r2[: full * B].reshape(full, B), out=lo_t[:full])
+    hi_t[:full] = r1[: full * B].reshape(full, B)
+    if full < nb:
+        rem = T - full * B
+        np.minimum(r1[full * B :], r2[full * B :], out=lo_t[full, :rem])
+        hi_t[full, :rem] = r1[full * B :]
+        lo_t[full, rem:] = -math.inf
+        hi_t[full, rem:] = math.inf
     # Suffix compositions inside every block at once, F_j = f_j o F_{j+1}, as clamps [LO_j, HI_j]:
     # LO_j = clip(LO_{j+1}, lo_j, hi_j) and HI_j = max(min(HI_{j+1}, hi_j), LO_j) (equal to
     # clip(HI_{j+1}, lo_j, hi_j) because LO_{j+1} <= HI_{j+1}).
@@ -164,7 +193,11 @@ def until_unbounded(r1: np.ndarray, r2: np.ndarray) -> np.ndarray:
         u_next = min(max(u_next, lo0[blk]), hi0[blk])
     np.maximum(LO, np.asarray(enter)[None, :], out=LO)
     np.minimum(LO, HI, out=LO)
-    return LO.T.reshape(-1)[:T].copy()
+    out = np.empty(T)
+    out[: full * B].reshape(full, B)[...] = lo_t[:full]
+    if full < nb:
+        out[full * B :] = lo_t[full, : T - full * B]
+    return out
 
 
 def until(r1: np.ndarray, r2: np.ndarray, a: int, b: int | None) -> np.ndarray:
@@ -185,24 +218,37 @@ def until(r1: np.ndarray, r2: np.ndarray, a: int, b: int | None) -> np.ndarray:
     r1 = np.asarray(r1, dtype=float)
     r2 = np.asarray(r2, dtype=float)
     T = r1.shape[0]
-    out = np.full(T, -math.inf)
+    out = np.empty(T)
     if a >= T:
+        out.fill(-math.inf)
         return out
-    n = T - a  # samples t with t + a <= T - 1
+    n = T - a  # samples t with t + a <= T - 1; the rest have no t' left
+    out[n:] = -math.inf
+    u = out[:n]
     w = None if b is None else b - a
+    run = _scratch(0, n)
+    run[:] = r1[a:]
     if w is not None and w <= _SHIFT_MAX:
-        # Direct: u[s] = max_{k <= w} min(r2[s+k], min r1[s..s+k]), s = t + a.
-        run = r1[a:].copy()
-        acc = np.minimum(run, r2[a:])
+        # Direct: u[s] = max_{k <= w} min(r2[s+k], min r1[s..s+k]), s = t + a (few passes,
+        # in place: buffers of length n only).
+        np.minimum(run, r2[a:], out=u)
+        tmp = _scratch(1, n)
         for k in range(1, min(w, n - 1) + 1):
-            np.minimum(run[: n - k], r1[a + k :], out=run[: n - k])
-            np.maximum(acc[: n - k], np.minimum(run[: n - k], r2[a + k :]), out=acc[: n - k])
-        u = acc
+            m = n - k
+            np.minimum(run[:m], r1[a + k :], out=run[:m])
+            np.minimum(run[:m], r2[a + k :], out=tmp[:m])
+            np.maximum(u[:m], tmp[:m], out=u[:m])
     else:
-        u = until_unbounded(r1[a:], r2[a:])
+        u[:] = until_unbounded(r1[a:], r2[a:])
         if w is not None:
             np.minimum(u, window_max(r2[a:], 0, w), out=u)
-    out[:n] = u
     if a > 0:
-        np.minimum(out[:n], window_min(r1, 0, a)[:n], out=out[:n])
+        # G[0,a] r1 at t < n: min r1[t .. t+a], always inside the signal.
+        if a + 1 <= _SHIFT_MAX:
+            run[:] = r1[:n]
+            for j in range(1, a + 1):
+                np.minimum(run, r1[j : j + n], out=run)
+            np.minimum(u, run, out=u)
+        else:
+            np.minimum(u, window_min(r1, 0, a)[:n], out=u)
     return out
