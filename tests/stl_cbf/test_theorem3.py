@@ -136,3 +136,29 @@ def test_a_violating_expert_gives_no_tube():
     spec = Always(right_half, 0, 2)
     with pytest.raises(TubeError, match="negative"):
         ExpertTube.from_spec(spec, Signal(np.zeros((T, 3)), DT), Q_PLANAR)
+
+
+@pytest.mark.parametrize("mode", ["project", "qp"])
+def test_filtered_closed_loop_stays_in_the_tube(mode):
+    # First part of Theorem 3 with Theorem 1 (thm:cbf_condition): for a single integrator
+    # (g g^T = I, Assumption 1) the filter keeps h(x(t), t) >= 0 while u_nom pushes out of the
+    # tube. Forward Euler at dt = 1 ms adds O(dt^2) per step; the input box is large enough
+    # (the expert moves at 0.13 m/s) that the filter never has to clip.
+    from stl_cbf import BoxInputSet, CBFFilter, SingleIntegrator
+
+    spec = Always(in_ball, 0, 4)
+    expert = _line([0, 0, 0], [0.6, -0.3, 0])[:, :2]  # 0.67 m in 5 s; rho = 1 - 0.8 * 0.67
+    tube = ExpertTube.from_spec(spec, Signal(expert, DT), None)
+    model = SingleIntegrator(2)
+    filt = CBFFilter(model, input_set=BoxInputSet([-2, -2], [2, 2]), mode=mode)
+    x, dt = expert[0] + [0.05, 0.0], 1e-3
+    lowest = math.inf
+    for k in range(4000):  # 4 s
+        t = k * dt
+        away = (x - tube.reference(t)[0]) * 50.0 + [0.0, 1.0]  # push out of the tube
+        result = filt.filter_tube(x, t, away, tube)
+        assert result.status.name == "OK"
+        x = model.step(x, result.u, dt)
+        lowest = min(lowest, tube.value(x, t + dt))
+    assert lowest >= -1e-5
+    assert lowest <= 0.01 * tube.rho**2  # the nominal command did drive it to the boundary
