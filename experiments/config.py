@@ -130,7 +130,7 @@ class AnimationConfig:
         15, "frames per second of the movie", "an integer in [1, 60]", lambda v: 1 <= v <= 60
     )
     stride: int = _field(
-        3, "simulation steps per frame", "an integer in [1, 1000]", lambda v: 1 <= v <= 1000
+        4, "simulation steps per frame", "an integer in [1, 1000]", lambda v: 1 <= v <= 1000
     )
     format: str = _field(
         "gif",
