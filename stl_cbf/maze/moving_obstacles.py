@@ -25,9 +25,10 @@ Rule 4 (Section V) with the details the paper leaves open:
 * deadlock breaker: the ego may be holding because this very obstacle blocks its only path, and
   obstacles can jam each other in the barrier certificate. An obstacle that has moved less than
   2 cm in ``replan_after`` = 3 s re-plans to a new random target whose path does not start into a
-  cell occupied by another robot; if it is halted it may then *retreat*: it moves only while its
-  velocity does not point towards the ego (``v . (p - ego) >= 0``, checked along its actual
-  heading) and its first cell is farther from the ego, which never brings it closer;
+  cell occupied by another robot, and, if the ego is within ``resume_radius``, whose first cell
+  centre is farther from the ego and not behind it. A halted obstacle may then *retreat*: it
+  moves only while its velocity does not point towards the ego (``v . (p - ego) >= 0``, checked
+  along its actual heading), which never brings it closer;
 * the barrier certificate still acts on halted obstacles (nominal 0), so a halted obstacle can be
   nudged away from a robot that approaches it, but the forward speed of a halted obstacle is
   zeroed whenever it would carry it towards the ego.
@@ -174,8 +175,12 @@ class MovingObstacles:
                 first = reconstruct_path(parent, c)[1]
                 if first in occupied:
                     continue
-                if d_now is not None and np.hypot(*(CELL_CENTERS[first] - ego)) <= d_now:
-                    continue
+                if d_now is not None:
+                    step = CELL_CENTERS[first] - position
+                    if np.hypot(*(CELL_CENTERS[first] - ego)) <= d_now:
+                        continue
+                    if float(step @ (position - ego)) < 0.0:  # heading there would close in
+                        continue
                 keep.append(c)
             candidates = keep or candidates
         if not candidates:  # walled in (not in valid environments): stay
@@ -184,7 +189,9 @@ class MovingObstacles:
             return
         target = int(candidates[int(self.rng.integers(len(candidates)))])
         path = reconstruct_path(parent, target)
-        if np.hypot(*(CELL_CENTERS[start] - position)) <= WAYPOINT_TOLERANCE:
+        # start from the own cell centre only if far from it, and never when retreating (the
+        # centre may lie towards the ego)
+        if ego is not None or np.hypot(*(CELL_CENTERS[start] - position)) <= WAYPOINT_TOLERANCE:
             path = path[1:]
         self.targets[i] = target
         self._paths[i] = path
@@ -233,7 +240,8 @@ class MovingObstacles:
                 # other robots' cells; while halted, in retreat mode
                 others = {int(c) for j, c in enumerate(cells) if j != self.ids[i]}
                 self._retreat[i] = bool(self.halted[i])
-                self._new_target(i, xy[i], ego if self.halted[i] else None, others)
+                near = bool(d[i] < self.resume_radius)  # then the first step must lead away
+                self._new_target(i, xy[i], ego if near else None, others)
                 self._stuck_steps[i] = 0
             wp = self._waypoint(i, xy[i])
             v = self.gain * (wp - xy[i])
