@@ -189,9 +189,10 @@ class MovingObstacles:
             return
         target = int(candidates[int(self.rng.integers(len(candidates)))])
         path = reconstruct_path(parent, target)
-        # start from the own cell centre only if far from it, and never when retreating (the
-        # centre may lie towards the ego)
-        if ego is not None or np.hypot(*(CELL_CENTERS[start] - position)) <= WAYPOINT_TOLERANCE:
+        # start from the own cell centre only if far from it, and never when re-planning (the
+        # centre may lie towards the ego, or be where the robot jamming this one stands)
+        replan = ego is not None or bool(occupied)
+        if replan or np.hypot(*(CELL_CENTERS[start] - position)) <= WAYPOINT_TOLERANCE:
             path = path[1:]
         self.targets[i] = target
         self._paths[i] = path
