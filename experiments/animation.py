@@ -114,8 +114,9 @@ class ExpertSignals:
 class TrialScene:
     """A MazeArtist plus the ego marker and obstacle trails, drawn at any step of a record."""
 
-    def __init__(self, ax, record, title: str = "") -> None:
+    def __init__(self, ax, record, title: str = "", legend: bool = True) -> None:
         import matplotlib.patches as mpatches
+        from matplotlib.lines import Line2D
 
         from stl_cbf.maze.drawing import MazeArtist
         from stl_cbf.maze.environment import generate_environment
@@ -140,10 +141,45 @@ class TrialScene:
             ax.plot([], [], color="tab:red", lw=0.6, alpha=0.5, zorder=1)[0]
             for _ in range(record.n_robots - 1)
         ]
+        start = np.asarray(record.poses[0, :2, 0], float)
+        ax.plot(*start, marker="s", markersize=5, markerfacecolor="none", color="black", zorder=5)
         self.label = ax.set_xlabel("", fontsize=8)
         self.title = title
         if title:
             ax.set_title(title, fontsize=9)
+        if legend:
+            from stl_cbf.maze import drawing
+
+            def square(color, alpha):
+                return mpatches.Patch(facecolor=color, alpha=alpha, edgecolor="none")
+
+            handles = [
+                (square(drawing.STATIC_COLOR, 1.0), "static obstacle"),
+                (square(drawing.GOAL_COLOR, 0.45), "goals G"),
+                (square(drawing.HOME_COLOR, 0.45), "home cells H"),
+                (square(drawing.MOVING_COLOR, 0.25), "moving obstacle (0.18 m)"),
+                (Line2D([], [], color=drawing.EXPERT_COLOR, ls="--"), "expert s"),
+                (square(drawing.EXPERT_COLOR, 0.3), "tube (radius rho)"),
+                (
+                    Line2D(
+                        [],
+                        [],
+                        color=drawing.PATH_COLOR,
+                        marker="s",
+                        markerfacecolor="none",
+                        markevery=[0],
+                    ),
+                    "ego path from start",
+                ),
+            ]
+            ax.legend(
+                *zip(*handles, strict=True),
+                loc="upper left",
+                bbox_to_anchor=(1.01, 1.0),
+                fontsize=7,
+                frameon=False,
+                borderaxespad=0.0,
+            )
 
     def draw(self, k: int) -> list[Any]:
         """Show the state at step ``k``; returns the changed artists."""
@@ -204,7 +240,7 @@ def still_picture(
         k = len(record) - 1
     else:
         k = int(np.clip(np.searchsorted(np.asarray(record.t), time), 0, len(record) - 1))
-    fig, ax = plt.subplots(figsize=(7.2, 4.9), layout="constrained")
+    fig, ax = plt.subplots(figsize=(8.6, 4.6), layout="constrained")
     try:
         goal = "goal reached" if record.metadata.get("goal_reached") else "goal not reached"
         scene = TrialScene(
@@ -261,7 +297,7 @@ def animate_trial(
     frames = list(range(0, len(record), options.stride))
     if frames[-1] != len(record) - 1:
         frames.append(len(record) - 1)
-    fig, ax = plt.subplots(figsize=(6.4, 4.3), layout="constrained")
+    fig, ax = plt.subplots(figsize=(7.6, 4.0), layout="constrained")
     try:
         scene = TrialScene(ax, record, title=f"trial {trial} (env seed {env_seed_of(record)})")
         animation = FuncAnimation(fig, scene.draw, frames=frames, blit=False, repeat=False)
