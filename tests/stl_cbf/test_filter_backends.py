@@ -69,6 +69,7 @@ def _cases_agree(results, tol=1e-6):
 
 @pytest.mark.parametrize("set_name", list(INPUT_SETS))
 @pytest.mark.parametrize("mode", MODES)
+@settings(max_examples=60)  # x 6 combinations x 3 backends; CI time budget
 @given(case=tube_cases())
 def test_backends_agree_on_the_unicycle_tube(set_name, mode, case):
     x, t, u_nominal, tube = case
@@ -80,6 +81,7 @@ raw_vector = st.tuples(st.floats(-2, 2), st.floats(-2, 2))
 
 
 @pytest.mark.parametrize("set_name", ["box", "box&wheels"])
+@settings(max_examples=80)
 @given(
     lg=st.one_of(
         raw_vector,
@@ -206,3 +208,26 @@ def test_missing_cvxpy_or_clarabel_is_a_clear_error(monkeypatch, missing):
     monkeypatch.setitem(sys.modules, missing, None)  # makes `import <missing>` raise ImportError
     with pytest.raises(BackendUnavailableError, match="pip install cvxpy clarabel"):
         CBFFilter(Unicycle(), input_set=BOX, backend="cvxpy")
+
+
+THREE_D = BoxInputSet([-1.0, -0.5, -2.0], [1.0, 0.5, 2.0])
+CACHED_3D = {
+    (mode, b): CBFFilter(SingleIntegrator(3), input_set=THREE_D, mode=mode, backend=b)
+    for mode in MODES
+    for b in BACKENDS
+}
+
+
+@pytest.mark.parametrize("mode", MODES)
+@settings(max_examples=40)
+@given(
+    lg=st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-2, 2)),
+    c=st.floats(-3.0, 5.0),
+    u_nominal=st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-3, 3)),
+)
+def test_backends_agree_in_three_dimensions(mode, lg, c, u_nominal):
+    # m = 3: the closed form uses the general active-set enumeration
+    results = {
+        b: CACHED_3D[(mode, b)].filter([0, 0, 0], u_nominal, -c / 2, lg, 0.0) for b in BACKENDS
+    }
+    _cases_agree(results)
