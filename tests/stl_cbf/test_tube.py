@@ -180,3 +180,25 @@ def test_from_spec_rejects_a_violating_expert():
     signal = _Sig(np.column_stack([np.linspace(-0.1, 0.4, 11), np.zeros(11)]), 0.1)
     with pytest.raises(TubeError, match="negative"):
         ExpertTube.from_spec(_StubSpec(1.0), signal)
+
+
+def test_from_spec_with_the_stl_formulas_uses_the_sample_grid_window():
+    from stl_cbf import Always, BallDistance, Signal
+
+    # G[0, 0.3 s] at dt = 0.25 s reads samples 0..1 (0.3 / 0.25 rounds to 1 sample): a 2-sample
+    # expert is long enough, a 1-sample expert is not.
+    spec = Always(BallDistance([0.0, 0.0], 1.0), 0, 0.3)
+    tube = ExpertTube.from_spec(spec, Signal([[0.0, 0.0], [0.5, 0.0]], 0.25))
+    assert tube.window == (0.0, 0.25)
+    assert tube.rho == pytest.approx(0.5) and tube.lipschitz == 1.0
+    with pytest.raises(TubeError, match=r"\(1 samples, last at t = 0 s\) is shorter"):
+        ExpertTube.from_spec(spec, Signal([[0.0, 0.0]], 0.25))
+
+
+def test_from_spec_rejects_an_infinite_lipschitz_bound():
+    from stl_cbf import Always, LinearPredicate, Signal
+
+    # theta >= 0 under Q = diag(1, 1, 0): the predicate reads a component Q ignores, L = inf
+    spec = Always(LinearPredicate([1.0], 0.0, dims=(2,)), 0, 1)
+    with pytest.raises(TubeError, match="infinite"):
+        ExpertTube.from_spec(spec, Signal(np.ones((5, 3)), 0.25), Q_PAPER)
