@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from stl_cbf.maze.path_distance import path_distances
 
 
@@ -32,5 +34,16 @@ def case_split_robustness(env, values, dt, x0, obstacles, basing, horizon=10.0) 
     k_end = round(horizon / dt)
     end = values[k_end]
     progress = pd.p0 - math.hypot(end[0] - pd.center[0], end[1] - pd.center[1])
-    oa = min(oa_point(values[k], env.static_centers, obstacles) for k in range(k_end + 1))
+    oa = oa_window(values[: k_end + 1], env.static_centers, obstacles)
     return min(progress, oa)
+
+
+def oa_window(values, static_centers, obstacles) -> float:
+    """min over samples of Eq. (eq:obstacle_avoidance), with np.linalg.norm (inf- and 2-norms)."""
+    xy = np.asarray(values, dtype=float)[:, None, :2]
+    best = math.inf
+    if len(static_centers):
+        best = float(np.min(np.linalg.norm(xy - static_centers, ord=np.inf, axis=-1)) - 0.2)
+    if len(obstacles):
+        best = min(best, float(np.min(np.linalg.norm(xy - obstacles, axis=-1)) - 0.18))
+    return best

@@ -55,3 +55,14 @@ def test_no_obstacles_is_inf_and_bad_shapes_raise():
         obstacle_avoidance(np.zeros(1), SO, OBS)
     with pytest.raises(ScenarioError):
         obstacle_avoidance(np.zeros(2), SO, np.zeros((2, 3)))
+
+
+def test_matches_the_loop_reference():
+    from ._reference import oa_point, oa_window
+
+    rng = np.random.default_rng(3)
+    pts = rng.uniform([-1.6, -1], [1.6, 1], size=(50, 2))
+    out = obstacle_avoidance(pts, SO, OBS)
+    for p, v in zip(pts, out, strict=True):
+        assert v == pytest.approx(oa_point(p, SO, OBS), abs=1e-12)
+    assert oa_window(pts, SO, OBS) == pytest.approx(out.min(), abs=1e-12)
