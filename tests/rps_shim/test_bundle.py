@@ -92,6 +92,18 @@ def test_same_input_gives_same_bytes(tmp_path: Path) -> None:
         assert path.read_bytes() == (b / path.name).read_bytes(), path.name
 
 
+def test_bytes_do_not_depend_on_where_the_repository_lives(tmp_path: Path) -> None:
+    import shutil
+
+    first, second = tmp_path / "a" / "repo", tmp_path / "b" / "c" / "other"
+    shutil.copytree(PKGCASE, first)
+    shutil.copytree(PKGCASE, second)
+    build_bundle(first / "main.py", tmp_path / "out1", duration=40.0)
+    build_bundle(second / "main.py", tmp_path / "out2", duration=40.0)
+    for path in sorted((tmp_path / "out1").iterdir()):
+        assert path.read_bytes() == (tmp_path / "out2" / path.name).read_bytes(), path.name
+
+
 def test_same_import_lines_work_lazily_with_package_semantics(upload: Path) -> None:
     proc = _run_python(
         """
