@@ -117,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     figures["closed_form_target_us"] = 20.0
     figures["cvxpy_target_us"] = 1500.0
     figures["closed_form_meets_target"] = all(figures[f"closed_form_{m}_us"] <= 20.0 for m in MODES)
-    figures["cvxpy_meets_target"] = all(figures[f"cvxpy_{m}_us"] <= 1500.0 for m in MODES)
+    # the target is per QP: "project" mode solves two problems per call (halfspace, projection)
+    for m in MODES:
+        figures[f"cvxpy_{m}_meets_target"] = figures[f"cvxpy_{m}_us"] <= 1500.0
     print(json.dumps(figures))
     return 0
 
