@@ -43,7 +43,7 @@ import numpy as np
 from stl_cbf import sliding
 from stl_cbf.errors import SignalError, SpecificationError
 from stl_cbf.lipschitz import LipschitzBound
-from stl_cbf.signal import Signal, as_weighting
+from stl_cbf.signal import Signal, _set_state, as_weighting
 
 __all__ = [
     "Always",
@@ -110,6 +110,9 @@ class Interval:
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Interval is immutable: cannot set {name!r}")
+
+    def __setstate__(self, state: Any) -> None:
+        _set_state(self, state)
 
     @property
     def a(self) -> float:
@@ -242,6 +245,9 @@ class Formula:
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"{type(self).__name__} is immutable: cannot set {name!r}")
+
+    def __setstate__(self, state: Any) -> None:
+        _set_state(self, state)
 
     def __eq__(self, other: object) -> bool:
         return type(other) is type(self) and self._key() == other._key()  # type: ignore[attr-defined]

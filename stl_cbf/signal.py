@@ -22,6 +22,21 @@ from stl_cbf.errors import SignalError, SpecificationError
 __all__ = ["Signal", "as_weighting", "signal_norm"]
 
 
+def _set_state(obj: object, state: Any) -> None:
+    """``__setstate__`` of the immutable slotted classes (pickle, copy), past the frozen setattr."""
+    if isinstance(state, tuple):  # (instance dict, slot dict) as produced for __slots__ classes
+        merged: dict[str, Any] = {}
+        for part in state:
+            merged.update(part or {})
+        state = merged
+    for name, value in (state or {}).items():
+        # numpy does not pickle the read-only flag: freeze the arrays again
+        for arr in value.values() if isinstance(value, dict) else (value,):
+            if isinstance(arr, np.ndarray):
+                arr.setflags(write=False)
+        object.__setattr__(obj, name, value)
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     out = np.array(array, copy=True)
     out.setflags(write=False)
@@ -89,6 +104,9 @@ class Signal:
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Signal is immutable: cannot set {name!r}; build a new Signal")
+
+    def __setstate__(self, state: Any) -> None:
+        _set_state(self, state)
 
     @property
     def values(self) -> np.ndarray:

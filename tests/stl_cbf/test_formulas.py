@@ -118,3 +118,25 @@ def test_horizon_recursion() -> None:
     assert Always(P, 0, 10, unit="samples").horizon_samples(0.1) == 10
     with pytest.raises(SpecificationError, match="in samples"):
         _ = Always(P, 0, 10, unit="samples").horizon
+
+
+def test_pickle_and_deepcopy_round_trip() -> None:
+    # Immutable slotted nodes still pickle (multiprocessing) and deep-copy; arrays stay read-only.
+    import copy
+    import pickle
+
+    import numpy as np
+
+    from stl_cbf import BallDistance, BoxDistance, HalfspaceDistance, Signal
+
+    phi = Always(BallDistance([0, 0], 1.0, dims=(0, 1)), 0, 3) & P | Until(
+        HalfspaceDistance([1, 0], 1), BoxDistance([0, 0], [1, 1]), 1, 2
+    )
+    sig = Signal(np.random.default_rng(0).normal(size=(6, 2)), 1.0, {"B": np.ones(6)})
+    for clone in (pickle.loads(pickle.dumps(phi)), copy.deepcopy(phi)):
+        assert clone == phi
+        np.testing.assert_array_equal(clone.robustness_trace(sig), phi.robustness_trace(sig))
+    sig2 = pickle.loads(pickle.dumps(sig))
+    np.testing.assert_array_equal(sig2.values, sig.values)
+    assert not sig2.values.flags.writeable and not sig2.exogenous["B"].flags.writeable
+    assert pickle.loads(pickle.dumps(Interval(0, 2, unit="samples"))) == Interval(0, 2, "samples")
