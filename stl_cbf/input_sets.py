@@ -201,8 +201,12 @@ class InputSet:
 
     # ----------------------------------------------------------------------------- queries
     def irredundant(self) -> tuple[np.ndarray, np.ndarray]:
-        """Unit-normal rows (A_n (k', m), b_n (k',)) describing U; for m = 2 without the rows
-        that hold fewer than two vertices. The solver backends use these."""
+        """Unit-normal rows describing U (what the solver backends use).
+
+        Returns:
+            ``(A_n (k', m), b_n (k',))`` with U = {u : A_n u <= b_n}; for m = 2 without the rows
+            that hold fewer than two vertices.
+        """
         if self.m == 2:
             rows = np.array(self._half, dtype=float)
             return rows[:, :2].copy(), rows[:, 2].copy()

@@ -33,6 +33,7 @@ class Backend:
         self._planar = m == 2
 
     def halfspace(self, w: tuple, a: tuple, c: float) -> tuple:
+        """argmin ||u - w||^2 s.t. a . u >= c: u = w + max(0, c - a . w) a (a unit, (m,))."""
         if self._planar:
             gap = c - (a[0] * w[0] + a[1] * w[1])
             return w if gap <= 0.0 else (w[0] + gap * a[0], w[1] + gap * a[1])
@@ -42,11 +43,13 @@ class Backend:
         return tuple([wi + gap * ai for wi, ai in zip(w, a, strict=True)])
 
     def project(self, w: tuple) -> tuple:
+        """proj_U(w) for w (m,)."""
         if self._planar:
             return self.input_set.project2(w[0], w[1])
         return tuple(float(v) for v in self.input_set.project(np.array(w)))
 
     def qp(self, w: tuple, a: tuple, c: float) -> tuple:
+        """argmin_{u in U} ||u - w||^2 s.t. a . u >= c (module docstring); w, a of shape (m,)."""
         U = self.input_set
         if not self._planar:
             G = np.vstack([U._An, -np.array(a)[None, :]])

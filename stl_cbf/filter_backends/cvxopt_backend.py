@@ -76,12 +76,15 @@ class Backend:
         raise BackendSolveError(f"cvxopt did not converge at any scale {SCALES}: {status}")
 
     def halfspace(self, w: tuple, a: tuple, c: float) -> tuple:
+        """argmin ||u - w||^2 s.t. a . u >= c; w, a of shape (m,), a a unit vector."""
         return self._solve(w, -np.array([a], dtype=float), np.array([-c], dtype=float))
 
     def project(self, w: tuple) -> tuple:
+        """proj_U(w) for w of shape (m,)."""
         return self._solve(w, self._An, self._bn)
 
     def qp(self, w: tuple, a: tuple, c: float) -> tuple:
+        """argmin_{u in U} ||u - w||^2 s.t. a . u >= c (feasible by the caller's check)."""
         G = np.vstack([self._An, -np.array([a], dtype=float)])
         r = np.concatenate([self._bn, [-c]])
         return self._solve(w, G, r)

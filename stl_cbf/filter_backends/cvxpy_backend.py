@@ -89,16 +89,19 @@ class Backend:
         return tuple(float(v) for v in polish(G, r, self._w.value, np.asarray(value, dtype=float)))
 
     def halfspace(self, w: tuple, a: tuple, c: float) -> tuple:
+        """argmin ||u - w||^2 s.t. a . u >= c; w, a of shape (m,), a a unit vector."""
         self._w.value = np.asarray(w, dtype=float)
         self._a.value = np.asarray(a, dtype=float)
         self._c.value = float(c)
         return self._solve("halfspace", -self._a.value[None, :], np.array([-c]))
 
     def project(self, w: tuple) -> tuple:
+        """proj_U(w) for w of shape (m,)."""
         self._w.value = np.asarray(w, dtype=float)
         return self._solve("project", self._An, self._bn)
 
     def qp(self, w: tuple, a: tuple, c: float) -> tuple:
+        """argmin_{u in U} ||u - w||^2 s.t. a . u >= c (feasible by the caller's check)."""
         self._w.value = np.asarray(w, dtype=float)
         self._a.value = np.asarray(a, dtype=float)
         self._c.value = float(c)
