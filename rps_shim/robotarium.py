@@ -33,6 +33,7 @@ override (``rps_shim.set_headless`` / ``RPS_SHIM_HEADLESS=1``) forces ``show_fig
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -52,6 +53,8 @@ from rps_shim.utilities.misc import (
     generate_random_poses,
 )
 from rps_shim.utilities.sensors import simulate_distance_sensors  # noqa: F401  (rps surface)
+
+_SMALL = 8  # up to this many robots step() runs on Python floats (cheaper than numpy calls)
 
 KWARGS = (
     "number_of_robots",
@@ -231,6 +234,24 @@ class Robotarium(ARobotarium):
         self._called_step_already = True
         self._checked_poses_already = False
 
+        wheels = self._advance_small() if self.number_of_robots <= _SMALL else self._advance()
+        self._encoder_backlog.append(wheels)  # clipped wheel speeds; noise drawn in batches
+        if len(self._encoder_backlog) >= self._ENCODER_BATCH:
+            self._flush_encoders()
+        self._imu_ready = True
+
+        if self.show_figure:
+            self._draw_robots()
+
+        if self._sim_in_real_time:
+            remaining = self.TIME_STEP - (time.perf_counter() - self._previous_render_time)
+            if remaining > 0:
+                time.sleep(remaining)
+            self._previous_render_time = time.perf_counter()
+
+    def _advance(self):
+        """Validate, count, threshold and integrate one step, vectorised; returns the clipped
+        wheel speeds (2, N) [rad/s]."""
         poses = self._poses
         theta = poses[2]
         c = np.cos(theta)
@@ -252,20 +273,69 @@ class Robotarium(ARobotarium):
         poses[1] += travel * s
         theta += self.TIME_STEP * v[1]
         np.arctan2(np.sin(theta), np.cos(theta), out=theta)
+        return wheels
 
-        self._encoder_backlog.append(wheels)  # clipped wheel speeds; noise drawn in batches
-        if len(self._encoder_backlog) >= self._ENCODER_BATCH:
-            self._flush_encoders()
-        self._imu_ready = True
+    def _advance_small(self):
+        """``_advance`` on Python floats: cheaper than numpy calls for a handful of robots.
 
-        if self.show_figure:
-            self._draw_robots()
+        Same arithmetic, same order: wheel speeds (2v ∓ Lω)/(2r) of the raw command, the three
+        counts on the pre-step poses, clipping, (v, ω) = (r(φ_L + φ_R)/2, r(φ_R − φ_L)/L), Euler
+        with the pre-step heading, atan2 wrap.
+        """
+        xs, ys, ts = self._poses.tolist()
+        vs, ws = self._velocities.tolist()
+        N = len(xs)
+        r = self.WHEEL_RADIUS
+        base = self.BASE_LENGTH
+        k = 1 / (2 * r)
+        left = [k * (2 * v - base * w) for v, w in zip(vs, ws, strict=True)]
+        right = [k * (2 * v + base * w) for v, w in zip(vs, ws, strict=True)]
+        cs = [math.cos(t) for t in ts]
+        ss = [math.sin(t) for t in ts]
+        limit = self.MAX_WHEEL_VELOCITY
 
-        if self._sim_in_real_time:
-            remaining = self.TIME_STEP - (time.perf_counter() - self._previous_render_time)
-            if remaining > 0:
-                time.sleep(remaining)
-            self._previous_render_time = time.perf_counter()
+        if not self.initializing and N:
+            errors = self._errors
+            x_min, x_max, y_min, y_max = self.BOUNDARIES.tolist()
+            if min(xs) < x_min or max(xs) > x_max or min(ys) < y_min or max(ys) > y_max:
+                errors["robots_outside_boundaries"] = errors.get("robots_outside_boundaries", 0) + 1
+            offset = self.COLLISION_OFFSET
+            diameter = self.COLLISION_DIAMETER
+            cx = [x + offset * c for x, c in zip(xs, cs, strict=True)]
+            cy = [y + offset * s for y, s in zip(ys, ss, strict=True)]
+            close = 0
+            for i in range(N - 1):
+                xi, yi = cx[i], cy[i]
+                for j in range(i + 1, N):
+                    dx = xi - cx[j]
+                    dy = yi - cy[j]
+                    if math.sqrt(dx * dx + dy * dy) <= diameter:
+                        close += 1
+            if close:
+                errors["robots_too_close"] = errors.get("robots_too_close", 0) + close
+            if max(map(abs, left)) > limit or max(map(abs, right)) > limit:
+                errors["exceeded_actuator_limits"] = errors.get("exceeded_actuator_limits", 0) + 1
+        self._iteration += 1
+
+        left = [min(max(w, -limit), limit) for w in left]
+        right = [min(max(w, -limit), limit) for w in right]
+        half_r = r / 2
+        r_over_l = r / base
+        v_new = [half_r * (a + b) for a, b in zip(left, right, strict=True)]
+        w_new = [r_over_l * (b - a) for a, b in zip(left, right, strict=True)]
+        dt = self.TIME_STEP
+        for i in range(N):
+            travel = dt * v_new[i]
+            xs[i] += travel * cs[i]
+            ys[i] += travel * ss[i]
+            t = ts[i] + dt * w_new[i]
+            ts[i] = math.atan2(math.sin(t), math.cos(t))
+        self._poses[0] = xs
+        self._poses[1] = ys
+        self._poses[2] = ts
+        self._velocities = np.array((v_new, w_new))
+        self._velocities_old = np.array((v_new, w_new))
+        return np.array((left, right))
 
     def debug(self) -> None:
         """Print rps 2.1.0's end-of-experiment report (time, hard errors, actuator warnings)."""

@@ -69,6 +69,8 @@ _OCTAGON = np.array(
     ]
 )
 _WALLS = np.array([[0, 1], [0, -1], [1, 0], [-1, 0]])  # +Y, -Y, +X, -X rows, as rps orders them
+_OCTAGON_ROWS = [tuple(row) for row in _OCTAGON.tolist()]
+SMALL = 8  # up to this many agents the nominal is first checked on Python floats
 
 
 class _SingleIntegratorQP:
@@ -109,6 +111,51 @@ class _SingleIntegratorQP:
         self._cache[n] = entry
         return entry
 
+    def nominal_is_feasible(self, vx, vy, px, py, boundary) -> bool:
+        """A v̂ ≤ b, row block by row block, on Python floats (lists of n); exact up to rounding.
+
+        Used for few agents, where it costs less than assembling A; a True answer means v̂ is
+        the minimiser. Non-finite input answers False (the QP path then reports the failure).
+        """
+        n = len(px)
+        if not math.isfinite(sum(vx) + sum(vy) + sum(px) + sum(py)):
+            return False
+        cap = self.limit * _COS_PI_8
+        first_cap = cap if self.with_boundary else self.limit
+        cap_sq = cap * cap
+        for k in range(n):
+            a, c = vx[k], vy[k]
+            if a * a + c * c > cap_sq:  # inside the inscribed circle no octagon row can bind
+                if a > first_cap:
+                    return False
+                for ox, oy in _OCTAGON_ROWS[1:]:
+                    if ox * a + oy * c > cap:
+                        return False
+        if self.with_boundary:
+            g = 0.4 * self.gain
+            half = self.r / 2
+            top, bottom = boundary[3] - half, boundary[2] + half
+            right, left = boundary[1] - half, boundary[0] + half
+            for k in range(n):
+                if (
+                    vy[k] > g * (top - py[k]) ** 3
+                    or -vy[k] > g * (py[k] - bottom) ** 3
+                    or vx[k] > g * (right - px[k]) ** 3
+                    or -vx[k] > g * (px[k] - left) ** 3
+                ):
+                    return False
+        r_sq = self.r**2
+        gain = self.gain
+        for i in range(n - 1):
+            xi, yi, ui, wi = px[i], py[i], vx[i], vy[i]
+            for j in range(i + 1, n):
+                dx = xi - px[j]
+                dy = yi - py[j]
+                h = dx * dx + dy * dy - r_sq
+                if -2.0 * (dx * (ui - vx[j]) + dy * (wi - vy[j])) > gain * h**3:
+                    return False
+        return True
+
     def solve(self, vhat: np.ndarray, px: np.ndarray, py: np.ndarray, boundary):
         """vhat (2n,) robot-major nominal, px/py (n,) positions → (2n,) safe velocities or None."""
         n = px.shape[0]
@@ -138,6 +185,10 @@ class _SingleIntegratorQP:
     def solve_columns(self, dxi: np.ndarray, x: np.ndarray, boundary):
         """dxi (2, n) nominal, x (≥2, n) positions → (2, n) safe velocities or None."""
         n = dxi.shape[1]
+        if n <= SMALL and self.nominal_is_feasible(
+            dxi[0].tolist(), dxi[1].tolist(), x[0].tolist(), x[1].tolist(), boundary
+        ):
+            return np.array(dxi, dtype=float)
         v = self.solve(dxi.T.reshape(-1), x[0], x[1], boundary)
         return None if v is None else v.reshape(n, 2).T
 
@@ -203,9 +254,25 @@ def _check_uni_inputs(dxu, x):
 def _uni_filter(solver, dxu, x, d, boundary, obstacles):
     """Map to the projection points, solve the SI QP (with obstacle points), map back."""
     N = dxu.shape[1]
+    M = 0 if obstacles is None or obstacles.size == 0 else obstacles.shape[1]
+    if N + M <= SMALL:
+        xs, ys, ts = x[:3].tolist()
+        vs, ws = dxu.tolist()
+        cs = [math.cos(t) for t in ts]
+        ss = [math.sin(t) for t in ts]
+        px = [xs[k] + d * cs[k] for k in range(N)]
+        py = [ys[k] + d * ss[k] for k in range(N)]
+        vx = [cs[k] * vs[k] - ss[k] * (d * ws[k]) for k in range(N)]
+        vy = [ss[k] * vs[k] + cs[k] * (d * ws[k]) for k in range(N)]
+        if M:
+            px += obstacles[0].tolist()
+            py += obstacles[1].tolist()
+            vx += [0.0] * M
+            vy += [0.0] * M
+        if solver.nominal_is_feasible(vx, vy, px, py, boundary):
+            return np.array(dxu, dtype=float)  # = the map back of the unchanged nominal
     c = np.cos(x[2])
     s = np.sin(x[2])
-    M = 0 if obstacles is None or obstacles.size == 0 else obstacles.shape[1]
     if M:
         px = np.concatenate((x[0] + d * c, obstacles[0]))
         py = np.concatenate((x[1] + d * s, obstacles[1]))

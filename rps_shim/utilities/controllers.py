@@ -11,6 +11,8 @@ number of robots than last time, and it is updated in place.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from rps_shim._errors import require
@@ -154,6 +156,40 @@ def create_pose_controller_clf(
     return controller_clf
 
 
+_SMALL = 8  # up to this many robots the hybrid controller runs on Python floats
+
+
+def _hybrid_small(states, poses, approach_state, gains):
+    """``_hybrid_kernel`` robot by robot on Python floats (cheaper for a few robots)."""
+    lvg, avl, limit, approach_threshold, position_error, rotation_error = gains
+    N = states.shape[1]
+    xs, ys, ts = states[:3].tolist()
+    gx, gy, gt = poses[:3, :N].tolist()
+    flags = approach_state.tolist() if isinstance(approach_state, np.ndarray) else approach_state
+    scale = avl / (np.pi / 2)
+    v_out = [0.0] * N
+    w_out = [0.0] * N
+    for i in range(N):
+        dx = gx[i] - xs[i]
+        dy = gy[i] - ys[i]
+        dist = math.sqrt(dx * dx + dy * dy)
+        err = gt[i] - ts[i]
+        heading_err = math.atan2(math.sin(err), math.cos(err))
+        if flags[i] and dist > approach_threshold:
+            if dist > limit:
+                dx = limit * dx / dist
+                dy = limit * dy / dist
+            c = math.cos(ts[i])
+            s = math.sin(ts[i])
+            along = c * dx + s * dy
+            v_out[i] = lvg * along
+            w_out[i] = scale * math.atan2(c * dy - s * dx, along)
+        elif abs(heading_err) > rotation_error:
+            approach_state[i] = 1 if dist > position_error else 0
+            w_out[i] = 2 * heading_err
+    return np.array((v_out, w_out))
+
+
 def _hybrid_kernel(states, poses, approach_state, gains):
     """One call of rps's hybrid pose controller for all N robots; updates approach_state (N,).
 
@@ -162,6 +198,8 @@ def _hybrid_kernel(states, poses, approach_state, gains):
     """
     lvg, avl, limit, approach_threshold, position_error, rotation_error = gains
     N = states.shape[1]
+    if N <= _SMALL:
+        return _hybrid_small(states, poses, approach_state, gains)
     dx = poses[0, :N] - states[0]
     dy = poses[1, :N] - states[1]
     dist = np.sqrt(dx * dx + dy * dy)
