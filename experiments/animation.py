@@ -276,7 +276,7 @@ def animate_trial(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
+    from matplotlib.animation import FFMpegWriter, PillowWriter
 
     from experiments.config import AnimationConfig
 
@@ -297,14 +297,21 @@ def animate_trial(
     frames = list(range(0, len(record), options.stride))
     if frames[-1] != len(record) - 1:
         frames.append(len(record) - 1)
-    fig, ax = plt.subplots(figsize=(7.6, 4.0), layout="constrained")
+    fig, ax = plt.subplots(figsize=(8.6, 4.6), layout="constrained")
     try:
         scene = TrialScene(ax, record, title=f"trial {trial} (env seed {env_seed_of(record)})")
-        animation = FuncAnimation(fig, scene.draw, frames=frames, blit=False, repeat=False)
+        scene.draw(frames[-1])  # lay the figure out once (at the movie's dpi), then freeze it
+        fig.set_dpi(options.dpi)
+        fig.canvas.draw()
+        fig.set_layout_engine("none")
         writer = PillowWriter(fps=options.fps) if fmt == "gif" else FFMpegWriter(fps=options.fps)
         tmp = out.with_name(f".tmp-{out.name}")
         try:
-            animation.save(str(tmp), writer=writer, dpi=options.dpi)
+            # One draw per frame (FuncAnimation.save would draw each frame twice).
+            with writer.saving(fig, str(tmp), dpi=options.dpi):
+                for k in frames:
+                    scene.draw(k)
+                    writer.grab_frame()
             tmp.replace(out)
         finally:
             tmp.unlink(missing_ok=True)
