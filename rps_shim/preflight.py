@@ -26,6 +26,7 @@ Exits non-zero on anything that would get the submission rejected or make it cra
 from __future__ import annotations
 
 import argparse
+import ast
 import hashlib
 import json
 import math
@@ -58,6 +59,7 @@ from rps_shim.server_packages import (
 
 BUDGET_MS = TIME_STEP * 1000.0  # one Robotarium iteration [ms]
 BLOCK_ALWAYS = ("cvxpy", "clarabel")
+MAX_DURATION_S = 900.0  # "each experiment may take up to 15 minutes" (guide §2.7.10)
 RETURNED_TYPES = (".npy", ".txt", ".mat")  # outputs seen returned (robotarium.md §8, Results)
 _PY = f"{SERVER_PYTHON[0]}.{SERVER_PYTHON[1]}"
 
@@ -91,6 +93,14 @@ class Report:
     @property
     def ok(self) -> bool:
         return not self.errors
+
+    def as_dict(self) -> dict:
+        """``{"ok", "findings": [{level, check, message}], "stats"}`` (JSON-ready)."""
+        return {
+            "ok": self.ok,
+            "findings": [vars(f) for f in self.findings],
+            "stats": self.stats,
+        }
 
     def text(self) -> str:
         """Human-readable report, one line per finding, errors last."""
@@ -291,6 +301,12 @@ def _executed_at_start(units: list[_Code], refs: dict[str, list[ImportRef]], tab
     return done
 
 
+def _uses_file(source: str) -> bool:
+    return any(
+        isinstance(node, ast.Name) and node.id == "__file__" for node in ast.walk(ast.parse(source))
+    )
+
+
 def check_imports(units: list[_Code], table: dict, folders: set[str], report: Report) -> None:
     """Adds one finding per unresolvable import (see the module docstring for the levels)."""
     stdlib, server = stdlib_modules(), server_import_names()
@@ -308,6 +324,15 @@ def check_imports(units: list[_Code], table: dict, folders: set[str], report: Re
         except RelativeImportError as exc:
             report.add("error", "imports", str(exc))
     at_start = _executed_at_start(units, refs, table)
+    for unit in units:
+        if unit.bundle is not None and unit.module in refs and _uses_file(unit.source):
+            report.add(
+                "warning",
+                "imports",
+                f"{unit.filename} uses __file__: bundled in {unit.bundle} it is "
+                f"'{unit.filename} [bundled in {unit.bundle}]', not a path on the server, and "
+                "files next to it are not uploaded (pass data files with bundle --include)",
+            )
     count = 0
     for unit in units:
         for ref in refs.get(unit.module, []):
@@ -853,6 +878,13 @@ def verify(
         )
     elif not (isinstance(robots, int) and robots >= 1) or not duration > 0:
         report.add("error", "declared", f"bad declaration: robots={robots}, duration={duration}")
+    elif duration > MAX_DURATION_S:
+        report.add(
+            "warning",
+            "declared",
+            f"declared {duration:g} s: the Robotarium schedules experiments of up to "
+            f"{MAX_DURATION_S:g} s (guide §2.7.10)",
+        )
     files = check_files(folder, main, report)
     folders = {p.name for p in folder.iterdir() if p.is_dir()}
     units, table = collect_code(folder, files, main)
@@ -906,6 +938,7 @@ def _parser() -> argparse.ArgumentParser:
         help="honour skip_initialization=True (the verifier does not; debugging only)",
     )
     p.add_argument("--show-log", action="store_true", help="print the run's stdout/stderr")
+    p.add_argument("--json", type=Path, default=None, help="also write the findings as JSON")
     return p
 
 
@@ -948,6 +981,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"  --- {name} of the run ({'all' if args.show_log else 'end'}) ---")
                     print("\n".join("  | " + ln for ln in lines))
     print(report.text())
+    if args.json is not None:
+        args.json.write_text(json.dumps(report.as_dict(), indent=2) + "\n", encoding="utf-8")
     if report.ok:
         print("verify: PASS (the Robotarium should accept this upload)")
         return 0

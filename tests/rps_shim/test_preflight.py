@@ -248,19 +248,18 @@ def test_figure_mode_keeps_the_scripts_figure(tmp_path: Path) -> None:
     assert report.ok, report.text()
     assert report.run["robotarium"][0]["show_figure"] is True  # drawn under Agg
     assert report.stats["initialization_steps"] == 0  # skipped, as allowed
-    headless = verify(folder, robots=2, duration=40, seed=0, allow_skip_init=True)
-    assert headless.run["robotarium"][0]["show_figure"] is False  # the headless override
 
 
-def test_skip_initialization_is_overridden_like_the_verifier(tmp_path: Path) -> None:
+def test_skip_initialization_and_figure_are_overridden_by_default(tmp_path: Path) -> None:
     source = (CASES / "good.py").read_text()
-    source = source.replace("show_figure=False", "show_figure=False, skip_initialization=True")
+    source = source.replace("show_figure=False", "show_figure=True, skip_initialization=True")
     folder = tmp_path / "upload"
     folder.mkdir()
     (folder / "main.py").write_text(source)
     report = verify(folder, robots=2, duration=40, seed=0)
     assert report.ok, report.text()
     assert report.stats["initialization_steps"] > 0  # the phase ran anyway
+    assert report.run["robotarium"][0]["show_figure"] is False  # headless
     (warning,) = _warnings(report, "robots")
     assert warning.startswith("main.py passes skip_initialization=True; the verifier ignores it")
 
@@ -422,3 +421,36 @@ def test_unknown_rps_module_fails(tmp_path: Path) -> None:
     assert message.startswith(
         "main.py:1 imports rps.utilities.barrier_certificates2, which rps 2.1.0 does not have"
     )
+
+
+def test_bundled_module_using_file_is_warned(tmp_path: Path) -> None:
+    repo = tmp_path / "repo"
+    (repo / "datapkg").mkdir(parents=True)
+    (repo / "datapkg" / "__init__.py").write_text(
+        "from pathlib import Path\nTABLE = Path(__file__).parent / 'table.npy'\n"
+    )
+    (repo / "main.py").write_text("import datapkg\n")
+    build_bundle(repo / "main.py", tmp_path / "upload", robots=1, duration=30)
+    report = verify(tmp_path / "upload", run=False)
+    assert report.ok
+    (warning,) = _warnings(report, "imports")
+    assert warning.startswith(
+        "datapkg/__init__.py uses __file__: bundled in datapkg.py it is "
+        "'datapkg/__init__.py [bundled in datapkg.py]', not a path on the server"
+    )
+
+
+def test_json_report_and_long_declaration(tmp_path: Path) -> None:
+    import json
+
+    folder = _upload(tmp_path, "cvxpy_import")
+    out = tmp_path / "report.json"
+    code = preflight.main(
+        [str(folder), "--robots", "1", "--duration", "1200", "--static-only", "--json", str(out)]
+    )
+    assert code == 1
+    data = json.loads(out.read_text())
+    assert data["ok"] is False
+    levels = {(f["level"], f["check"]) for f in data["findings"]}
+    assert ("error", "imports") in levels
+    assert ("warning", "declared") in levels  # 1200 s > the 900 s experiment limit
