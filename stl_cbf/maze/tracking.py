@@ -16,9 +16,15 @@ so dV/dt = -lambda V holds EXACTLY whenever the robot heads along d (theta = ata
 general dV/dt = e^T (h h^T d - ds_xy/dt) / V, e = x_xy - s_xy: the projection of d onto the
 heading never increases V faster than the reference moves. When d points backwards the robot
 backs up towards s while turning round at full rate (atan2 gives +-pi, never the zero turn rate
-of a point-offset law at exact anti-alignment). The factor min(1, ||d|| / d_ref) fades the turn
-rate out as d -> 0 (its direction is undefined there): a robot on a resting reference gets
-u_v = (0, 0) exactly.
+of a point-offset law at exact anti-alignment). As d -> 0 its direction is undefined, so the turn
+rate blends over to the reference's own heading s_theta:
+
+    omega = k_theta * (f wrap(atan2 d - theta) + (1 - f) wrap(s_theta - theta)),
+    f = min(1, ||d|| / d_ref),
+
+so a robot on a resting reference turns in place to s_theta (v = 0, and h does not change: Q
+ignores theta) and then gets u_v = (0, 0) exactly. The trial uses this to turn the ego towards
+its expert's direction before the expert sets off (trial.py, "turn first").
 
 u_v is unbounded, as in the paper: the CBF filter (Eq. (eq:example_controller)) then projects onto
 the input set U. Why this law: its Lyapunov function has the paper's exact rate 2 whenever the
@@ -110,11 +116,13 @@ class LyapunovTracker:
         c, sn = math.cos(th), math.sin(th)
         v = c * dx + sn * dy
         speed = math.hypot(dx, dy)
+        if speed >= self.d_ref:
+            return v, self.heading_gain * _wrap(math.atan2(dy, dx) - th)
+        fade = speed / self.d_ref
+        rest = _wrap(float(s[2]) - th)
         if speed == 0.0:
-            return v, 0.0
-        fade = speed / self.d_ref if speed < self.d_ref else 1.0
-        omega = self.heading_gain * _wrap(math.atan2(dy, dx) - th) * fade
-        return v, omega
+            return v, self.heading_gain * rest
+        return v, self.heading_gain * (fade * _wrap(math.atan2(dy, dx) - th) + (1 - fade) * rest)
 
     @staticmethod
     def lyapunov(x, s) -> float:

@@ -17,10 +17,12 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
    distance; moving obstacles frozen at t_r. A query with rho(s, 0) > 0 gives a new tube
    h^s_psi(x, tau) = rho^2 - (x - s(tau))^T Q (x - s(tau)), Q = diag(1, 1, 0), tau = t - t_r,
    Eq. (eq:example_barrier_filter).
-   Infeasible query (no path: the expert holds position) or rho(s, 0) <= 0: the previous tube
-   stays in force while it is still valid at the current state (h(x, tau) >= 0 and tau <= horizon);
-   otherwise there is no tube and the ego HOLDS (v = omega = 0) until a later query succeeds
-   (``filter_status`` = -1, h = NaN on those steps).
+   A query with rho(s, 0) = 0 -- the expert holds at x0 (no feasible path, or no progress
+   possible; expert.py) -- gives the degenerate tube h = -||x - x0||_Q^2: the ego stays exactly
+   where it is (u_v = 0) and h = 0. A query with rho(s, 0) < 0 (the ego is already closer than
+   OA allows, OA(x0) < 0): the previous tube stays in force while it is still valid at the
+   current state (h(x, tau) >= 0 and tau <= its horizon); otherwise there is no tube and the ego
+   HOLDS (v = omega = 0) until a later query succeeds (``filter_status`` = -1, h = NaN there).
 3. Ego: u_v from the Lyapunov tracker (stl_cbf/maze/tracking.py) for s(tau), filtered by the CBF
    filter with alpha(h) = 2 h, Eq. (eq:example_controller), and limited to U = [-0.2, 0.2] x
    [-pi/4, pi/4] and the wheel-speed limit (so the Robotarium never counts an actuator event).
@@ -91,6 +93,11 @@ class TrialParameters:
         goal_tolerance: the ego has reached a goal within this distance [m] of its centre
             (paper: path distances converge below 0.2, half a cell side).
         stop_at_final_goal: end the run when the final goal is reached (else run to ``duration``).
+        turn_first: let the ego turn in place before the expert sets off (see ``turn_first``).
+        turn_threshold: heading error [rad] above which ``turn_first`` delays the expert.
+        turn_rho: ``turn_first`` applies only to tubes thinner than this [m] (a thick tube
+            absorbs the unicycle's turn; delaying every expert makes the ego spin in place when
+            consecutive experts disagree on the direction).
         tube_window: the tube is built on the first ``tube_window`` seconds of each expert
             signal [s] (>= 2 re-query periods): h is identical there, construction is ~5x cheaper
             than on all 10 s, and a tube kept after a failed query expires at the window's end.
@@ -119,6 +126,9 @@ class TrialParameters:
     basing_time: float = 30.0  # [s]
     goal_tolerance: float = 0.2  # [m]
     stop_at_final_goal: bool = True
+    turn_first: bool = True
+    turn_threshold: float = 0.3  # [rad]
+    turn_rho: float = 0.1  # [m]
     tube_window: float = 1.0  # [s]
     obstacle_speed: float = 0.1  # [m/s]
     number_of_robots: int = 5
@@ -146,6 +156,8 @@ class TrialParameters:
             "goal_tolerance",
             "obstacle_speed",
             "tube_window",
+            "turn_threshold",
+            "turn_rho",
         )
         for name in positive:
             value = getattr(self, name)
@@ -187,7 +199,13 @@ class TrialParameters:
                 "number_of_robots must be 5 (ego + 4 moving obstacles), "
                 f"got {self.number_of_robots!r}"
             )
-        flags = ("wheel_limit", "stop_at_final_goal", "show_figure", "sim_in_real_time")
+        flags = (
+            "wheel_limit",
+            "stop_at_final_goal",
+            "turn_first",
+            "show_figure",
+            "sim_in_real_time",
+        )
         for name in (*flags, "skip_initialization"):
             if not isinstance(getattr(self, name), bool):
                 raise ScenarioError(f"{name} must be a bool, got {getattr(self, name)!r}")
@@ -429,6 +447,8 @@ def build_controllers(
 #: An obstacle never drives forward towards the ego when their centres are closer than this [m]
 #: (rule 4's 0.2 m plus one step at 0.2 m/s, rounded up).
 CLOSE_RADIUS = 0.21
+#: ... nor towards an obstacle stopped by that rule when their centres are closer than this [m].
+CASCADE_RADIUS = 0.25
 
 
 class ObstacleDriver:
@@ -441,16 +461,18 @@ class ObstacleDriver:
     3. rps barrier certificate (obstacles among themselves and the arena boundary; the ego's
        position joins as an obstacle point);
     4. no obstacle drives forward towards the ego while their centres are within
-       ``CLOSE_RADIUS`` = 0.21 m (turning in place and backing away stay allowed);
+       ``CLOSE_RADIUS`` = 0.21 m, nor (cascading) towards an obstacle this rule stopped while
+       within ``CASCADE_RADIUS`` = 0.25 m of it (turning in place and backing away stay allowed);
     5. one common wheel-limit scale factor.
 
     Why step 4: rps's certificate treats ``obstacles=`` points as extra *free* agents of its QP,
     so it assigns half of every avoidance manoeuvre to the (actually uncontrolled) ego, and
     zeroing a halted robot after the joint QP likewise leaves its partner half the work: both were
     observed to end in collisions (too close per the Robotarium's 0.135 m test). Step 4 gives
-    each obstacle full responsibility for not closing in on the ego (among the obstacles the QP
-    is exact: every agent is controlled, and its SI radius 0.18 m at points 0.03 m ahead keeps
-    collision points >= 0.175 m apart).
+    each obstacle full responsibility for not closing in on the ego; its cascade covers the
+    partner of an obstacle it stopped (otherwise the QP is exact among the obstacles: every agent
+    is controlled, and its SI radius 0.18 m at points 0.03 m ahead keeps collision points
+    >= 0.175 m apart).
 
     Why step 5: rps's unicycle certificate returns turn rates up to ~6 rad/s, beyond the wheels'
     12.5 rad/s, which the Robotarium counts as actuator events. All obstacles' commands are
@@ -485,11 +507,23 @@ class ObstacleDriver:
             towards = cos * (ego[0, 0] - x[0]) + sin * (ego[1, 0] - x[1])
             dxu[0, halted & (dxu[0] * towards > 0.0)] = 0.0
         dxu = np.array(self.barrier(dxu, x, obstacles=ego), dtype=float)
-        # step 4: no forward motion towards a close ego
-        ox = ego[0, 0] - x[0]
-        oy = ego[1, 0] - x[1]
-        close = ox * ox + oy * oy < CLOSE_RADIUS * CLOSE_RADIUS
-        dxu[0, close & ((cos * ox + sin * oy) * dxu[0] > 0.0)] = 0.0
+        # step 4: no forward motion towards a close ego, then (cascade) none towards a close
+        # obstacle that step 4 itself stopped -- the certificate had counted on that one to move
+        px, py = float(ego[0, 0]), float(ego[1, 0])
+        radius = CLOSE_RADIUS
+        stopped: list[int] = []
+        while True:
+            ox, oy = px - x[0], py - x[1]
+            hit = (ox * ox + oy * oy < radius * radius) & ((cos * ox + sin * oy) * dxu[0] > 0.0)
+            new = np.flatnonzero(hit)
+            if new.size == 0:
+                if not stopped:
+                    break
+                i = stopped.pop()
+                px, py, radius = float(x[0, i]), float(x[1, i]), CASCADE_RADIUS
+                continue
+            dxu[0, new] = 0.0
+            stopped.extend(int(i) for i in new)
         # step 5: the faster wheel of a differential drive runs at (|v| + |omega| d / 2) / r
         peak = float(np.max(np.abs(dxu[0]) + np.abs(dxu[1]) * self._half))
         if peak > self._v_max:
@@ -563,7 +597,14 @@ def run_trial(
     basing = False
     distance = None  # PathDistance of the current goal set from x0 = x(t_r)
     goal_reached_time: list[float] = []
-    counts = {"queries": 0, "infeasible_queries": 0, "negative_rho": 0, "kept_tube": 0}
+    counts = {
+        "queries": 0,
+        "infeasible_queries": 0,
+        "negative_rho": 0,
+        "kept_tube": 0,
+        "hold_queries": 0,
+        "turn_first": 0,
+    }
     goal_reached = False
     k = 0
     for k in range(n_steps):
@@ -593,20 +634,27 @@ def run_trial(
             counts["queries"] += 1
             result = planner.query(ego, obstacle_xy, basing)
             distance = result.path_distance
-            rho = float(result.rho)
+            values, rho = result.values, float(result.rho)
+            if params.turn_first and result.feasible and 0.0 < rho < params.turn_rho:
+                values, rho, delayed = turn_first(
+                    result, float(ego[2]), params.omega_max, params.turn_threshold
+                )
+                counts["turn_first"] += delayed
             rec.query[k] = True
             rec.rho[k] = rho
-            if result.feasible and rho > 0.0:
+            if not result.feasible:
+                counts["infeasible_queries"] += 1
+            if rho >= 0.0:  # a tube (rho = 0: the expert holds, the ego stays put with h = 0)
+                if rho == 0.0:
+                    counts["hold_queries"] += 1
                 if window is None:
                     window = math.ceil(params.tube_window / result.dt - 1e-9) + 1
-                tube = ExpertTube(
-                    result.values[:window], result.dt, rho=rho, lipschitz=lipschitz, Q=Q
-                )
+                tube = ExpertTube(values[:window], result.dt, rho=rho, lipschitz=lipschitz, Q=Q)
                 t_reset = t
                 if artist is not None:
-                    artist.update(expert=result.values)
-            else:
-                counts["infeasible_queries" if not result.feasible else "negative_rho"] += 1
+                    artist.update(expert=values)
+            else:  # rho < 0: the ego is already too close to an obstacle (OA(x0) < 0)
+                counts["negative_rho"] += 1
                 if tube is not None:
                     tau = t - t_reset
                     if tau <= tube.horizon and tube.value(ego, tau) >= 0.0:
@@ -676,6 +724,62 @@ def run_trial(
         "wall_time": time.perf_counter() - wall_start,
     }
     return rec
+
+
+#: turn_first aims at the first expert sample at least this far from x0 [m].
+TURN_LOOKAHEAD = 0.05
+
+
+def turn_first(
+    query: Any, theta: float, omega_max: float, threshold: float
+) -> tuple[np.ndarray, float, bool]:
+    """Delay the expert until the unicycle has turned to its direction (a choice of ours).
+
+    The expert is a single integrator: it leaves x0 at full speed in its path's direction at
+    once, and a unicycle heading elsewhere cannot follow -- with a thin tube (rho of a few cm,
+    e.g. next to a halted obstacle) h turns negative within 0.1 s. If the heading error
+    delta = |wrap(psi - theta)| exceeds ``threshold`` -- psi the direction from x0 to the first
+    expert sample ``TURN_LOOKAHEAD`` = 5 cm away -- the expert signal is re-timed: it holds x0
+    (heading psi) for n = ceil(delta / omega_max / dt) samples, then follows the
+    same samples (the last n dropped, so it stays 10 s long). While it holds, the tracker turns
+    the ego in place (tracking.py) and h = rho^2 does not decrease. The re-timed signal is a
+    valid expert (same path, speed <= the expert's), and its own rho(s, 0) is computed with the
+    same formula psi and exogenous data; it is used only if that rho is > 0 (a detour cut short
+    can lose its progress), else the expert's signal is kept.
+
+    Args:
+        query: an ``ExpertQuery`` (``values`` (T, 3), ``dt``, ``rho``, ``spec``, ``signal``).
+        theta: the ego's heading at the query [rad].
+        omega_max: the turn rate the ego can use [rad/s] (U's bound, pi/4).
+        threshold: heading errors [rad] up to this are left to the tracker.
+
+    Returns:
+        (values (T, 3), rho, delayed): the signal and robustness for the tube, and whether the
+        signal was re-timed.
+    """
+    values = query.values
+    # the direction in which the expert leaves x0: towards its first sample TURN_LOOKAHEAD away
+    # (not the first segment's heading: a first leg to the centre of x0's own cell can be a few
+    # mm long and point anywhere)
+    gap = np.hypot(values[:, 0] - values[0, 0], values[:, 1] - values[0, 1])
+    far = np.flatnonzero(gap >= TURN_LOOKAHEAD)
+    if far.size == 0:  # the expert (nearly) holds: nothing to turn to
+        return values, float(query.rho), False
+    heading = math.atan2(values[far[0], 1] - values[0, 1], values[far[0], 0] - values[0, 0])
+    delta = abs((heading - theta + math.pi) % (2.0 * math.pi) - math.pi)
+    if delta <= threshold:
+        return values, float(query.rho), False
+    n = min(math.ceil(delta / omega_max / query.dt - 1e-9), values.shape[0] - 1)
+    hold = np.repeat(values[:1], n, axis=0)
+    hold[:, 2] = heading
+    retimed = np.concatenate([hold, values[: values.shape[0] - n]])
+    from stl_cbf.signal import Signal
+
+    signal = Signal(retimed, query.dt, exogenous=query.signal.exogenous)
+    rho = float(query.spec.robustness(signal, 0))
+    if rho > 0.0:
+        return retimed, rho, True
+    return values, float(query.rho), False
 
 
 def oa_point(

@@ -29,8 +29,11 @@ HAND_CASES = [
     ),
     # reference exactly behind: d = (-2, 0), v = -2, wrap(pi) = -pi: turn at -4 pi (never 0)
     ((0.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (0.0, 0.0, 0.0), (-2.0, -4 * math.pi)),
-    # small d = (0, 0.01) (|d| = d_ref / 2): v = 0, omega = 4 (pi / 2) 0.5 = pi
+    # small d = (0, 0.01) (|d| = d_ref / 2), reference heading 0 = theta:
+    # v = 0, omega = 4 (0.5 (pi / 2) + 0.5 * 0) = pi
     ((0.0, 0.0, 0.0), (0.0, 0.005, 0.0), (0.0, 0.0, 0.0), (0.0, math.pi)),
+    # the same with reference heading -1: omega = 4 (0.5 (pi / 2) + 0.5 (-1)) = pi - 2
+    ((0.0, 0.0, 0.0), (0.0, 0.005, -1.0), (0.0, 0.0, 0.0), (0.0, math.pi - 2.0)),
 ]
 
 
@@ -45,12 +48,17 @@ def test_hand_computed_inputs(x, s, s_dot, expected):
     theta=st.floats(-math.pi, math.pi),
     px=st.floats(-1.5, 1.5),
     py=st.floats(-0.9, 0.9),
-    s_theta=st.floats(-math.pi, math.pi),
 )
-def test_robot_on_a_resting_reference_stays_still(theta, px, py, s_theta):
-    """A robot on its resting reference (any reference heading) gets u_v = 0 exactly."""
-    v, omega = LyapunovTracker().command((px, py, theta), (px, py, s_theta), (0.0, 0.0, 0.0))
+def test_robot_on_a_resting_reference_with_its_heading_stays_still(theta, px, py):
+    """A robot on its resting reference with the reference's heading gets u_v = 0 exactly."""
+    v, omega = LyapunovTracker().command((px, py, theta), (px, py, theta), (0.0, 0.0, 0.0))
     assert (v, omega) == (0.0, 0.0)
+
+
+def test_resting_reference_turns_the_robot_in_place_to_its_heading():
+    # d = 0: v = 0, omega = 4 wrap(s_theta - theta) = 4 (1.0 - 0.25)
+    v, omega = LyapunovTracker().command((0.3, 0.2, 0.25), (0.3, 0.2, 1.0), (0.0, 0.0, 0.0))
+    assert v == 0.0 and omega == pytest.approx(3.0)
 
 
 @given(theta=st.floats(-math.pi, math.pi), ex=st.floats(-1, 1), ey=st.floats(-1, 1))
