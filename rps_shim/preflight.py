@@ -724,7 +724,11 @@ def check_run(
     elif debug:
         parsed = parse_debug_text(debug[-1]["text"])
         first = next(
-            (ln.strip() for ln in debug[-1]["text"].splitlines() if "your script" in ln.lower()),
+            (
+                ln.strip()
+                for ln in debug[-1]["text"].splitlines()
+                if ln.lstrip().startswith(("No errors", "No hard errors", "Errors detected"))
+            ),
             "",
         )
         if parsed["verdict"] == "errors":
