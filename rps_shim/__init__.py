@@ -15,7 +15,7 @@ Importing this package is cheap (numpy only); matplotlib is imported with ``rps_
 
 from rps_shim._alias import install_rps_alias, uninstall_rps_alias, use_shim_if_rps_missing
 from rps_shim._config import is_headless, set_headless
-from rps_shim._random import get_rng, seed
+from rps_shim._rng import get_rng, seed
 
 __version__ = "2.1.0"  # the rps version whose API is mirrored
 

@@ -17,19 +17,31 @@ which rps hands to cvxopt with tolerances loosened to 1e-2. The shim solves the 
 3. The answer is checked (A v ≤ b to 1e-9 (1 + |b|)); if NNLS fails, cvxopt with tight
    tolerances (1e-10) solves the full QP; if that fails too the QP counts as failed.
 
-Measured at N = 5 with boundary rows (10 variables, 70 constraints): case 1 ≈ 2 µs, case 2
-≈ 15–40 µs, against ≈ 1 ms for rps's cvxopt call (benchmarks/shim_speed.py).
+For a few robots the certificates test case 1 on Python floats before assembling A
+(``_SingleIntegratorQP.nominal_is_feasible``). Timings: benchmarks/shim_speed.py.
 """
 
 from __future__ import annotations
 
 import numpy as np
-
-try:  # scipy's compiled Lawson-Hanson kernel, without nnls()'s input checks (scipy >= 1.15)
-    from scipy.optimize._nnls import _nnls as _nnls_kernel
-except ImportError:  # pragma: no cover - older scipy
-    _nnls_kernel = None
 from scipy.optimize import nnls as _nnls_public
+
+
+def _compiled_kernel():
+    """scipy's compiled Lawson–Hanson kernel ``_nnls(A, b, maxiter) -> (x, rnorm, info)``
+    (scipy >= 1.15), skipping ``nnls()``'s input checks; None if this scipy differs."""
+    try:
+        from scipy.optimize._nnls import _nnls as kernel
+
+        x, _, info = kernel(np.eye(2), np.array([1.0, -1.0]), 6)
+        if info == 1 and np.allclose(x, [1.0, 0.0]):
+            return kernel
+    except (ImportError, TypeError, ValueError):  # pragma: no cover - other scipy versions
+        pass
+    return None  # pragma: no cover
+
+
+_nnls_kernel = _compiled_kernel()
 
 FEASIBILITY_TOL = 1e-9  # per row: (A v − b)_i ≤ tol · (1 + |b_i|)
 

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 from rps_shim._config import is_headless
 from rps_shim._errors import require
 from rps_shim._initialization import drive
-from rps_shim._random import get_rng
+from rps_shim._rng import get_rng
 from rps_shim.robotarium_abc import ARobotarium
 from rps_shim.utilities.barrier_certificates import create_uni_barrier_certificate
 from rps_shim.utilities.controllers import create_pose_controller_hybrid

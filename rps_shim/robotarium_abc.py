@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rps_shim._errors import require
-from rps_shim._random import get_rng
+from rps_shim._rng import get_rng
 
 DISTANCE_SENSORS_MESSAGE = (
     "rps_shim does not simulate distance sensors (out of scope for now): "

@@ -17,7 +17,7 @@ import sys
 
 from rps_shim._alias import install_rps_alias
 from rps_shim._config import HEADLESS_ENV, set_headless
-from rps_shim._random import seed
+from rps_shim._rng import seed
 
 
 def _parser() -> argparse.ArgumentParser:

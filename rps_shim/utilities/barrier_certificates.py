@@ -120,6 +120,31 @@ class _SingleIntegratorQP:
         n = len(px)
         if not math.isfinite(sum(vx) + sum(vy) + sum(px) + sum(py)):
             return False
+        # pair rows first: they are the ones that bind when robots meet
+        r_sq = self.r**2
+        gain = self.gain
+        for i in range(n - 1):
+            xi, yi, ui, wi = px[i], py[i], vx[i], vy[i]
+            for j in range(i + 1, n):
+                dx = xi - px[j]
+                dy = yi - py[j]
+                h = dx * dx + dy * dy - r_sq
+                if -2.0 * (dx * (ui - vx[j]) + dy * (wi - vy[j])) > gain * h**3:
+                    return False
+        if self.with_boundary:
+            g = 0.4 * self.gain
+            half = self.r / 2
+            x_min, x_max, y_min, y_max = (float(value) for value in boundary)
+            top, bottom = y_max - half, y_min + half
+            right, left = x_max - half, x_min + half
+            for k in range(n):
+                if (
+                    vy[k] > g * (top - py[k]) ** 3
+                    or -vy[k] > g * (py[k] - bottom) ** 3
+                    or vx[k] > g * (right - px[k]) ** 3
+                    or -vx[k] > g * (px[k] - left) ** 3
+                ):
+                    return False
         cap = self.limit * _COS_PI_8
         first_cap = cap if self.with_boundary else self.limit
         cap_sq = cap * cap
@@ -131,29 +156,6 @@ class _SingleIntegratorQP:
                 for ox, oy in _OCTAGON_ROWS[1:]:
                     if ox * a + oy * c > cap:
                         return False
-        if self.with_boundary:
-            g = 0.4 * self.gain
-            half = self.r / 2
-            top, bottom = boundary[3] - half, boundary[2] + half
-            right, left = boundary[1] - half, boundary[0] + half
-            for k in range(n):
-                if (
-                    vy[k] > g * (top - py[k]) ** 3
-                    or -vy[k] > g * (py[k] - bottom) ** 3
-                    or vx[k] > g * (right - px[k]) ** 3
-                    or -vx[k] > g * (px[k] - left) ** 3
-                ):
-                    return False
-        r_sq = self.r**2
-        gain = self.gain
-        for i in range(n - 1):
-            xi, yi, ui, wi = px[i], py[i], vx[i], vy[i]
-            for j in range(i + 1, n):
-                dx = xi - px[j]
-                dy = yi - py[j]
-                h = dx * dx + dy * dy - r_sq
-                if -2.0 * (dx * (ui - vx[j]) + dy * (wi - vy[j])) > gain * h**3:
-                    return False
         return True
 
     def solve(self, vhat: np.ndarray, px: np.ndarray, py: np.ndarray, boundary):

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from rps_shim._errors import require
-from rps_shim._random import get_rng
+from rps_shim._rng import get_rng
 
 
 def completeGL(n):

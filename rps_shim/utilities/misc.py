@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rps_shim._errors import require
-from rps_shim._random import get_rng
+from rps_shim._rng import get_rng
 from rps_shim.robotarium_abc import ARobotarium
 
 _CHARGER_SLOTS = 22  # 11 x positions on each of the two long walls

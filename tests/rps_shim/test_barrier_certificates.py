@@ -11,6 +11,8 @@ import warnings
 import cvxpy as cp
 import numpy as np
 import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
 
 from rps_shim.robotarium import Robotarium
 from rps_shim.utilities import barrier_certificates as bc
@@ -220,3 +222,26 @@ def test_ten_robots_driven_at_each_other_never_collide():
     # and they actually crossed: most robots ended on the far side of the circle
     x = r.get_poses()
     assert np.mean(np.sum(x[:2] * ic[:2], axis=0) < 0) > 0.5
+
+
+@given(
+    seed=st.integers(0, 10_000),
+    n=st.integers(2, 8),
+    with_boundary=st.booleans(),
+    speed=st.floats(0.01, 0.4),
+)
+def test_python_precheck_agrees_with_the_assembled_rows(seed, n, with_boundary, speed):
+    # The few-robot shortcut (v̂ feasible ⇒ return v̂) must decide exactly as A v̂ ≤ b does.
+    rng = np.random.default_rng(seed)
+    px, py = rng.uniform(-1.5, 1.5, n), rng.uniform(-0.95, 0.95, n)
+    vhat = rng.uniform(-speed, speed, 2 * n)
+    solver = bc._SingleIntegratorQP(0.18, 150.0, 0.2, with_boundary)
+    boundary = np.array([-1.6, 1.6, -1.0, 1.0])
+    solver.solve(vhat, px, py, boundary)  # assembles A and b for these positions
+    A, b = solver._template(n)[:2]
+    margin = A @ vhat - b
+    assume(np.abs(margin).min() > 1e-9)  # not on a constraint boundary (rounding decides there)
+    quick = solver.nominal_is_feasible(
+        vhat[0::2].tolist(), vhat[1::2].tolist(), px.tolist(), py.tolist(), boundary
+    )
+    assert quick == bool(np.all(margin <= 0))
