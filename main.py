@@ -131,6 +131,11 @@ def main(argv: list[str] | None = None) -> int:
         misc=misc,
     )
 
+    if robotarium.__name__.startswith("rps_shim"):  # the shim's own random stream (rps: none)
+        import rps_shim
+
+        rps_shim.seed(params.env_seed)
+
     # =========================================================================================
     # Controller and safety setup: Lyapunov tracker, CBF filter, expert, moving obstacles
     # =========================================================================================

@@ -224,6 +224,9 @@ def test_basing_at_time_switches_the_goal_set(bindings):
 def test_sixty_second_closed_loop_trial_is_safe(bindings, tmp_path):
     """Issue 4: a 60 s closed-loop trial (seed 0, with the initialization phase, as main.py runs
     it) keeps OA > 0 and h >= 0 at every step, with zero Robotarium errors."""
+    import rps_shim
+
+    rps_shim.seed(0)  # the initialization phase draws from the shim's generator
     rec = run_trial(TrialParameters(env_seed=0, duration=60.0), bindings)
     assert rec.metadata["robotarium"] == {"collisions": 0, "boundary": 0, "actuator": 0}
     assert np.all(rec.oa > 0), f"min OA {rec.oa.min()}"
