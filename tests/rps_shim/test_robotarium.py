@@ -455,3 +455,23 @@ def test_headless_override_forces_no_figure_and_no_real_time(monkeypatch, how):
     r = make([[0.0], [0.0], [0.0]], show_figure=True, sim_in_real_time=True)
     assert r.show_figure is False and r._sim_in_real_time is False
     assert not hasattr(r, "_fig")
+
+
+def test_initialization_with_a_figure_shows_and_removes_the_label(monkeypatch):
+    import matplotlib.pyplot as plt
+
+    drawn = []
+    monkeypatch.setattr(
+        ARobotarium, "_draw_robots", lambda self: drawn.append(len(self._axes_handle.texts))
+    )
+    r = Robotarium(
+        number_of_robots=1,
+        show_figure=True,
+        initial_conditions=np.array([[-1.3], [-0.7], [1.0]]),
+        sim_in_real_time=False,
+    )
+    try:
+        assert drawn and drawn[0] == 1  # "...INITIALIZING..." is up while driving
+        assert len(r._axes_handle.texts) == 0  # and removed afterwards
+    finally:
+        plt.close(r._fig)
