@@ -39,7 +39,9 @@ every cell not on the path, so it is >= 0.2 m from static cells (``OA >= 0.2`` t
 frozen obstacles' cells (plus cells within 0.03 m of an obstacle) are blocked, >= 0.23 m from moving
 obstacles (``OA >= 0.05``); the first segment from ``x0`` stays in the convex union of two cells,
 where the distance to the outside is concave, so it keeps at least ``min(OA-like margin at x0,
-margin at the next centre)``. ``rho <= OA(x0)`` and ``rho <= P_⊙(x0)`` always.
+margin at the next centre)``. ``rho <= OA(x0)`` and ``rho <= P_⊙(x0)`` always: the guarantee
+``rho >= 0`` for a feasible query needs a safe start, ``OA(x0) >= 0`` (if the ego itself is inside
+an obstacle margin, every signal starting at x0 has ``rho <= OA(x0) < 0``).
 """
 
 from __future__ import annotations
