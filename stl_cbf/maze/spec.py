@@ -53,34 +53,47 @@ def _basing_fn(x, k, exo):
     return np.where(np.asarray(exo["B"]), BASING_ROBUSTNESS, -BASING_ROBUSTNESS)
 
 
-def _progress_fn(label: str):
-    p0_key, goal_key = f"p0_{label}", f"goal_{label}"
+class _ProgressFn:
+    """``ΔP_⊙`` at every row: ``P_⊙(Π x0) - ||Π x - c_⊙||`` (a class, so the spec pickles)."""
 
-    def fn(x, k, exo):
-        d = np.asarray(x)[:, :2] - np.asarray(exo[goal_key])
-        return np.asarray(exo[p0_key]) - np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+    def __init__(self, label: str) -> None:
+        self.p0_key, self.goal_key = f"p0_{label}", f"goal_{label}"
 
-    return fn
+    def __call__(self, x, k, exo):
+        d = np.asarray(x)[:, :2] - np.asarray(exo[self.goal_key])
+        return np.asarray(exo[self.p0_key]) - np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
 
 
-def _oa_fn(static_centers: np.ndarray):
-    # psi reads OA in both branches (psi_G and psi_H) of one evaluation, on the same read-only
-    # arrays: a one-entry cache keyed on the array objects (kept alive here, so `is` is safe)
-    # halves the cost of a query's robustness.
-    last: list = [None, None, None]
+class _OAFn:
+    """OA (Eq. (eq:obstacle_avoidance)) at every row, obstacles from the exogenous data.
 
-    def fn(x, k, exo):
+    psi reads OA in both branches (psi_G and psi_H) of one evaluation, on the same read-only
+    arrays: a one-entry cache keyed on the array objects (kept alive here, so ``is`` is safe)
+    halves the cost of a query's robustness.
+    """
+
+    def __init__(self, static_centers: np.ndarray) -> None:
+        self.static_centers = np.array(static_centers, dtype=float)
+        self._last: tuple = (None, None, None)
+
+    def __getstate__(self) -> dict:
+        return {"static_centers": self.static_centers}
+
+    def __setstate__(self, state: dict) -> None:
+        self.static_centers = state["static_centers"]
+        self._last = (None, None, None)
+
+    def __call__(self, x, k, exo):
         obstacles = exo["obstacles"]
-        if last[0] is x and last[1] is obstacles:
-            return last[2]
-        out = obstacle_avoidance(np.asarray(x), static_centers, np.asarray(obstacles))
+        last_x, last_obstacles, last_out = self._last
+        if last_x is x and last_obstacles is obstacles:
+            return last_out
+        out = obstacle_avoidance(np.asarray(x), self.static_centers, np.asarray(obstacles))
         frozen = isinstance(x, np.ndarray) and isinstance(obstacles, np.ndarray)
         if frozen and not x.flags.writeable and not obstacles.flags.writeable:
             out.setflags(write=False)  # shared by both branches: nobody may change it
-            last[:] = [x, obstacles, out]
+            self._last = (x, obstacles, out)
         return out
-
-    return fn
 
 
 def basing_predicate() -> Predicate:
@@ -92,12 +105,12 @@ def progress_predicate(label: str) -> Predicate:
     """``ΔP_⊙ >= 0`` for ⊙ = ``label`` ("G" or "H"), Eq. (eq:lyapunov_difference); 1-Lipschitz."""
     if label not in ("G", "H"):
         raise ScenarioError(f"goal set label {label!r}: expected 'G' or 'H'")
-    return Predicate(_progress_fn(label), lipschitz=1.0, name=f"dP_{label} >= 0", Q=Q_MAZE)
+    return Predicate(_ProgressFn(label), lipschitz=1.0, name=f"dP_{label} >= 0", Q=Q_MAZE)
 
 
 def oa_predicate(env: MazeEnvironment) -> Predicate:
     """``OA >= 0`` (Eq. (eq:obstacle_avoidance)) for the static cells of ``env``; 1-Lipschitz."""
-    return Predicate(_oa_fn(env.static_centers.copy()), lipschitz=1.0, name="OA >= 0", Q=Q_MAZE)
+    return Predicate(_OAFn(env.static_centers), lipschitz=1.0, name="OA >= 0", Q=Q_MAZE)
 
 
 def _goal_spec(progress: Predicate, oa: Predicate, horizon: float):

@@ -139,3 +139,17 @@ def test_same_query_same_signal_and_bad_arguments():
         planner.query(x0, env.obstacle_start_centers.T[:, :3], False)
     with pytest.raises(ScenarioError):
         planner.query(np.array([np.nan, 0.0, 0.0]))
+
+
+def test_planner_and_spec_pickle():
+    # campaign workers may receive planners/specs by pickle: same answers after a round trip
+    import pickle
+
+    env = generate_environment(1)
+    planner = ExpertPlanner(env)
+    x0 = np.array([*env.ego_start_center, 0.0])
+    q = planner.query(x0, env.obstacle_start_centers, False)
+    again = pickle.loads(pickle.dumps(planner)).query(x0, env.obstacle_start_centers, False)
+    assert again.rho == q.rho
+    np.testing.assert_array_equal(again.values, q.values)
+    assert pickle.loads(pickle.dumps(q.spec)).robustness(q.signal, 0) == q.rho
