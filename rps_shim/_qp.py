@@ -24,37 +24,42 @@ For a few robots the certificates test case 1 on Python floats before assembling
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import nnls as _nnls_public
+
+_KERNEL: list = []  # [kernel or None], filled on first use (importing scipy.optimize costs ~0.4 s)
 
 
 def _compiled_kernel():
     """scipy's compiled Lawson–Hanson kernel ``_nnls(A, b, maxiter) -> (x, rnorm, info)``
     (scipy >= 1.15), skipping ``nnls()``'s input checks; None if this scipy differs."""
-    try:
-        from scipy.optimize._nnls import _nnls as kernel
+    if not _KERNEL:
+        kernel = None
+        try:
+            from scipy.optimize._nnls import _nnls as candidate
 
-        x, _, info = kernel(np.eye(2), np.array([1.0, -1.0]), 6)
-        if info == 1 and np.allclose(x, [1.0, 0.0]):
-            return kernel
-    except (ImportError, TypeError, ValueError):  # pragma: no cover - other scipy versions
-        pass
-    return None  # pragma: no cover
+            x, _, info = candidate(np.eye(2), np.array([1.0, -1.0]), 6)
+            if info == 1 and np.allclose(x, [1.0, 0.0]):
+                kernel = candidate
+        except (ImportError, TypeError, ValueError):  # pragma: no cover - other scipy versions
+            pass
+        _KERNEL.append(kernel)
+    return _KERNEL[0]
 
-
-_nnls_kernel = _compiled_kernel()
 
 FEASIBILITY_TOL = 1e-9  # per row: (A v − b)_i ≤ tol · (1 + |b_i|)
 
 
 def _nnls(E: np.ndarray, f: np.ndarray) -> np.ndarray | None:
     maxiter = 3 * E.shape[1]
+    kernel = _compiled_kernel()
     try:
-        if _nnls_kernel is not None:
-            u, _, info = _nnls_kernel(E, f, maxiter)
+        if kernel is not None:
+            u, _, info = kernel(E, f, maxiter)
             if info == 3:
                 return None
             return u
-        return _nnls_public(E, f, maxiter=maxiter)[0]
+        from scipy.optimize import nnls
+
+        return nnls(E, f, maxiter=maxiter)[0]
     except (RuntimeError, ValueError):
         return None
 
