@@ -112,14 +112,23 @@ def _decode(data: bytes) -> str:
     return importlib.util.decode_source(data)
 
 
-def find_local_imports(script: Path, root: Path) -> tuple[dict[str, LocalPackage], list[str]]:
+def find_local_imports(
+    script: Path, root: Path, warnings: list[str] | None = None
+) -> tuple[dict[str, LocalPackage], list[str]]:
     """Walk imports transitively from ``script``: the local packages and plain modules it needs.
+
+    Args:
+        script: the main file.
+        root: the folder local imports resolve from (the main file's).
+        warnings: if given, notes are appended (an import of rps_shim inside a function, outside
+            try/except ImportError: it must never run on the server).
 
     Returns:
         (packages by name, plain local module names), both sorted.
 
     Raises:
-        BundleError: a non-optional import of rps_shim, a local ``rps``, a broken relative import.
+        BundleError: a module-level import of rps_shim outside try/except ImportError, a local
+            ``rps``, a broken relative import.
     """
     packages: dict[str, LocalPackage] = {}
     modules: set[str] = set()
@@ -135,7 +144,13 @@ def find_local_imports(script: Path, root: Path) -> tuple[dict[str, LocalPackage
         for ref in refs:
             top = ref.top
             if top in NEVER_BUNDLED:
-                if top == "rps_shim" and ref.kind in ("eager", "deferred"):
+                if top == "rps_shim" and ref.kind == "deferred" and warnings is not None:
+                    warnings.append(
+                        f"{ref.where()} imports {ref.module} inside a function, outside a "
+                        "try/except ImportError block: that code must never run on the server, "
+                        "which has no rps_shim"
+                    )
+                if top == "rps_shim" and ref.kind == "eager":
                     raise BundleError(
                         f"{ref.where()} imports {ref.module} outside a try/except ImportError "
                         "block; the Robotarium server has no rps_shim. Guard it: "
@@ -378,7 +393,8 @@ def build_bundle(
         raise BundleError(f"main file {script} is not a .py file")
     root = script.resolve().parent
     script_bytes = script.read_bytes()
-    packages, plain = find_local_imports(script, root)
+    notes: list[str] = []
+    packages, plain = find_local_imports(script, root, notes)
     files: dict[str, tuple[bytes, str]] = {script.name: (script_bytes, script.name)}
     module_hashes: dict[str, dict[str, str]] = {}
     skipped: list[str] = []
@@ -419,6 +435,7 @@ def build_bundle(
         "declared_duration": None if duration is None else float(duration),
         "not_bundled": sorted(set(NEVER_BUNDLED)),
         "skipped": sorted(skipped),
+        "warnings": notes,
         "note": f"{MANIFEST_NAME} is for the preflight; upload only the files under 'upload'",
     }
     text = json.dumps(manifest, indent=2, sort_keys=True) + "\n"
@@ -470,6 +487,8 @@ def main(argv: list[str] | None = None) -> int:
     duration = manifest["declared_duration"]
     print(f"  number of robots: {robots if robots is not None else '(unknown: pass --robots)'}")
     print(f"  duration [s]: {duration if duration is not None else '(not set: pass --duration)'}")
+    for item in manifest["warnings"]:
+        print(f"  warning: {item}")
     for item in manifest["skipped"]:
         print(f"  note: {item} is not a Python module and was not bundled")
     print(f"  upload those files, not {MANIFEST_NAME}; check: python -m rps_shim verify {args.out}")

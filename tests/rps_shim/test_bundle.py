@@ -158,6 +158,13 @@ def test_rps_shim_fallback_is_optional_and_never_bundled(tmp_path: Path) -> None
     script.write_text("import rps_shim\n")  # unguarded: the server has no rps_shim
     with pytest.raises(BundleError, match=r"script.py:1 imports rps_shim outside a try/except"):
         find_local_imports(script, root)
+    script.write_text("def f():\n    import rps_shim\n")  # only if called: a warning
+    notes: list[str] = []
+    assert find_local_imports(script, root, notes) == ({}, [])
+    assert notes == [
+        "script.py:2 imports rps_shim inside a function, outside a try/except ImportError "
+        "block: that code must never run on the server, which has no rps_shim"
+    ]
 
 
 def test_walk_is_transitive_through_local_plain_modules(tmp_path: Path) -> None:
