@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 
 from stl_cbf.errors import ScenarioError
+from stl_cbf.maze.obstacle_avoidance import MOVING_MARGIN, STATIC_MARGIN
 from stl_cbf.maze.record import HELD, TrialRecord
 from stl_cbf.maze.tracking import LyapunovTracker
 
@@ -500,35 +501,42 @@ class ObstacleDriver:
         dxi = self.obstacles.nominal_velocities(poses)
         x = poses[:, self.ids]
         dxu = np.array(self.si_to_uni(dxi, x), dtype=float)
-        ego = poses[:2, self.ego_index : self.ego_index + 1]
-        cos, sin = np.cos(x[2]), np.sin(x[2])
-        halted = self.obstacles.halted
-        if halted.any():
-            towards = cos * (ego[0, 0] - x[0]) + sin * (ego[1, 0] - x[1])
-            dxu[0, halted & (dxu[0] * towards > 0.0)] = 0.0
+        e = self.ego_index
+        ego = poses[:2, e : e + 1]
+        px, py = float(poses[0, e]), float(poses[1, e])
+        xs, ys, ths = x.tolist()
+        cs = [math.cos(th) for th in ths]
+        sn = [math.sin(th) for th in ths]
+        m = len(xs)
+        halted = self.obstacles.halted.tolist()
+        if any(halted):  # step 2: rule 4, before the certificate
+            for i in range(m):
+                if halted[i] and dxu[0, i] * (cs[i] * (px - xs[i]) + sn[i] * (py - ys[i])) > 0.0:
+                    dxu[0, i] = 0.0
         dxu = np.array(self.barrier(dxu, x, obstacles=ego), dtype=float)
         # step 4: no forward motion towards a close ego, then (cascade) none towards a close
         # obstacle that step 4 itself stopped -- the certificate had counted on that one to move
-        px, py = float(ego[0, 0]), float(ego[1, 0])
-        radius = CLOSE_RADIUS
-        stopped: list[int] = []
-        while True:
-            ox, oy = px - x[0], py - x[1]
-            hit = (ox * ox + oy * oy < radius * radius) & ((cos * ox + sin * oy) * dxu[0] > 0.0)
-            new = np.flatnonzero(hit)
-            if new.size == 0:
-                if not stopped:
-                    break
-                i = stopped.pop()
-                px, py, radius = float(x[0, i]), float(x[1, i]), CASCADE_RADIUS
-                continue
-            dxu[0, new] = 0.0
-            stopped.extend(int(i) for i in new)
+        v = dxu[0].tolist()
+        targets = [(px, py, CLOSE_RADIUS * CLOSE_RADIUS)]
+        while targets:
+            tx, ty, r2 = targets.pop()
+            for i in range(m):
+                if v[i] == 0.0:
+                    continue
+                ox, oy = tx - xs[i], ty - ys[i]
+                if ox * ox + oy * oy < r2 and v[i] * (cs[i] * ox + sn[i] * oy) > 0.0:
+                    v[i] = 0.0
+                    targets.append((xs[i], ys[i], CASCADE_RADIUS * CASCADE_RADIUS))
         # step 5: the faster wheel of a differential drive runs at (|v| + |omega| d / 2) / r
-        peak = float(np.max(np.abs(dxu[0]) + np.abs(dxu[1]) * self._half))
-        if peak > self._v_max:
-            dxu *= self._v_max / peak
-        return dxu
+        w = dxu[1].tolist()
+        peak = max(abs(vi) + abs(wi) * self._half for vi, wi in zip(v, w, strict=True))
+        scale = self._v_max / peak if peak > self._v_max else 1.0
+        out = np.empty((2, m))
+        out[0] = v
+        out[1] = w
+        if scale != 1.0:
+            out *= scale
+        return out
 
     @property
     def halted(self) -> np.ndarray:
@@ -595,7 +603,6 @@ def run_trial(
     tube = None
     t_reset = 0.0
     basing = False
-    distance = None  # PathDistance of the current goal set from x0 = x(t_r)
     goal_reached_time: list[float] = []
     counts = {
         "queries": 0,
@@ -607,15 +614,18 @@ def run_trial(
     }
     goal_reached = False
     k = 0
+    goal_x = goal_y = math.nan  # centre c of the current goal of P (from the last query)
     for k in range(n_steps):
         x = r.get_poses()
         start = perf()
         t = k * dt
-        ego = x[:, 0]
-        obstacle_xy = x[:2, 1:].T
+        rows = x.tolist()  # plain floats: cheaper than numpy for 3-vectors
+        ego = [rows[0][0], rows[1][0], rows[2][0]]
+        moving_x, moving_y = rows[0][1:], rows[1][1:]
+        p_now = math.hypot(ego[0] - goal_x, ego[1] - goal_y)  # P(x) [m] (NaN before a query)
 
         # -- goal check and basing signal B(t) (the goal set switches G -> H when B turns true)
-        at_goal = distance is not None and float(distance.value(ego[:2])) <= params.goal_tolerance
+        at_goal = p_now <= params.goal_tolerance
         switch = False
         if at_goal:
             if basing or not final_basing:
@@ -632,12 +642,13 @@ def run_trial(
         # -- expert re-query every 0.25 s (and at once when B switches): signal time and x0 reset
         if queries[k] or switch:
             counts["queries"] += 1
-            result = planner.query(ego, obstacle_xy, basing)
-            distance = result.path_distance
+            result = planner.query(x[:, 0], x[:2, 1:].T, basing)
+            goal_x, goal_y = (float(v) for v in result.path_distance.center)
+            p_now = math.hypot(ego[0] - goal_x, ego[1] - goal_y)
             values, rho = result.values, float(result.rho)
             if params.turn_first and result.feasible and 0.0 < rho < params.turn_rho:
                 values, rho, delayed = turn_first(
-                    result, float(ego[2]), params.omega_max, params.turn_threshold
+                    result, ego[2], params.omega_max, params.turn_threshold
                 )
                 counts["turn_first"] += delayed
             rec.query[k] = True
@@ -687,13 +698,11 @@ def run_trial(
         dxu[:, 1:] = obstacles.velocities(x)
 
         r.set_velocities(ids, dxu)
-        rec.t[k] = t
         rec.poses[k] = x
         rec.commands[k] = dxu
         rec.basing[k] = basing
-        rec.oa[k] = oa_point(float(ego[0]), float(ego[1]), static_xy, obstacle_xy)
-        if distance is not None:
-            rec.path_distance[k] = float(distance.value(ego[:2]))
+        rec.oa[k] = oa_point(ego[0], ego[1], static_xy, moving_x, moving_y)
+        rec.path_distance[k] = p_now
         rec.compute_time[k] = perf() - start
         if artist is not None and k % params.draw_every == 0:
             artist.update(
@@ -707,6 +716,7 @@ def run_trial(
     else:
         k = n_steps
     rec.truncate(k)
+    rec.t[:] = np.arange(k) * dt
     rec.metadata = {
         "params": params.to_dict(),
         "env_seed": int(params.env_seed),
@@ -783,7 +793,11 @@ def turn_first(
 
 
 def oa_point(
-    px: float, py: float, static_xy: list[tuple[float, float]], moving: np.ndarray
+    px: float,
+    py: float,
+    static_xy: list[tuple[float, float]],
+    moving_x: list[float],
+    moving_y: list[float],
 ) -> float:
     """OA(x, t) of Eq. (eq:obstacle_avoidance) at one point, in floats (the loop's fast path).
 
@@ -793,17 +807,15 @@ def oa_point(
     Args:
         px, py: the point [m].
         static_xy: centres of the static obstacle cells [m].
-        moving: (M, 2) moving-obstacle positions [m].
+        moving_x, moving_y: moving-obstacle positions [m].
     """
-    from stl_cbf.maze.obstacle_avoidance import MOVING_MARGIN, STATIC_MARGIN
-
     best = math.inf
     for ox, oy in static_xy:
         d = max(abs(px - ox), abs(py - oy))
         if d < best:
             best = d
     best -= STATIC_MARGIN
-    for ox, oy in moving.tolist():
+    for ox, oy in zip(moving_x, moving_y, strict=True):
         d = math.hypot(px - ox, py - oy) - MOVING_MARGIN
         if d < best:
             best = d

@@ -103,7 +103,7 @@ def test_oa_point_equals_the_vectorized_oa():
     points = rng.uniform([-1.6, -1], [1.6, 1], size=(200, 2))
     expected = obstacle_avoidance(points, static, moving)
     static_xy = [tuple(o) for o in static.tolist()]
-    got = [oa_point(px, py, static_xy, moving) for px, py in points.tolist()]
+    got = [oa_point(px, py, static_xy, *moving.T.tolist()) for px, py in points.tolist()]
     np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
 
 
