@@ -52,6 +52,8 @@ def rps():
         sys.path.pop(0)
     assert not modules["robotarium"].__name__.startswith("rps_shim")
     yield modules
+    for name in [m for m in sys.modules if m == "rps" or m.startswith("rps.")]:
+        del sys.modules[name]  # leave no real rps behind for the rest of the session
 
 
 @pytest.fixture
