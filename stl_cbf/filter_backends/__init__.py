@@ -12,14 +12,16 @@ Points are tuples of m floats. ``closed_form`` is exact and dependency-free; ``c
 
 Interior-point solutions converge like sqrt(tolerance) on degenerate problems (an active
 constraint with a zero multiplier, e.g. u_nom on the extension of a box edge), so both solver
-backends :func:`polish` their answer: project u_nom onto the affine hull of the constraints the
-solver found active, and keep that point only if it is feasible and no farther from u_nom (then it
-is at least as close to the optimum as the solver's, by strong convexity).
+backends :func:`polish` their answer: among the projections of u_nom onto the affine hulls of
+subsets of the constraints the solver found (nearly) active, the closest feasible one is the exact
+optimum (as OSQP's polishing does).
 """
 
 from __future__ import annotations
 
 import importlib
+import math
+from itertools import combinations
 
 import numpy as np
 
@@ -27,8 +29,8 @@ from stl_cbf.errors import FilterError
 
 __all__ = ["BACKENDS", "BackendSolveError", "make_backend", "polish"]
 
-#: slack below which polish() treats a constraint as active  [input units]
-ACTIVE_TOL = 1e-6
+#: slack below which polish() treats a constraint as near-active  [input units]
+ACTIVE_TOL = 1e-5
 
 #: backend name -> module (imported only when that backend is constructed)
 BACKENDS = {
@@ -56,7 +58,13 @@ def make_backend(name: str, m: int, input_set: object):
 
 
 def polish(G: np.ndarray, r: np.ndarray, w: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Refine a solver's argmin ||u - w||^2 s.t. G u <= r on its active set (unit-norm rows).
+    """Refine a solver's argmin ||u - w||^2 s.t. G u <= r on its near-active set (unit-norm rows).
+
+    Let S be the rows with slack <= ACTIVE_TOL at the solver's u. Every constraint active at the
+    optimum u* is in S (if |u - u*| <= ACTIVE_TOL), and u* is the projection of w onto the affine
+    hull of some subset of S; u* is also the closest feasible point to w. So the closest feasible
+    point among the projections onto the subsets of S (S itself if it has more than 4 rows) is
+    u*. If none is feasible, the solver's u is returned unchanged.
 
     Args:
         G: constraint rows, shape (k, m), unit norm.
@@ -65,17 +73,24 @@ def polish(G: np.ndarray, r: np.ndarray, w: np.ndarray, u: np.ndarray) -> np.nda
         u: the solver's solution, shape (m,).
 
     Returns:
-        the polished point, or ``u`` itself if polishing does not help.
+        the polished point, shape (m,).
     """
-    active = r - G @ u <= ACTIVE_TOL
-    if not np.any(active):
-        return u
-    GS, rS = G[active], r[active]
-    lam, *_ = np.linalg.lstsq(GS @ GS.T, GS @ w - rS, rcond=None)
-    candidate = w - GS.T @ lam
-    scale = 1.0 + float(np.max(np.abs(r)))
-    if not np.all(G @ candidate - r <= 1e-12 * scale):
-        return u
-    if np.sum((candidate - w) ** 2) > np.sum((u - w) ** 2) + 1e-15:
-        return u
-    return candidate
+    active = np.flatnonzero(r - G @ u <= ACTIVE_TOL)
+    if len(active) <= 4:
+        subsets = [list(c) for size in range(len(active) + 1) for c in combinations(active, size)]
+    else:
+        subsets = [list(active)]
+    tol = 1e-12 * (1.0 + float(np.max(np.abs(r))))
+    best, best_distance = u, math.inf
+    for subset in subsets:
+        if subset:
+            GS = G[subset]
+            lam, *_ = np.linalg.lstsq(GS @ GS.T, GS @ w - r[subset], rcond=None)
+            candidate = w - GS.T @ lam
+        else:
+            candidate = w
+        if np.all(G @ candidate - r <= tol):
+            distance = float(np.sum((candidate - w) ** 2))
+            if distance < best_distance:
+                best, best_distance = candidate, distance
+    return best

@@ -77,7 +77,11 @@ def test_backends_agree_on_the_unicycle_tube(set_name, mode, case):
     _cases_agree(results)
 
 
-raw_vector = st.tuples(st.floats(-2, 2), st.floats(-2, 2))
+# L_g h components: 0 or at least 1e-6 in magnitude. Smaller (but non-zero) ones ask the QP
+# without limits for corrections beyond 1e6 input units, which the closed form computes and the
+# interior-point solvers may not (the filter then falls back, flagged; not what is tested here).
+coefficient = st.floats(-2, 2).map(lambda v: round(v, 6))
+raw_vector = st.tuples(coefficient, coefficient)
 
 
 @pytest.mark.parametrize("set_name", ["box", "box&wheels"])
@@ -85,9 +89,9 @@ raw_vector = st.tuples(st.floats(-2, 2), st.floats(-2, 2))
 @given(
     lg=st.one_of(
         raw_vector,
-        st.tuples(st.floats(-2, 2), st.just(0.0)),  # normal of a box edge: an edge is supporting
-        st.tuples(st.just(0.0), st.floats(-2, 2)),
-        st.floats(-2, 2).map(lambda s: (s, s * 0.055)),  # normal of a slanted hexagon edge
+        st.tuples(coefficient, st.just(0.0)),  # normal of a box edge: an edge is supporting
+        st.tuples(st.just(0.0), coefficient),
+        coefficient.map(lambda s: (s, s * 0.055)),  # normal of a slanted hexagon edge
     ),
     c=st.floats(-1.0, 1.5),
     u_nominal=st.tuples(st.floats(-0.5, 0.5), st.floats(-3, 3)),
@@ -221,7 +225,7 @@ CACHED_3D = {
 @pytest.mark.parametrize("mode", MODES)
 @settings(max_examples=40)
 @given(
-    lg=st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-2, 2)),
+    lg=st.tuples(coefficient, coefficient, coefficient),
     c=st.floats(-3.0, 5.0),
     u_nominal=st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-3, 3)),
 )
