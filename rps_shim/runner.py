@@ -37,7 +37,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the script; returns its exit code (0, the SystemExit code, or 1 on an exception)."""
+    """Run the script; returns 0, its SystemExit code, or 2 for bad arguments (an uncaught
+    exception in the script propagates, with its traceback)."""
     argv = list(sys.argv[1:] if argv is None else argv)
     script_args: list[str] = []
     if "--" in argv:
