@@ -198,7 +198,7 @@ def _hybrid_kernel(states, poses, approach_state, gains):
     """
     lvg, avl, limit, approach_threshold, position_error, rotation_error = gains
     N = states.shape[1]
-    if N <= _SMALL:
+    if N <= _SMALL or not isinstance(approach_state, np.ndarray):  # (a list, as rps allows)
         return _hybrid_small(states, poses, approach_state, gains)
     dx = poses[0, :N] - states[0]
     dy = poses[1, :N] - states[1]
