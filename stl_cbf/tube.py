@@ -152,12 +152,16 @@ class ExpertTube:
                 "reads a state component that Q gives zero weight; weight it in Q"
             )
         duration = (len(values) - 1) * dt  # time of the last sample [s]
-        if math.isinf(b) or b > duration + 1e-9 * max(1.0, b):
-            needed = "an unbounded window" if math.isinf(b) else f"{math.ceil(b / dt - 1e-9) + 1}"
+        if math.isinf(b):
+            raise TubeError(
+                f"the norm window [{a:g}, inf) of {spec} is unbounded: no finite expert covers it; "
+                "bound the spec's intervals"
+            )
+        if b > duration + 1e-9 * max(1.0, b):
             raise TubeError(
                 f"the expert ({len(values)} samples, last at t = {duration:g} s) is shorter than "
-                f"the norm window [{a:g}, {b:g}] s of {spec}; it needs {needed} samples at "
-                f"dt = {dt:g} s: query a longer expert"
+                f"the norm window [{a:g}, {b:g}] s of {spec}; it needs "
+                f"{math.ceil(b / dt - 1e-9) + 1} samples at dt = {dt:g} s: query a longer expert"
             )
         rho = float(spec.robustness(expert_signal, 0))
         return cls(values, dt, rho=rho, lipschitz=bound.constant, Q=Qm, window=(a, b))

@@ -202,3 +202,11 @@ def test_from_spec_rejects_an_infinite_lipschitz_bound():
     spec = Always(LinearPredicate([1.0], 0.0, dims=(2,)), 0, 1)
     with pytest.raises(TubeError, match="infinite"):
         ExpertTube.from_spec(spec, Signal(np.ones((5, 3)), 0.25), Q_PAPER)
+
+
+def test_from_spec_rejects_an_unbounded_window():
+    from stl_cbf import Always, BallDistance, Signal
+
+    spec = Always(BallDistance([0.0, 0.0], 1.0), 0, math.inf)
+    with pytest.raises(TubeError, match="unbounded"):
+        ExpertTube.from_spec(spec, Signal(np.zeros((5, 2)), 0.25))
