@@ -738,6 +738,8 @@ def run_trial(
 
 #: turn_first aims at the first expert sample at least this far from x0 [m].
 TURN_LOOKAHEAD = 0.05
+#: ... or at its farthest sample if it never gets that far, unless that is closer than this [m].
+TURN_MIN_MOVE = 1e-3
 
 
 def turn_first(
@@ -749,13 +751,16 @@ def turn_first(
     once, and a unicycle heading elsewhere cannot follow -- with a thin tube (rho of a few cm,
     e.g. next to a halted obstacle) h turns negative within 0.1 s. If the heading error
     delta = |wrap(psi - theta)| exceeds ``threshold`` -- psi the direction from x0 to the first
-    expert sample ``TURN_LOOKAHEAD`` = 5 cm away -- the expert signal is re-timed: it holds x0
+    expert sample ``TURN_LOOKAHEAD`` = 5 cm away (or to its farthest sample, for an expert that
+    stops sooner) -- the expert signal is re-timed: it holds x0
     (heading psi) for n = ceil(delta / omega_max / dt) samples, then follows the
     same samples (the last n dropped, so it stays 10 s long). While it holds, the tracker turns
     the ego in place (tracking.py) and h = rho^2 does not decrease. The re-timed signal is a
     valid expert (same path, speed <= the expert's), and its own rho(s, 0) is computed with the
-    same formula psi and exogenous data; it is used only if that rho is > 0 (a detour cut short
-    can lose its progress), else the expert's signal is kept.
+    same formula psi and exogenous data; it is used if that rho is > 0. A detour cut short can
+    lose its progress (rho <= 0): then the ego turns in place on a held signal (x0 for the whole
+    horizon, heading psi; rho = 0, so h = 0 while it turns) and the next query plans from the
+    turned pose. If even that has rho < 0, the expert's own signal is kept.
 
     Args:
         query: an ``ExpertQuery`` (``values`` (T, 3), ``dt``, ``rho``, ``spec``, ``signal``).
@@ -773,9 +778,13 @@ def turn_first(
     # mm long and point anywhere)
     gap = np.hypot(values[:, 0] - values[0, 0], values[:, 1] - values[0, 1])
     far = np.flatnonzero(gap >= TURN_LOOKAHEAD)
-    if far.size == 0:  # the expert (nearly) holds: nothing to turn to
-        return values, float(query.rho), False
-    heading = math.atan2(values[far[0], 1] - values[0, 1], values[far[0], 0] - values[0, 0])
+    if far.size:
+        aim = int(far[0])
+    else:  # a short expert (it stops where its margin peaks): aim at its farthest sample
+        aim = int(np.argmax(gap))
+        if gap[aim] < TURN_MIN_MOVE:  # the expert holds: nothing to turn to
+            return values, float(query.rho), False
+    heading = math.atan2(values[aim, 1] - values[0, 1], values[aim, 0] - values[0, 0])
     delta = abs((heading - theta + math.pi) % (2.0 * math.pi) - math.pi)
     if delta <= threshold:
         return values, float(query.rho), False
@@ -789,6 +798,14 @@ def turn_first(
     rho = float(query.spec.robustness(signal, 0))
     if rho > 0.0:
         return retimed, rho, True
+    # the re-timed expert loses its progress (e.g. a detour cut short): turn in place instead,
+    # x0 held for the whole horizon with heading psi (rho = min(0, OA(x0)) = 0, h = 0 while
+    # the ego turns); the next query plans from the turned pose
+    held = np.repeat(values[:1], values.shape[0], axis=0)
+    held[:, 2] = heading
+    rho = float(query.spec.robustness(Signal(held, query.dt, exogenous=query.signal.exogenous), 0))
+    if rho >= 0.0:
+        return held, rho, True
     return values, float(query.rho), False
 
 
