@@ -235,3 +235,30 @@ def test_backends_agree_in_three_dimensions(mode, lg, c, u_nominal):
         b: CACHED_3D[(mode, b)].filter([0, 0, 0], u_nominal, -c / 2, lg, 0.0) for b in BACKENDS
     }
     _cases_agree(results)
+
+
+def test_cvxopt_retries_a_stalled_solve_with_a_rescaled_objective(monkeypatch):
+    from stl_cbf.filter_backends import cvxopt_backend
+
+    filt = CBFFilter(SingleIntegrator(2), input_set=HEXAGON, mode="qp", backend="cvxopt")
+    real_qp = filt._backend._qp
+    scales = []
+
+    def stalls_at_scale_one(P, q, G, h, options):
+        scales.append(P[0, 0])
+        if P[0, 0] == 1.0:  # what cvxopt does on ~1 in 70 box problems: 100 iterations, 'unknown'
+            return {"status": "unknown", "x": q}
+        return real_qp(P, q, G, h, options=options)
+
+    monkeypatch.setattr(filt._backend, "_qp", stalls_at_scale_one)
+    args = ([0, 0], [0.0, 0.0], -0.25, [1.0, 1.0], 0.0)
+    result = filt.filter(*args)
+    assert scales == list(cvxopt_backend.SCALES[:2])
+    assert not result.fallback
+    exact = CBFFilter(SingleIntegrator(2), input_set=HEXAGON, mode="qp").filter(*args)
+    np.testing.assert_allclose(result.u, exact.u, atol=1e-9)
+    # stalling at every scale: the closed form's answer, flagged
+    monkeypatch.setattr(filt._backend, "_qp", lambda P, q, G, h, options: {"status": "unknown"})
+    result = filt.filter(*args)
+    assert result.fallback and result.backend == "closed_form"
+    np.testing.assert_array_equal(result.u, exact.u)
