@@ -16,7 +16,9 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
    is re-queried from the current state x(t_r): signal time reset to 0 and x0 = x(t_r) for the path
    distance; moving obstacles frozen at t_r. A query with rho(s, 0) > 0 gives a new tube
    h^s_psi(x, tau) = rho^2 - (x - s(tau))^T Q (x - s(tau)), Q = diag(1, 1, 0), tau = t - t_r,
-   Eq. (eq:example_barrier_filter).
+   Eq. (eq:example_barrier_filter), built on the first ``tube_window`` = 1 s of s. For a thin
+   tube (rho < 0.1 m) and a heading far from the expert's direction, the expert is first
+   re-timed so the ego can turn in place (:func:`turn_first`; rho recomputed).
    A query with rho(s, 0) = 0 -- the expert holds at x0 (no feasible path, or no progress
    possible; expert.py) -- gives the degenerate tube h = -||x - x0||_Q^2: the ego stays exactly
    where it is (u_v = 0) and h = 0. A query with rho(s, 0) < 0 (the ego is already closer than
@@ -26,8 +28,8 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
 3. Ego: u_v from the Lyapunov tracker (stl_cbf/maze/tracking.py) for s(tau), filtered by the CBF
    filter with alpha(h) = 2 h, Eq. (eq:example_controller), and limited to U = [-0.2, 0.2] x
    [-pi/4, pi/4] and the wheel-speed limit (so the Robotarium never counts an actuator event).
-4. Moving obstacles: the maze's moving-obstacle controller (rule 4 stop logic), with the rps
-   functions taken from the bindings.
+4. Moving obstacles: the maze's moving-obstacle nominal velocities (rule 4 stop logic) through
+   the rps functions taken from the bindings (:class:`ObstacleDriver`).
 5. The run ends when the ego is within ``goal_tolerance`` of the centre of the current goal of the
    final goal set (H if the schedule ever turns B on, else G), or at ``duration``.
 
