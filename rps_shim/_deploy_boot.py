@@ -13,7 +13,8 @@ only local code the main file can import is the upload copy itself. The bootstra
    to record robot counts, step timestamps and the debug text; ``skip_initialization=True`` is
    overridden (rps 2.1: "the verifier will always use the initialization phase") unless the
    config allows it;
-4. runs the main file as ``__main__`` from the upload copy (cwd and ``sys.path[0]``), and writes
+4. ignores ``rps_shim.seed(n)`` calls by the upload's own code (no rps_shim on the server);
+5. runs the main file as ``__main__`` from the upload copy (cwd and ``sys.path[0]``), and writes
    what it saw to the report file named in the config, whatever the outcome.
 
 Python 3.10 compatible; standard library only.
@@ -71,8 +72,9 @@ class _Policy:
         self.run_dir = os.path.join(config["run_dir"], "")
         self.report = report
 
-    def _importer(self):
-        frame = sys._getframe(2)
+    def _importer(self, frame=None):
+        """(module name, file, line) of the first caller frame that is the upload's code."""
+        frame = sys._getframe(2) if frame is None else frame
         while frame is not None:
             filename = frame.f_code.co_filename
             name = frame.f_globals.get("__name__", "") or ""
@@ -113,6 +115,24 @@ def _install_blocker(config, report):
     policy = _Policy(config, report)
     sys.meta_path[:] = [_FilteredFinder(f, policy) for f in sys.meta_path]
     importlib.invalidate_caches()
+    return policy
+
+
+def _ignore_user_seeding(shim, policy, report):
+    """The server has no rps_shim: a ``rps_shim.seed(n)`` by the upload's own code is ignored,
+    so the run stays as random as the server's (or seeded by the preflight's ``--seed``)."""
+    original = shim.seed
+
+    def seed(n=None):
+        caller = policy._importer(sys._getframe(1))
+        if caller is not None:
+            entry = {"file": os.path.relpath(caller[1], policy.run_dir), "line": caller[2]}
+            if entry not in report["ignored_seed"]:
+                report["ignored_seed"].append(entry)
+            return shim.get_rng()
+        return original(n)
+
+    shim.seed = seed
 
 
 def _load_shim(shim_dir, headless=True):
@@ -210,6 +230,7 @@ def main():
         "steps": [],
         "debug": [],
         "blocked": [],
+        "ignored_seed": [],
         "exit_code": None,
         "exception": None,
         "phase": "bootstrap",
@@ -221,10 +242,11 @@ def main():
     code = 0
     main_path = os.path.join(run_dir, config["main"])
     try:
-        _install_blocker(config, report)
+        policy = _install_blocker(config, report)
         figure = bool(config.get("figure"))
         shim = _load_shim(config["shim_dir"], headless=not figure)
         _seed(shim, config.get("seed"))
+        _ignore_user_seeding(shim, policy, report)
         _instrument(report, figure=figure, allow_skip=bool(config.get("allow_skip_init")))
         report["phase"] = "main"
         sys.argv = [main_path, *config["args"]]

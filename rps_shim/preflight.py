@@ -651,6 +651,14 @@ def check_run(
             f"{where} tried to import {entry['module']}, which the Robotarium server does not "
             f"have (blocked by the preflight)" + (f"; {hint}" if hint else ""),
         )
+    for entry in result.get("ignored_seed", []):
+        report.add(
+            "warning",
+            "run",
+            f"{entry['file']}:{entry['line']} calls rps_shim.seed(): ignored in the preflight "
+            "(the server has no rps_shim, and its initialization phase is random); use --seed "
+            "for a repeatable preflight run",
+        )
     if result.get("timed_out"):
         report.add(
             "error",

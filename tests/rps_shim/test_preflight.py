@@ -454,3 +454,16 @@ def test_json_report_and_long_declaration(tmp_path: Path) -> None:
     levels = {(f["level"], f["check"]) for f in data["findings"]}
     assert ("error", "imports") in levels
     assert ("warning", "declared") in levels  # 1200 s > the 900 s experiment limit
+
+
+def test_user_seeding_of_the_shim_is_ignored(tmp_path: Path) -> None:
+    seeding = "try:\n    import rps_shim\n\n    rps_shim.seed(5)\nexcept ImportError:\n    pass\n"
+    source = (CASES / "good.py").read_text().replace("N = 2\n", "N = 2\n" + seeding)
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    (folder / "main.py").write_text(source)
+    report = verify(folder, robots=2, duration=40, seed=0)
+    assert report.ok, report.text()
+    assert report.run["ignored_seed"] == [{"file": "main.py", "line": 17}]  # rps_shim.seed(5)
+    (warning,) = _warnings(report, "run")
+    assert warning.startswith("main.py:17 calls rps_shim.seed(): ignored in the preflight")
