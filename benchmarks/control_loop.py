@@ -79,14 +79,15 @@ def measure(backend: str, seeds: list[int], duration: float) -> dict[str, float]
         )
 
     run_trial(params(seeds[0]).replace(duration=min(duration, 3.0)), bindings)  # warm-up
-    compute, query_compute, loop = [], [], []
+    compute, query_compute, loop, cpu = [], [], [], []
     for seed in seeds:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         rec = run_trial(params(seed), bindings)
-        elapsed = time.perf_counter() - start
+        elapsed, elapsed_cpu = time.perf_counter() - start, time.process_time() - start_cpu
         compute.append(rec.compute_time)
         query_compute.append(rec.compute_time[rec.query])
         loop.append(elapsed / len(rec))
+        cpu.append(elapsed_cpu / len(rec))
     c = np.concatenate(compute)
     q = np.concatenate(query_compute)
     return {
@@ -97,6 +98,7 @@ def measure(backend: str, seeds: list[int], duration: float) -> dict[str, float]
         "query_median": float(np.median(q)),
         "query_p99": float(np.percentile(q, 99)),
         "loop_per_step": float(np.median(loop)),  # incl. r.step() and trial setup
+        "loop_cpu_per_step": float(np.median(cpu)),  # CPU time: robust to a loaded machine
         "steps": int(c.size),
     }
 
@@ -118,14 +120,14 @@ def main(argv: list[str] | None = None) -> int:
     base = results.get("closed_form", {}).get("median")
     print(
         f"{'backend':<12} {'median ms':>10} {'p99 ms':>8} {'max ms':>8} {'query med':>10} "
-        f"{'query p99':>10} {'loop/step':>10} {'ratio':>6}"
+        f"{'query p99':>10} {'loop/step':>10} {'cpu/step':>9} {'ratio':>6}"
     )
     for name, r in results.items():
         ratio = r["median"] / base if base else float("nan")
         print(
             f"{name:<12} {r['median'] * 1e3:10.3f} {r['p99'] * 1e3:8.3f} {r['max'] * 1e3:8.3f} "
             f"{r['query_median'] * 1e3:10.3f} {r['query_p99'] * 1e3:10.3f} "
-            f"{r['loop_per_step'] * 1e3:10.3f} {ratio:6.2f}"
+            f"{r['loop_per_step'] * 1e3:10.3f} {r['loop_cpu_per_step'] * 1e3:9.3f} {ratio:6.2f}"
         )
     figures = {
         "benchmark": "control_loop",
@@ -140,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             "p99_ms": round(r["p99"] * 1e3, 4),
             "query_p99_ms": round(r["query_p99"] * 1e3, 4),
             "loop_per_step_ms": round(r["loop_per_step"] * 1e3, 4),
+            "loop_cpu_per_step_ms": round(r["loop_cpu_per_step"] * 1e3, 4),
             "ratio_vs_closed_form": round(r["median"] / base, 3) if base else None,
             "meets_target": r["p99"] <= TARGET_P99,
         }
