@@ -59,10 +59,12 @@ import numpy as np
 # ---------------------------------------------------------------------------------------------
 try:
     import rps.robotarium as robotarium
-except ImportError:  # no rps installed: the local stand-in
-    from rps_shim import install_rps_alias
 
-    install_rps_alias()
+    shim = None  # the real rps (server, or rps 2.1.0 installed locally)
+except ImportError:  # no rps installed: the local stand-in
+    import rps_shim as shim
+
+    shim.install_rps_alias()
     import rps.robotarium as robotarium
 import rps.utilities.barrier_certificates as barrier_certificates
 import rps.utilities.controllers as controllers
@@ -131,10 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         misc=misc,
     )
 
-    if robotarium.__name__.startswith("rps_shim"):  # the shim's own random stream (rps: none)
-        import rps_shim
-
-        rps_shim.seed(params.env_seed)
+    if shim is not None:  # the shim's initialization phase draws from its own generator
+        shim.seed(params.env_seed)
 
     # =========================================================================================
     # Controller and safety setup: Lyapunov tracker, CBF filter, expert, moving obstacles
