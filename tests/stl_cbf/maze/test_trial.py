@@ -230,8 +230,9 @@ def test_sixty_second_closed_loop_trial_is_safe(bindings, tmp_path):
     rec = run_trial(TrialParameters(env_seed=0, duration=60.0), bindings)
     assert rec.metadata["robotarium"] == {"collisions": 0, "boundary": 0, "actuator": 0}
     assert np.all(rec.oa > 0), f"min OA {rec.oa.min()}"
-    tube = rec.filter_status != HELD
-    assert np.all(rec.h[tube] >= 0), f"min h {np.min(rec.h[tube])}"
+    assert np.all(rec.filter_status != HELD)  # a tube at every step, so h is defined everywhere
+    assert np.all(rec.h >= 0), f"min h {np.min(rec.h)}"
+    assert np.all(rec.rho[rec.query] >= 0)  # every expert query: rho(s, 0) >= 0
     assert rec.metadata["goal_reached"]  # G, then home: both within 60 s
     assert rec.metadata["basing_time"] is not None
     path = rec.save_npy(tmp_path / "trial.npy")
