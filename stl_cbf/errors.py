@@ -16,15 +16,15 @@ class SpecificationError(STLCBFError, ValueError):
 
 
 class SignalError(STLCBFError, ValueError):
-    """A signal with the wrong shape, a non-finite sample, a bad ``dt``, or too short for a window."""
+    """A signal with a wrong shape, a non-finite sample, a bad ``dt``, or too short for a window."""
 
 
 class TubeError(STLCBFError, ValueError):
-    """An expert tube that cannot be built, e.g. an expert whose robustness rho(s, 0) is negative."""
+    """An expert tube that cannot be built, e.g. from an expert whose rho(s, 0) is negative."""
 
 
 class FilterError(STLCBFError, ValueError):
-    """A safety filter configured with inconsistent shapes, a bad class-K function, or no backend."""
+    """A safety filter with inconsistent shapes, a bad class-K function, or no backend."""
 
 
 class BackendUnavailableError(STLCBFError, ImportError):
