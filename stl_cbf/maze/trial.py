@@ -16,7 +16,7 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
    is re-queried from the current state x(t_r): signal time reset to 0 and x0 = x(t_r) for the path
    distance; moving obstacles frozen at t_r. A query with rho(s, 0) > 0 gives a new tube
    h^s_psi(x, tau) = rho^2 - (x - s(tau))^T Q (x - s(tau)), Q = diag(1, 1, 0), tau = t - t_r,
-   Eq. (eq:example_barrier_filter), built on the first ``tube_window`` = 1 s of s. For a thin
+   Eq. (eq:example_barrier_filter), built on the first ``tube_window`` = 0.5 s of s. For a thin
    tube (rho < 0.1 m) and a heading far from the expert's direction, the expert is first
    re-timed so the ego can turn in place (:func:`turn_first`; rho recomputed).
    A query with rho(s, 0) = 0 -- the expert holds at x0 (no feasible path, or no progress
@@ -102,7 +102,7 @@ class TrialParameters:
             absorbs the unicycle's turn; delaying every expert makes the ego spin in place when
             consecutive experts disagree on the direction).
         tube_window: the tube is built on the first ``tube_window`` seconds of each expert
-            signal [s] (>= 2 re-query periods): h is identical there, construction is ~5x cheaper
+            signal [s] (>= 2 re-query periods): h is identical there, construction is ~7x cheaper
             than on all 10 s, and a tube kept after a failed query expires at the window's end.
         obstacle_speed: linear speed limit of the moving obstacles [m/s].
         number_of_robots: N = 5 (ego + 4 moving obstacles, Section V).
@@ -132,7 +132,7 @@ class TrialParameters:
     turn_first: bool = True
     turn_threshold: float = 0.3  # [rad]
     turn_rho: float = 0.1  # [m]
-    tube_window: float = 1.0  # [s]
+    tube_window: float = 0.5  # [s]
     obstacle_speed: float = 0.1  # [m/s]
     number_of_robots: int = 5
     show_figure: bool = False
