@@ -8,8 +8,8 @@ Formulas (issue 3), dt = 1 s, signals x, y ~ N(0, 1) (seeded), n = 1e3, 1e4, 1e5
     (d) G[0,100] F[0,20](x > 0.2)
 
 What is timed: the whole robustness trace (every t = 0..n-1) from a ready signal, predicates
-included. stl_cbf: ``formula.robustness_trace(Signal)``, warm-up then the median of ``--runs``,
-all formulas and sizes first (before the peers allocate their Python lists).
+included. stl_cbf: ``formula.robustness_trace(Signal)``, warm-up then the median of ``--runs``
+(interleaved over all formulas and sizes, all before the peers allocate their Python lists).
 rtamt 0.4 (discrete-time offline, ``StlDiscreteTimeSpecification.evaluate``; parse excluded),
 median of fewer runs (1 at n >= 1e4). rtamt's until needs phi on [t, t'), ours on [t, t'], so (c)
 is given to rtamt as ``(x > 0) until[2,8] ((x > 0) and (y > 0.5))``, the same robustness.
@@ -37,7 +37,6 @@ import math
 import statistics
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -100,16 +99,6 @@ def stlpy_formula(key: str, n: int):
     return x_gt2.eventually(0, 20).always(0, 100)
 
 
-def _median_time(fn: Callable[[], object], runs: int) -> tuple[float, object]:
-    out = fn()  # warm-up (and the value)
-    times = []
-    for _ in range(runs):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times), out
-
-
 def _max_diff(a: np.ndarray, b: np.ndarray) -> float:
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
@@ -160,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; prints a table, then one JSON line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="peers only up to n = 1e4")
-    parser.add_argument("--runs", type=int, default=21, help="timed runs of stl_cbf (median)")
+    parser.add_argument("--runs", type=int, default=31, help="timed runs of stl_cbf (median)")
     parser.add_argument("--cap", type=float, default=60.0, help="per-peer time cap [s] per call")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
@@ -186,15 +175,18 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     skipped: list[str] = []
     last: dict[tuple[str, str], tuple[int, float]] = {}  # (peer, key) -> (n, seconds)
-    # stl_cbf first, for every formula and size, before the peers fill the heap
-    timed = {}
-    for key in keys:
-        for n in sizes:
-            phi = ours(key, n)
-            sig = signals[n]
-            timed[key, n] = _median_time(
-                lambda phi=phi, sig=sig: phi.robustness_trace(sig), args.runs
-            )
+    # stl_cbf first, for every formula and size, before the peers fill the heap; the runs are
+    # interleaved (round robin over formulas and sizes) so that a burst of load from other
+    # processes hits every case a little instead of one case entirely
+    cases = [(key, n, ours(key, n), signals[n]) for key in keys for n in sizes]
+    samples: dict[tuple[str, int], list[float]] = {(key, n): [] for key, n, _, _ in cases}
+    values = {(key, n): phi.robustness_trace(sig) for key, n, phi, sig in cases}  # warm-up
+    for _ in range(args.runs):
+        for key, n, phi, sig in cases:
+            start = time.perf_counter()
+            phi.robustness_trace(sig)
+            samples[key, n].append(time.perf_counter() - start)
+    timed = {case: (statistics.median(samples[case]), values[case]) for case in samples}
     for key in keys:
         for n in sizes:
             sig = signals[n]
