@@ -316,3 +316,39 @@ def test_driver_scales_all_obstacles_by_one_wheel_factor():
     )
     wheels = (np.abs(out[0]) + np.abs(out[1]) * 0.055) / 0.016
     assert wheels.max() == pytest.approx(0.99 * 12.5)
+
+
+# ----------------------------------------------------------------------------- turn first
+@pytest.fixture(scope="module")
+def first_query():
+    """Seed 0's expert from the ego start (1.0, -0.8): its path leaves towards -x."""
+    from stl_cbf.maze.environment import generate_environment
+    from stl_cbf.maze.expert import ExpertPlanner
+
+    env = generate_environment(0)
+    planner = ExpertPlanner(env)
+    query = planner.query(np.array([1.0, -0.8, math.pi]), env.obstacle_start_centers, False)
+    assert query.rho > 0 and query.values[5, 0] < query.values[0, 0]  # moves towards -x
+    return query
+
+
+def test_turn_first_leaves_an_aligned_expert_alone(first_query):
+    from stl_cbf.maze.trial import turn_first
+
+    values, rho, delayed = turn_first(first_query, math.pi, math.pi / 4, 0.3)
+    assert not delayed and values is first_query.values and rho == first_query.rho
+
+
+def test_turn_first_retimes_the_expert_for_a_reversed_ego(first_query):
+    from stl_cbf.maze.trial import turn_first
+    from stl_cbf.signal import Signal
+
+    # heading 0 against the expert's pi: delta = pi, n = ceil(pi / (pi / 4) / 0.05) = 80 samples
+    values, rho, delayed = turn_first(first_query, 0.0, math.pi / 4, 0.3)
+    assert delayed and values.shape == first_query.values.shape
+    np.testing.assert_array_equal(values[:80, :2], np.repeat(first_query.values[:1, :2], 80, 0))
+    assert np.allclose(np.abs(values[:80, 2]), math.pi)  # held, facing the expert's direction
+    np.testing.assert_array_equal(values[80:], first_query.values[:-80])  # then the same samples
+    # rho is the formula's robustness of the re-timed signal itself
+    signal = Signal(values, first_query.dt, exogenous=first_query.signal.exogenous)
+    assert rho == first_query.spec.robustness(signal, 0) and rho > 0
