@@ -352,3 +352,10 @@ def test_turn_first_retimes_the_expert_for_a_reversed_ego(first_query):
     # rho is the formula's robustness of the re-timed signal itself
     signal = Signal(values, first_query.dt, exogenous=first_query.signal.exogenous)
     assert rho == first_query.spec.robustness(signal, 0) and rho > 0
+
+
+def test_every_parameter_is_documented():
+    import dataclasses
+
+    for field in dataclasses.fields(TrialParameters):
+        assert f"        {field.name}:" in TrialParameters.__doc__, field.name
