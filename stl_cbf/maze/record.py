@@ -16,7 +16,8 @@ oa             (K,) f8      OA(x, t) of the ego, Eq. (eq:obstacle_avoidance) [m]
 path_distance  (K,) f8      P_odot of the ego's position for the current goal set [m]
 filter_status  (K,) i1      ``FilterStatus`` of the ego's filter; -1 = held (no filter call)
 basing         (K,) bool    the basing signal B(t) (True: goal set H, the home cells)
-rho            (K,) f8      rho_psi(s, 0) of the expert queried at this step; NaN elsewhere
+rho            (K,) f8      rho_psi(s, 0) of the expert queried at this step (of its turn-first
+                            re-timing, if the trial re-timed it); NaN elsewhere
 query          (K,) bool    whether the expert was queried at this step
 rho_active     (K,) f8      rho_psi(s, 0) of the tube in force (the tube radius) [m]; NaN if none
 signal_time    (K,) f8      time since the active tube's reset t_r [s]; NaN if none
