@@ -100,6 +100,7 @@ def test_uni_certificate_equals_independent_solve(seed, n):
     out = bc.create_uni_barrier_certificate()(dxu, x)
     ref = reference_uni(dxu, x, 0.15, 100.0, 0.05, 0.2)
     np.testing.assert_allclose(out, ref, atol=1e-6)
+    assert np.abs(out - dxu).max() > 1e-3  # the constraints did bind in this case
 
 
 @pytest.mark.parametrize(("seed", "n"), CASES)
@@ -110,12 +111,29 @@ def test_uni_certificate_with_boundary_equals_independent_solve(seed, n):
     np.testing.assert_allclose(out, ref, atol=1e-6)
 
 
+@pytest.mark.parametrize(("seed", "n"), [case for case in CASES if case[1] >= 4])
+def test_uni_certificate_with_tight_boundary_equals_independent_solve(seed, n):
+    # With the default walls the rows bind in only some CASES (radius 0.18 < the 0.4 m grid);
+    # walls at the grid's edge make them bind in every case with n >= 4.
+    x, dxu, _ = scenario(seed, n)
+    boundary = np.array([-1.3, 1.3, -0.75, 0.75])
+    out = bc.create_uni_barrier_certificate_with_boundary(boundary_points=boundary)(dxu, x)
+    ref = reference_uni(dxu, x, 0.12, 150.0, 0.03, 0.2, boundary=boundary)
+    np.testing.assert_allclose(out, ref, atol=1e-6)
+    assert np.abs(out - dxu).max() > 1e-3  # the constraints did bind in this case
+
+
 def test_uni_certificate_with_obstacle_points_equals_independent_solve():
     x, dxu, _ = scenario(11, 4)
-    obstacles = np.array([[0.0, 0.9], [0.35, -0.6]])  # (2, M) points
+    # (2, M) points 0.25 m ahead of robots 0 and 1 in their direction of travel, so that the
+    # obstacle rows bind (without the obstacles this nominal is feasible and returned unchanged)
+    travel = np.sign(dxu[0, :2]) * np.vstack((np.cos(x[2, :2]), np.sin(x[2, :2])))
+    obstacles = x[:2, :2] + 0.25 * travel
     out = bc.create_uni_barrier_certificate_with_boundary()(dxu, x, obstacles=obstacles)
     ref = reference_uni(dxu, x, 0.12, 150.0, 0.03, 0.2, [-1.6, 1.6, -1.0, 1.0], obstacles)
     np.testing.assert_allclose(out, ref, atol=1e-6)
+    np.testing.assert_array_equal(bc.create_uni_barrier_certificate_with_boundary()(dxu, x), dxu)
+    assert np.abs(out - dxu).max() > 1e-2  # the obstacle points did change the command
     empty = bc.create_uni_barrier_certificate_with_boundary()(dxu, x, obstacles=np.zeros((2, 0)))
     np.testing.assert_allclose(empty, bc.create_uni_barrier_certificate_with_boundary()(dxu, x))
 
