@@ -475,3 +475,32 @@ def test_initialization_with_a_figure_shows_and_removes_the_label(monkeypatch):
         assert len(r._axes_handle.texts) == 0  # and removed afterwards
     finally:
         plt.close(r._fig)
+
+
+# ------------------------------------------------- the two step() code paths
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_float_and_numpy_step_paths_agree(seed):
+    # step() runs on Python floats up to robotarium._SMALL robots and vectorised above; the
+    # hand-computed tests above only reach the float path. Both must give the same poses,
+    # velocities, wheel speeds and error counts (crowded poses: collisions, walls, clipping).
+    rng = np.random.default_rng(seed)
+    n = 9
+    poses = np.vstack(
+        (rng.uniform(-1.8, 1.8, n), rng.uniform(-1.1, 1.1, n), rng.uniform(-np.pi, np.pi, n))
+    )
+    poses[:2, 1] = poses[:2, 0] + 0.05  # at least one pair too close
+    commands = np.vstack((rng.uniform(-0.4, 0.4, n), rng.uniform(-6.0, 6.0, n)))
+    vector, floats = make(poses), make(poses)
+    for r in (vector, floats):
+        r.get_poses()
+        r.set_velocities(np.arange(n), commands)
+    wheels_vector = vector._advance()
+    wheels_floats = floats._advance_small()
+    np.testing.assert_allclose(vector._poses, floats._poses, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(vector._velocities, floats._velocities, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(wheels_vector, wheels_floats, rtol=0, atol=1e-12)
+    assert vector._errors == floats._errors
+    assert vector._errors.get("robots_too_close", 0) >= 1
+    assert vector._iteration == floats._iteration == 1
