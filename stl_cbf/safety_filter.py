@@ -208,8 +208,17 @@ class CBFFilter:
                 degenerate state: degenerate states give status RELAXED, never an exception).
         """
         m = self.m
+        n = self.dynamics.n
         if len(u_nominal) != m:
             raise FilterError(f"u_nominal has {len(u_nominal)} entries; the dynamics have m = {m}")
+        # The fast Lie derivatives read only some entries of x and dh_dx (the unicycle: theta and
+        # three gradient entries), so a wrong length or a NaN position would pass unnoticed.
+        if len(x) != n or len(dh_dx) != n:
+            raise FilterError(
+                f"x has {len(x)} entries and dh_dx has {len(dh_dx)}; the dynamics have n = {n}"
+            )
+        if not all(map(math.isfinite, x.tolist() if type(x) is np.ndarray else x)):
+            raise FilterError(f"non-finite state x = {list(x)}; pass a finite state")
         h = float(h)
         dh_dt = float(dh_dt)
         lf, lg = self.dynamics.lie_derivatives(x, dh_dx)

@@ -156,3 +156,22 @@ def test_bad_filter_calls():
         filt.filter([0, 0, 0], [0, 0, 0], 1.0, [0, 0, 0], 0.0)
     with pytest.raises(FilterError, match="non-finite"):
         filt.filter([0, 0, 0], [0, 0], float("nan"), [0, 0, 0], 0.0)
+
+
+@pytest.mark.parametrize(
+    ("dynamics", "x", "dh_dx", "match"),
+    [
+        # the unicycle reads only theta and the first three gradient entries: without a check a
+        # 4-entry gradient or a 2-entry state would be truncated or fail with an IndexError
+        (Unicycle(), [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 5.0], r"dh_dx has 4;"),
+        (Unicycle(), [0.0, 0.0], [1.0, 0.0, 0.0], r"x has 2 entries"),
+        (SingleIntegrator(2), [0.0, 0.0], [1.0, 0.0, 3.0], r"dh_dx has 3;"),
+        # a NaN position does not enter L_g h of the unicycle, but it is a caller bug all the same
+        (Unicycle(), [float("nan"), 0.0, 0.0], [1.0, 0.0, 0.0], r"non-finite"),
+        (SingleIntegrator(2), [0.0, float("inf")], [1.0, 0.0], r"non-finite"),
+    ],
+)
+def test_bad_state_or_gradient_shapes_and_values_are_errors(dynamics, x, dh_dx, match):
+    filt = CBFFilter(dynamics)
+    with pytest.raises(FilterError, match=match):
+        filt.filter(x, [0.1, 0.0], 1.0, dh_dx, 0.0)
