@@ -204,8 +204,12 @@ class ExpertTube:
         if len(x) != self.n:
             raise TubeError(f"x has {len(x)} entries; the expert has n = {self.n}")
         if slope is None:
-            return [float(xi) - r for xi, r in zip(x, row, strict=False)], None
-        return [float(xi) - (r + tau * d) for xi, r, d in zip(x, row, slope, strict=False)], slope
+            e = [float(xi) - r for xi, r in zip(x, row, strict=False)]
+        else:
+            e = [float(xi) - (r + tau * d) for xi, r, d in zip(x, row, slope, strict=False)]
+        if not all(map(math.isfinite, e)):  # the samples are finite, so x is not
+            raise TubeError(f"x = {[float(v) for v in x]} is not finite; pass a finite state")
+        return e, slope
 
     def _weighted(self, e: list[float]) -> list[float]:
         if self._qdiag is not None:

@@ -128,6 +128,9 @@ def test_bad_queries():
         tube.value(EXPERT[0], -0.1)
     with pytest.raises(TubeError, match="x has 2 entries"):
         tube.value([0.0, 0.0], 0.0)
+    for query in (tube.value, tube.gradient, tube.evaluate_floats):  # NaN h would pass silently
+        with pytest.raises(TubeError, match=r"x = \[nan, 0\.0, 0\.0\] is not finite"):
+            query(np.array([np.nan, 0.0, 0.0]), 0.25)
     with pytest.raises(TubeError, match="non-finite"):
         ExpertTube(np.array([[0.0, np.nan]]), dt=0.1, rho=1.0, lipschitz=1.0)
 
