@@ -42,6 +42,7 @@ from pathlib import Path
 
 from rps_shim._deploy_imports import ImportRef, RelativeImportError, package_of, scan_imports
 from rps_shim.bundle import MANIFEST_NAME, read_bundle_modules, read_manifest
+from rps_shim.runner import split_script_args
 from rps_shim.server_packages import (
     ALLOWED_EXTENSIONS,
     DURATION_FACTOR,
@@ -956,11 +957,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``python -m rps_shim verify``; returns 0 if the upload passes, else 1."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    script_args: list[str] = []
-    if "--" in argv:
-        cut = argv.index("--")
-        argv, script_args = argv[:cut], argv[cut + 1 :]
+    argv, script_args = split_script_args(argv)
     args = _parser().parse_args(argv)
     report = verify(
         args.folder,

@@ -36,14 +36,20 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
+def split_script_args(argv: list[str] | None) -> tuple[list[str], list[str]]:
+    """``(own arguments, script arguments)``: ``argv`` (default ``sys.argv[1:]``) cut at the
+    first lone ``--``; the script's part is empty without one."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if "--" not in argv:
+        return argv, []
+    cut = argv.index("--")
+    return argv[:cut], argv[cut + 1 :]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the script; returns 0, its SystemExit code, or 2 for bad arguments (an uncaught
     exception in the script propagates, with its traceback)."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    script_args: list[str] = []
-    if "--" in argv:
-        cut = argv.index("--")
-        argv, script_args = argv[:cut], argv[cut + 1 :]
+    argv, script_args = split_script_args(argv)
     args = _parser().parse_args(argv)
     script = os.path.abspath(args.script)
     if not os.path.isfile(script):
