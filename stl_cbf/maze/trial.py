@@ -452,6 +452,14 @@ def build_controllers(
 CLOSE_RADIUS = 0.21
 #: ... nor towards an obstacle stopped by that rule when their centres are closer than this [m].
 CASCADE_RADIUS = 0.25
+#: An obstacle whose front faces the ego (within +-60 deg) closer than FACE_RADIUS [m] turns
+#: away in place at FACE_TURN_RATE [rad/s] (wheels: 2.5 * 0.055 / 0.016 = 8.6 rad/s < 12.5).
+FACE_RADIUS = 0.25
+FACE_COS = 0.5
+FACE_TURN_RATE = 2.5
+#: An obstacle closer than GIVE_WAY_RADIUS [m] to the ego backs away at GIVE_WAY_SPEED [m/s].
+GIVE_WAY_RADIUS = 0.19
+GIVE_WAY_SPEED = 0.05
 
 
 class ObstacleDriver:
@@ -461,6 +469,13 @@ class ObstacleDriver:
 
     1. ``MovingObstacles.nominal_velocities`` (random BFS targets, rule-4 halt and retreat);
     2. rps ``si_to_uni``; a halted obstacle's forward speed towards the ego is zeroed (rule 4);
+       an obstacle within ``FACE_RADIUS`` = 0.25 m whose front faces the ego (within +-60 deg)
+       stops and turns away in place: the ego's OA keeps the centres >= 0.18 m apart, but with
+       both fronts facing, the collision points 0.025 m ahead are then 0.13 m apart, inside the
+       Robotarium's 0.135 m (observed); turned sideways they are >= 0.155 m apart; an obstacle
+       closer than ``GIVE_WAY_RADIUS`` = 0.19 m backs away at 0.05 m/s along its heading (with
+       OA(x0) < 0 no expert signal has rho >= 0, and a halted obstacle would wait for the ego
+       forever);
     3. rps barrier certificate (obstacles among themselves and the arena boundary; the ego's
        position joins as an obstacle point);
     4. no obstacle drives forward towards the ego while their centres are within
@@ -511,10 +526,23 @@ class ObstacleDriver:
         sn = [math.sin(th) for th in ths]
         m = len(xs)
         halted = self.obstacles.halted.tolist()
-        if any(halted):  # step 2: rule 4, before the certificate
-            for i in range(m):
-                if halted[i] and dxu[0, i] * (cs[i] * (px - xs[i]) + sn[i] * (py - ys[i])) > 0.0:
+        for i in range(m):  # step 2: rule 4 and facing, before the certificate
+            ox, oy = px - xs[i], py - ys[i]
+            along = cs[i] * ox + sn[i] * oy  # [m] ego ahead of the obstacle along its heading
+            if halted[i] and dxu[0, i] * along > 0.0:
+                dxu[0, i] = 0.0
+            d2 = ox * ox + oy * oy
+            if d2 < GIVE_WAY_RADIUS * GIVE_WAY_RADIUS:
+                # the ego is (almost) inside OA's 0.18 m margin: no expert can help it (rho < 0),
+                # so the obstacle gives way, along its heading away from the ego
+                dxu[0, i] = -GIVE_WAY_SPEED if along > 0.0 else GIVE_WAY_SPEED
+            if d2 < FACE_RADIUS * FACE_RADIUS and along > FACE_COS * math.sqrt(d2):
+                # the ego is close and in front: turn away in place (the ego's OA margin keeps
+                # centres >= 0.18 m apart, which is not enough when both fronts face each other)
+                if dxu[0, i] * along > 0.0:
                     dxu[0, i] = 0.0
+                left = cs[i] * oy - sn[i] * ox > 0.0  # ego to the obstacle's left
+                dxu[1, i] = -FACE_TURN_RATE if left else FACE_TURN_RATE
         dxu = np.array(self.barrier(dxu, x, obstacles=ego), dtype=float)
         # step 4: no forward motion towards a close ego, then (cascade) none towards a close
         # obstacle that step 4 itself stopped -- the certificate had counted on that one to move
