@@ -253,6 +253,18 @@ def _check_uni_inputs(dxu, x):
     _check_pair(dxu, 2, "dxu", x, 3, "states")
 
 
+def _uni_solver(safety_radius, barrier_gain, projection_distance, limit, with_boundary):
+    """The SI QP at the projection points: radius ``safety_radius + 2 projection_distance``
+    (rps's mapping checks ``projection_distance`` with this message when the factory runs)."""
+    require(
+        isinstance(projection_distance, (int, float)) and projection_distance > 0,
+        "projection_distance must be a positive number.",
+    )
+    return _SingleIntegratorQP(
+        safety_radius + 2 * projection_distance, barrier_gain, limit, with_boundary
+    )
+
+
 def _uni_filter(solver, dxu, x, d, boundary, obstacles):
     """Map to the projection points, solve the SI QP (with obstacle points), map back."""
     N = dxu.shape[1]
@@ -309,16 +321,9 @@ def create_uni_barrier_certificate(
     Returns:
         ``barrier_unicycle(dxu (2, N), x (3, N)) -> (2, N)`` ``[v; ω]``.
     """
-    require(
-        isinstance(projection_distance, (int, float)) and projection_distance > 0,
-        "projection_distance must be a positive number.",
-    )
     d = projection_distance
-    solver = _SingleIntegratorQP(
-        safety_radius + 2 * projection_distance,
-        barrier_gain,
-        velocity_magnitude_limit,
-        with_boundary=False,
+    solver = _uni_solver(
+        safety_radius, barrier_gain, d, velocity_magnitude_limit, with_boundary=False
     )
 
     def barrier_unicycle(dxu, x):
@@ -353,17 +358,10 @@ def create_uni_barrier_certificate_with_boundary(
         ``barrier_unicycle(dxu (2, N), x (3, N), obstacles=None) -> (2, N)`` ``[v; ω]``;
         ``obstacles``: (2, M) points treated as extra (free) robots with zero nominal velocity.
     """
-    require(
-        isinstance(projection_distance, (int, float)) and projection_distance > 0,
-        "projection_distance must be a positive number.",
-    )
     d = projection_distance
     bp = boundary_points if boundary_points is not None else np.array([-1.6, 1.6, -1.0, 1.0])
-    solver = _SingleIntegratorQP(
-        safety_radius + 2 * projection_distance,
-        barrier_gain,
-        velocity_magnitude_limit,
-        with_boundary=True,
+    solver = _uni_solver(
+        safety_radius, barrier_gain, d, velocity_magnitude_limit, with_boundary=True
     )
 
     def barrier_unicycle(dxu, x, obstacles=None):
