@@ -359,3 +359,21 @@ def test_every_parameter_is_documented():
 
     for field in dataclasses.fields(TrialParameters):
         assert f"        {field.name}:" in TrialParameters.__doc__, field.name
+
+
+def test_driver_close_obstacle_facing_the_ego_backs_off_and_turns_away():
+    from stl_cbf.maze.trial import ObstacleDriver
+
+    driver = ObstacleDriver(
+        _FakeObstacles(),
+        si_to_uni=lambda dxi, x: np.full((2, x.shape[1]), 0.1),  # everyone: forward, turning
+        barrier=lambda dxu, x, obstacles=None: dxu,  # pass-through: see the driver's own rules
+    )
+    out = driver.velocities(POSES)
+    # obstacle 1: 0.15 m < 0.19 m from the ego, facing it: backs away at 0.05 m/s and turns
+    # at 2.5 rad/s (ego dead ahead: either way round)
+    assert out[0, 0] == pytest.approx(-0.05) and abs(out[1, 0]) == pytest.approx(2.5)
+    # obstacle 3: 0.15 m away but facing away (+y): gives way forwards, keeps its turn rate
+    np.testing.assert_allclose(out[:, 2], [0.05, 0.1])
+    # obstacles 2 and 4 are far: untouched
+    np.testing.assert_allclose(out[:, [1, 3]], 0.1)
