@@ -24,26 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from stl_cbf.maze.environment import generate_environment
 from stl_cbf.maze.expert import ExpertPlanner
-from stl_cbf.maze.grid import CELL_CENTERS, NEIGHBOR_INDICES
-from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
-
-
-def draw_state(env, rng):
-    free = np.flatnonzero(~env.static_blocked)
-    obs = []
-    for _ in range(4):
-        a = rng.choice(free)
-        nb = [j for j in NEIGHBOR_INDICES[a] if not env.static_blocked[j]]
-        b = rng.choice(nb) if nb else a
-        obs.append(CELL_CENTERS[a] + rng.uniform(0, 0.5) * (CELL_CENTERS[b] - CELL_CENTERS[a]))
-    obs = np.array(obs)
-    while True:
-        x = CELL_CENTERS[rng.choice(free)] + rng.uniform(-0.2, 0.2, 2)
-        if (
-            np.min(np.hypot(*(obs - x).T)) >= 0.2
-            and obstacle_avoidance(x, env.static_centers, obs) >= 0
-        ):
-            return np.array([x[0], x[1], rng.uniform(-np.pi, np.pi)]), obs
+from tests.stl_cbf.maze._states import draw_state  # the states test_expert.py checks
 
 
 def main(argv=None) -> int:
