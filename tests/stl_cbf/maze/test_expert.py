@@ -34,6 +34,11 @@ def test_rho_nonnegative_whenever_feasible_over_200_environments(queries):
     assert len(feasible) >= 0.9 * len(queries)
     for q in feasible:
         assert q.rho >= 0.0, (q.kind, q.x0, q.obstacles)
+    # the others hold at x0: Delta P = 0 and OA(x0) >= 0 (draw_state's safe start), so rho = 0
+    blocked = [q for _, q in queries if not q.feasible]
+    assert blocked  # the hold branch is exercised (13 of the 400 queries with these seeds)
+    for q in blocked:
+        assert q.kind == "hold" and q.rho == 0.0, (q.x0, q.obstacles)
     # the start of every trial is feasible (condition (3) of E) with a useful tube radius
     for _, q in queries[::2]:
         assert q.feasible and q.rho > 0.0
