@@ -11,15 +11,28 @@ it runs:
   is handled by the script itself; or inside such a handler (the local fallback, e.g.
   ``except ImportError: import rps_shim``), which runs only where the first import failed.
 * ``"typing"``: under ``if TYPE_CHECKING:``: never runs.
+* ``"version"``: in the branch of an ``if sys.version_info <op> (major, minor)`` test (also
+  ``sys.version_info[:2]``, ``[0]``, ``[1]``) that is false on the target Python given to
+  :func:`scan_imports` (the server's 3.10): never runs there, e.g. ``import tomllib`` under
+  ``if sys.version_info >= (3, 11):`` (vermin judges such guards the same way).
 """
 
 from __future__ import annotations
 
 import ast
+import operator
 from dataclasses import dataclass
 
 _IMPORT_ERRORS = frozenset({"ImportError", "ModuleNotFoundError", "Exception", "BaseException"})
-_KIND_ORDER = {"eager": 0, "deferred": 1, "optional": 2, "typing": 3}
+_KIND_ORDER = {"eager": 0, "deferred": 1, "optional": 2, "typing": 3, "version": 4}
+_COMPARE = {
+    ast.Lt: operator.lt,
+    ast.LtE: operator.le,
+    ast.Gt: operator.gt,
+    ast.GtE: operator.ge,
+    ast.Eq: operator.eq,
+    ast.NotEq: operator.ne,
+}
 
 
 @dataclass(frozen=True)
@@ -29,7 +42,7 @@ class ImportRef:
     Attributes:
         module: absolute dotted module name (relative imports already resolved).
         names: for ``from module import a, b``: ``("a", "b")`` (each may be a submodule); else ().
-        kind: "eager", "deferred", "optional" or "typing" (see the module docstring).
+        kind: "eager", "deferred", "optional", "typing" or "version" (module docstring).
         filename: the file as shown in messages (e.g. "main.py", "stl_cbf/maze/trial.py").
         lineno: 1-based line of the statement.
     """
@@ -65,6 +78,55 @@ def _catches_import_error(handler: ast.ExceptHandler) -> bool:
     return False
 
 
+def _is_version_info(node: ast.expr) -> bool:
+    if isinstance(node, ast.Attribute):
+        return node.attr == "version_info" and getattr(node.value, "id", None) == "sys"
+    return isinstance(node, ast.Name) and node.id == "version_info"
+
+
+def _version_test(test: ast.expr, python: tuple[int, int]) -> bool | None:
+    """The value of ``sys.version_info <op> literal`` on ``python`` (major, minor), or None if
+    ``test`` is not such a test or its value depends on more than (major, minor)."""
+    if isinstance(test, ast.UnaryOp) and isinstance(test.op, ast.Not):
+        inner = _version_test(test.operand, python)
+        return None if inner is None else not inner
+    if not (isinstance(test, ast.Compare) and len(test.ops) == 1):
+        return None
+    compare = _COMPARE.get(type(test.ops[0]))
+    left, right = test.left, test.comparators[0]
+    if compare is None:
+        return None
+    if _is_version_info(left):
+        # (major, minor, 0) stands for the real 5-tuple: against a literal of at most two
+        # entries both compare alike (equal prefixes: the longer tuple is the greater)
+        known: int | tuple = (*python, 0)
+    elif isinstance(left, ast.Subscript) and _is_version_info(left.value):
+        index = left.slice
+        if isinstance(index, ast.Slice) and index.lower is None and index.step is None:
+            stop = getattr(index.upper, "value", None)
+            if type(stop) is not int or not 1 <= stop <= 2:
+                return None
+            known = tuple(python[:stop])
+        elif isinstance(index, ast.Constant) and index.value in (0, 1):
+            known = python[index.value]
+        else:
+            return None
+    else:
+        return None
+    try:
+        literal = ast.literal_eval(right)
+    except ValueError:
+        return None
+    if isinstance(known, tuple):
+        if not (isinstance(literal, tuple) and all(type(v) is int for v in literal)):
+            return None
+        if len(literal) > len(python):
+            return None  # the micro version of the target is not known
+    elif type(literal) is not int:
+        return None
+    return bool(compare(known, literal))
+
+
 def _is_type_checking(test: ast.expr) -> bool:
     if isinstance(test, ast.Name):
         return test.id == "TYPE_CHECKING"
@@ -95,9 +157,12 @@ def resolve_relative(module: str | None, level: int, package: str | None, filena
 
 
 class _Scanner(ast.NodeVisitor):
-    def __init__(self, filename: str, package: str | None) -> None:
+    def __init__(
+        self, filename: str, package: str | None, python: tuple[int, int] | None = None
+    ) -> None:
         self.filename = filename
         self.package = package
+        self.python = python
         self.refs: list[ImportRef] = []
         self._function = 0
         self._optional = 0
@@ -147,19 +212,28 @@ class _Scanner(ast.NodeVisitor):
 
     visit_TryStar = visit_Try  # noqa: N815 - Python 3.11 ``except*`` (flagged separately by vermin)
 
+    def _visit_as(self, statements: list[ast.stmt], kind: str | None) -> None:
+        """Visit ``statements``; with ``kind``, every import found there gets that kind."""
+        before = len(self.refs)
+        for stmt in statements:
+            self.visit(stmt)
+        if kind is not None:
+            self.refs[before:] = [
+                ImportRef(r.module, r.names, kind, r.filename, r.lineno) for r in self.refs[before:]
+            ]
+
     def visit_If(self, node: ast.If) -> None:
         if _is_type_checking(node.test):
-            before = len(self.refs)
-            for stmt in node.body:
-                self.visit(stmt)
-            self.refs[before:] = [
-                ImportRef(r.module, r.names, "typing", r.filename, r.lineno)
-                for r in self.refs[before:]
-            ]
-            for stmt in node.orelse:
-                self.visit(stmt)
+            self._visit_as(node.body, "typing")
+            self._visit_as(node.orelse, None)
             return
-        self.generic_visit(node)
+        verdict = None if self.python is None else _version_test(node.test, self.python)
+        if verdict is None:
+            self.generic_visit(node)
+            return
+        self.visit(node.test)
+        self._visit_as(node.body, None if verdict else "version")
+        self._visit_as(node.orelse, "version" if verdict else None)
 
     def visit_Call(self, node: ast.Call) -> None:
         func = node.func
@@ -175,20 +249,28 @@ class _Scanner(ast.NodeVisitor):
         self.generic_visit(node)
 
 
-def scan_imports(source: str, filename: str, package: str | None = None) -> list[ImportRef]:
+def scan_imports(
+    source: str,
+    filename: str,
+    package: str | None = None,
+    python: tuple[int, int] | None = None,
+) -> list[ImportRef]:
     """All imports of ``source`` in file order.
 
     Args:
         source: Python source text.
         filename: name used in messages.
         package: the module's ``__package__`` (None for a top-level script or module).
+        python: the (major, minor) the code will run on; imports in a branch of an
+            ``if sys.version_info ...`` test that is false there get kind "version". None: no
+            branch is judged by version.
 
     Raises:
         SyntaxError: if the source does not parse with the running interpreter.
         RelativeImportError: for an unresolvable relative import.
     """
     tree = ast.parse(source, filename=filename)
-    scanner = _Scanner(filename, package)
+    scanner = _Scanner(filename, package, python)
     scanner.visit(tree)
     return sorted(scanner.refs, key=lambda r: (r.lineno, _KIND_ORDER[r.kind], r.module))
 

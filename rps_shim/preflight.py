@@ -314,7 +314,9 @@ def check_imports(units: list[_Code], table: dict, folders: set[str], report: Re
     refs: dict[str, list[ImportRef]] = {}
     for unit in units:
         try:
-            refs[unit.module] = scan_imports(unit.source, unit.filename, unit.package)
+            refs[unit.module] = scan_imports(
+                unit.source, unit.filename, unit.package, python=SERVER_PYTHON
+            )
         except SyntaxError as exc:
             report.add(
                 "error",
@@ -339,7 +341,7 @@ def check_imports(units: list[_Code], table: dict, folders: set[str], report: Re
         for ref in refs.get(unit.module, []):
             count += 1
             found, why = _resolve(ref, table, stdlib, server)
-            if found or ref.kind == "typing":
+            if found or ref.kind in ("typing", "version"):  # never run on the server
                 continue
             if ref.top in folders and ref.top not in table:
                 why = (

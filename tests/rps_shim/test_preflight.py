@@ -14,6 +14,8 @@ import shutil
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from rps_shim import preflight
 from rps_shim.bundle import build_bundle
@@ -96,6 +98,31 @@ def test_tomllib_fails_as_not_in_python_3_10(tmp_path: Path) -> None:
     (vermin,) = _errors(report, "python")
     assert vermin.startswith("main.py needs a Python newer than 3.10 (the server's): ")
     assert "'tomllib' module requires !2, 3.11" in vermin
+
+
+def test_version_guarded_imports_are_judged_on_python_3_10(tmp_path: Path) -> None:
+    # The usual idiom: tomllib only where Python >= 3.11, tomli otherwise. On the server (3.10)
+    # the first branch never runs; vermin accepts it, and so must the import check. The inverted
+    # guard does import tomllib on 3.10 and must still fail.
+    folder = tmp_path / "upload"
+    folder.mkdir()
+    script = (CASES / "good.py").read_text()
+    guarded = (
+        "import sys\n"
+        "if sys.version_info >= (3, 11):\n    import tomllib\n"
+        "else:\n    import tomli as tomllib\n"
+        "if sys.version_info[:2] < (3, 11):\n    import tomli\n"
+        "else:\n    import tomllib\n"
+    )
+    (folder / "main.py").write_text(guarded + script)
+    report = verify(folder, robots=2, duration=30, run=False)
+    assert _errors(report) == []
+    (folder / "main.py").write_text(
+        "import sys\nif sys.version_info < (3, 11):\n    import tomllib\n" + script
+    )
+    report = verify(folder, robots=2, duration=30, run=False)
+    (error,) = _errors(report, "imports")
+    assert error.startswith("main.py:3 imports tomllib, which Python 3.10's standard library")
 
 
 def test_exception_group_fails_the_python_3_10_check(tmp_path: Path) -> None:
@@ -383,8 +410,11 @@ def test_scan_imports_classifies_when_each_import_runs() -> None:
         "class C:\n    import json\n"  # 12: class bodies run on import
         "importlib.import_module('scipy.sparse')\n"  # 13: literal dynamic import
         "try:\n    import yaml\nexcept KeyError:\n    pass\n"  # 15: KeyError: still eager
+        "if sys.version_info >= (3, 11):\n    import tomllib\n"  # 19: not on Python 3.10
+        "else:\n    import tomli\n"  # 21: what 3.10 runs
+        "if sys.version_info >= (3, 9, 1):\n    import zoneinfo\n"  # 23: micro unknown: eager
     )
-    refs = scan_imports(source, "pkg/mod.py", package="pkg")
+    refs = scan_imports(source, "pkg/mod.py", package="pkg", python=(3, 10))
     got = [(r.lineno, r.module, r.kind) for r in refs]
     assert got == [
         (1, "numpy.linalg", "eager"),
@@ -397,7 +427,12 @@ def test_scan_imports_classifies_when_each_import_runs() -> None:
         (12, "json", "eager"),
         (13, "scipy.sparse", "eager"),
         (15, "yaml", "eager"),
+        (19, "tomllib", "version"),
+        (21, "tomli", "eager"),
+        (23, "zoneinfo", "eager"),
     ]
+    # without a target Python nothing is judged by version
+    assert [r.kind for r in scan_imports(source, "pkg/mod.py", package="pkg")][-3:] == ["eager"] * 3
     assert refs[2].names == ("sibling",)
 
 
@@ -467,3 +502,22 @@ def test_user_seeding_of_the_shim_is_ignored(tmp_path: Path) -> None:
     assert report.run["ignored_seed"] == [{"file": "main.py", "line": 17}]  # rps_shim.seed(5)
     (warning,) = _warnings(report, "run")
     assert warning.startswith("main.py:17 calls rps_shim.seed(): ignored in the preflight")
+
+
+@given(
+    left=st.sampled_from(["sys.version_info", "sys.version_info[:2]", "sys.version_info[:1]"]),
+    op=st.sampled_from(["<", "<=", ">", ">=", "==", "!="]),
+    literal=st.lists(st.integers(2, 4) | st.integers(8, 14), min_size=1, max_size=2),
+    negate=st.booleans(),
+)
+def test_version_tests_are_decided_as_the_interpreter_decides_them(left, op, literal, negate):
+    # Judged for the running interpreter's (major, minor), the static verdict must equal what
+    # evaluating the test here gives, whatever the micro version.
+    import ast as ast_module
+    import sys
+
+    from rps_shim._deploy_imports import _version_test
+
+    text = f"{'not ' if negate else ''}{left} {op} {tuple(literal)!r}"
+    verdict = _version_test(ast_module.parse(text, mode="eval").body, sys.version_info[:2])
+    assert verdict == eval(text, {"sys": sys})
