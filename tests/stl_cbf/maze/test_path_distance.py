@@ -130,3 +130,15 @@ def cell_of_clamped(p):
     from stl_cbf.maze.grid import cell_of
 
     return cell_of(p)
+
+
+def test_equal_length_paths_are_broken_by_the_neighbour_order():
+    # The module's rule: BFS visits neighbours in the order (+x, -x, +y, -y), FIFO. From (0, 0)
+    # to (2, 2) in an open grid (6 shortest paths), by hand: (1, 0) is dequeued before (0, 1),
+    # so (2, 0) and (1, 1) get parent (1, 0); (2, 1) is reached first from (2, 0); (2, 2) first
+    # from (2, 1): the path goes along x first, then y.
+    pd = path_distance(cell_center((0, 0)), [(2, 2)], ())
+    assert [index_cell(i) for i in pd.path] == [(0, 0), (1, 0), (2, 0), (2, 1), (2, 2)]
+    # and from (2, 2) back to (0, 0): -x before -y, so x first again
+    pd = path_distance(cell_center((2, 2)), [(0, 0)], ())
+    assert [index_cell(i) for i in pd.path] == [(2, 2), (1, 2), (0, 2), (0, 1), (0, 0)]
