@@ -32,21 +32,30 @@ def obstacle_avoidance(
         points: (..., d) points with d >= 2 (poses ``[x, y, theta]`` are fine; only ``Π x`` = the
             first two coordinates is read) [m].
         static_centers: (S, 2) centres of the static obstacle cells ``SO`` [m].
-        obstacles: (M, 2) moving-obstacle positions ``o_i(t)`` [m], or None / (0, 2) for none; or
-            (..., M, 2) with the leading axes of ``points`` (one obstacle set per point, e.g. the
-            per-sample exogenous array of a Signal).
+        obstacles: (M, 2) moving-obstacle positions ``o_i(t)`` [m] ((2,) for one), or None /
+            (0, 2) for none; or (..., M, 2) with the leading axes of ``points`` (one obstacle
+            set per point, e.g. the per-sample exogenous array of a Signal).
         static_margin: the 0.2 of Eq. (eq:obstacle_avoidance) [m].
         moving_margin: the 0.18 of Eq. (eq:obstacle_avoidance) [m].
 
     Returns:
         (...) array of OA values [m] (+inf if there are no obstacles at all).
+
+    Raises:
+        ScenarioError: for points without x, y, or centres/obstacles not of shape (..., 2).
     """
     points = np.asarray(points, dtype=float)
     if points.ndim == 0 or points.shape[-1] < 2:
         raise ScenarioError(f"points of shape {points.shape}: expected (..., >=2) with x, y first")
     xy = points[..., :2]
     out = np.full(xy.shape[:-1], np.inf)
-    static_centers = np.asarray(static_centers, dtype=float).reshape(-1, 2)
+    static_centers = np.asarray(static_centers, dtype=float)
+    if static_centers.size == 0:
+        static_centers = static_centers.reshape(0, 2)
+    elif static_centers.ndim != 2 or static_centers.shape[1] != 2:
+        raise ScenarioError(
+            f"static_centers of shape {static_centers.shape}: expected (S, 2) cell centres"
+        )
     if static_centers.shape[0]:
         # coordinates split: numpy reductions over a length-2 axis are slow
         dx = np.abs(xy[..., 0, None] - static_centers[:, 0])  # (..., S)
@@ -54,9 +63,9 @@ def obstacle_avoidance(
         out = np.minimum(out, np.min(np.maximum(dx, dy), axis=-1) - static_margin)
     if obstacles is not None:
         obstacles = np.asarray(obstacles, dtype=float)
-        if obstacles.ndim < 2:
+        if obstacles.ndim < 2 and obstacles.size in (0, 2):  # none, or one (2,) point
             obstacles = obstacles.reshape(-1, 2)
-        if obstacles.shape[-1] != 2:
+        if obstacles.ndim < 2 or obstacles.shape[-1] != 2:
             raise ScenarioError(
                 f"obstacles of shape {obstacles.shape}: expected (M, 2) or (..., M, 2) positions"
             )

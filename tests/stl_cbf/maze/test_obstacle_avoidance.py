@@ -55,6 +55,17 @@ def test_no_obstacles_is_inf_and_bad_shapes_raise():
         obstacle_avoidance(np.zeros(1), SO, OBS)
     with pytest.raises(ScenarioError):
         obstacle_avoidance(np.zeros(2), SO, np.zeros((2, 3)))
+    # centres given as poses (S, 3) or flattened (2S,) were silently re-cut into pairs
+    with pytest.raises(ScenarioError, match=r"static_centers of shape \(2, 3\)"):
+        obstacle_avoidance(np.zeros(2), np.zeros((2, 3)), OBS)
+    with pytest.raises(ScenarioError, match=r"static_centers of shape \(4,\)"):
+        obstacle_avoidance(np.zeros(2), SO.ravel(), OBS)
+    with pytest.raises(ScenarioError, match=r"obstacles of shape \(4,\)"):
+        obstacle_avoidance(np.zeros(2), SO, OBS.ravel())
+    # one obstacle as a (2,) point is still fine: the same as (1, 2)
+    assert obstacle_avoidance(np.zeros(2), SO, OBS[0]) == obstacle_avoidance(
+        np.zeros(2), SO, OBS[:1]
+    )
 
 
 def test_matches_the_loop_reference():
