@@ -72,6 +72,20 @@ def _cell_index_xy(x: float, y: float) -> int:
     return column * ROWS + row
 
 
+def _obstacle_points(obstacles) -> np.ndarray:
+    """``obstacles`` as a finite (M, 2) float array: (M, 2), one (2,) point, or empty."""
+    points = np.asarray(obstacles, dtype=float)
+    if points.size == 0 or points.shape == (2,):
+        points = points.reshape(-1, 2)
+    if points.ndim != 2 or points.shape[1] != 2:
+        raise ScenarioError(
+            f"obstacles of shape {points.shape}: expected (M, 2) positions [m] (x, y only)"
+        )
+    if not np.all(np.isfinite(points)):
+        raise ScenarioError(f"obstacles {points.tolist()} are not finite; pass finite positions")
+    return points
+
+
 def _blocked_by(obstacles: np.ndarray, clearance: float) -> set:
     """Flat indices of the cells blocked by frozen obstacles (see frozen_obstacle_mask)."""
     out = set()
@@ -149,11 +163,14 @@ def frozen_obstacle_mask(
 
     Returns:
         (40,) bool mask.
+
+    Raises:
+        ScenarioError: if ``obstacles`` is not (M, 2) (or one (2,) point) or not finite.
     """
     mask = np.zeros(NUM_CELLS, dtype=bool)
     if obstacles is None:
         return mask
-    obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+    obstacles = _obstacle_points(obstacles)
     if obstacles.shape[0] == 0:
         return mask
     mask[sorted(_blocked_by(obstacles, float(clearance)))] = True
@@ -241,8 +258,8 @@ def path_distances(
         One :class:`PathDistance` per goal set, in order.
 
     Raises:
-        ScenarioError: a goal set is empty, or none of its goals is reachable even over
-            static-free cells.
+        ScenarioError: a goal set is empty, none of its goals is reachable even over
+            static-free cells, or ``x0``/``obstacles`` have a wrong shape or are not finite.
     """
     if blocked_static is None:
         blocked_static = static_mask(static_cells or ())
@@ -252,7 +269,7 @@ def path_distances(
     start = _cell_index_xy(float(x0[0]), float(x0[1]))
     free = (~np.asarray(blocked_static, dtype=bool)).tolist()
     if obstacles is not None:
-        obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 2)
+        obstacles = _obstacle_points(obstacles)
         for i in _blocked_by(obstacles, float(clearance)):
             free[i] = False
     free[start] = True

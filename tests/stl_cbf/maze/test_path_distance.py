@@ -142,3 +142,19 @@ def test_equal_length_paths_are_broken_by_the_neighbour_order():
     # and from (2, 2) back to (0, 0): -x before -y, so x first again
     pd = path_distance(cell_center((2, 2)), [(0, 0)], ())
     assert [index_cell(i) for i in pd.path] == [(2, 2), (1, 2), (0, 2), (0, 1), (0, 0)]
+
+
+@pytest.mark.parametrize(
+    ("obstacles", "match"),
+    [
+        (np.zeros((2, 3)), r"obstacles of shape \(2, 3\)"),  # poses instead of points
+        (np.zeros(4), r"obstacles of shape \(4,\)"),  # flattened: was re-cut into 2 points
+        (np.array([[0.1, np.nan]]), r"not finite"),  # was a bare 'cannot convert float NaN'
+    ],
+)
+def test_bad_obstacle_arrays_raise(obstacles, match):
+    x0 = cell_center((0, 0))
+    with pytest.raises(ScenarioError, match=match):
+        frozen_obstacle_mask(obstacles)
+    with pytest.raises(ScenarioError, match=match):
+        path_distance(x0, [(5, 2)], (), obstacles)
