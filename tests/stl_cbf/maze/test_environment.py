@@ -28,6 +28,11 @@ def test_every_seed_gives_a_valid_environment(environments):
         assert not set(env.static_cells) & set(HOME_CELLS)  # homes are never obstacles
         cells = [*env.static_cells, *env.obstacle_start_cells, env.ego_start_cell, *env.goal_cells]
         assert len(set(cells)) == 16
+        assert not set(cells) & set(HOME_CELLS)  # corners clear at the start, goals are not homes
+        # the 32 static-free cells are one 4-connected region (checked here by BFS, independently
+        # of check_environment): every free cell is reachable from the ego start
+        dist, _ = bfs(cell_index(env.ego_start_cell), env.static_blocked)
+        assert np.count_nonzero(dist >= 0) == 40 - 8, env.seed
 
 
 def test_a_goal_and_every_home_cell_are_reachable_at_initialization(environments):
