@@ -83,7 +83,7 @@ def random_case(rng, n):
 def test_controllers_and_transformations_match_rps(rps):
     rng = np.random.default_rng(0)
     for _ in range(50):
-        n = int(rng.integers(1, 8))
+        n = int(rng.integers(1, 16))  # beyond 8: the vectorised paths (controllers._SMALL)
         x, goal, _, dxi = random_case(rng, n)
         for module, factory, args in [
             ("controllers", "create_pose_controller_hybrid", (x, goal)),
