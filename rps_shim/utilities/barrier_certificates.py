@@ -195,6 +195,14 @@ class _SingleIntegratorQP:
         return None if v is None else v.reshape(n, 2).T
 
 
+def _zeros_on_failure(result, n: int, message: str):
+    """``result``, or rps's answer to a failed QP: warn with ``message``, command zeros (2, n)."""
+    if result is None:
+        warnings.warn(message, stacklevel=3)  # point at the caller of the certificate
+        return np.zeros((2, n))
+    return result
+
+
 def create_si_barrier_certificate(safety_radius=0.15, barrier_gain=100.0, magnitude_limit=0.2):
     """Single-integrator certificate against inter-robot collisions (no walls).
 
@@ -207,14 +215,11 @@ def create_si_barrier_certificate(safety_radius=0.15, barrier_gain=100.0, magnit
         N = dxi.shape[1]
         if N < 2:
             return dxi
-        vnew = solver.solve_columns(dxi, x, None)
-        if vnew is None:
-            warnings.warn(
-                "create_si_barrier_certificate: QP failed. Commanding zero velocities.",
-                stacklevel=2,
-            )
-            return np.zeros((2, N))
-        return vnew
+        return _zeros_on_failure(
+            solver.solve_columns(dxi, x, None),
+            N,
+            "create_si_barrier_certificate: QP failed. Commanding zero velocities.",
+        )
 
     return barrier_certificate
 
@@ -235,15 +240,11 @@ def create_si_barrier_certificate_with_boundary(
         if N < 2:
             return dxi
         bp = boundary_points if boundary_points is not None else np.array([-1.7, 1.7, -1.1, 1.1])
-        vnew = solver.solve_columns(dxi, x, bp)
-        if vnew is None:
-            warnings.warn(
-                "create_si_barrier_certificate_with_boundary: QP failed. "
-                "Commanding zero velocities.",
-                stacklevel=2,
-            )
-            return np.zeros((2, N))
-        return vnew
+        return _zeros_on_failure(
+            solver.solve_columns(dxi, x, bp),
+            N,
+            "create_si_barrier_certificate_with_boundary: QP failed. Commanding zero velocities.",
+        )
 
     return barrier_certificate
 
@@ -331,14 +332,11 @@ def create_uni_barrier_certificate(
         if N < 2:
             return dxu
         _check_uni_inputs(dxu, x)
-        out = _uni_filter(solver, dxu, x, d, None, None)
-        if out is None:
-            warnings.warn(
-                "create_uni_barrier_certificate: Safety QP failed. Commanding zero velocities.",
-                stacklevel=2,
-            )
-            return np.zeros((2, N))
-        return out
+        return _zeros_on_failure(
+            _uni_filter(solver, dxu, x, d, None, None),
+            N,
+            "create_uni_barrier_certificate: Safety QP failed. Commanding zero velocities.",
+        )
 
     return barrier_unicycle
 
@@ -369,14 +367,11 @@ def create_uni_barrier_certificate_with_boundary(
         if N < 2:
             return dxu
         _check_uni_inputs(dxu, x)
-        out = _uni_filter(solver, dxu, x, d, bp, obstacles)
-        if out is None:
-            warnings.warn(
-                "create_uni_barrier_certificate_with_boundary: Safety QP failed. "
-                "Commanding zero velocities.",
-                stacklevel=2,
-            )
-            return np.zeros((2, N))
-        return out
+        return _zeros_on_failure(
+            _uni_filter(solver, dxu, x, d, bp, obstacles),
+            N,
+            "create_uni_barrier_certificate_with_boundary: Safety QP failed. "
+            "Commanding zero velocities.",
+        )
 
     return barrier_unicycle
