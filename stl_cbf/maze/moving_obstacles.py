@@ -217,12 +217,17 @@ class MovingObstacles:
 
         Args:
             poses: (3, N) poses of all robots (ego and obstacles) [m, m, rad].
+
+        Raises:
+            ScenarioError: if ``poses`` is not a finite (3, N) array covering ``ids``.
         """
         poses = np.asarray(poses, dtype=float)
-        if poses.ndim != 2 or poses.shape[0] < 2 or poses.shape[1] <= max(self.ids):
+        if poses.ndim != 2 or poses.shape[0] < 3 or poses.shape[1] <= max(self.ids):
             raise ScenarioError(
                 f"poses of shape {poses.shape}: expected (3, N) with N > {max(self.ids)}"
             )
+        if not np.all(np.isfinite(poses[:3])):
+            raise ScenarioError(f"poses {poses[:3].tolist()} are not finite; pass finite poses")
         ego = poses[:2, self.ego_index]
         xy = poses[:2, list(self.ids)].T  # (M, 2)
         d = np.hypot(xy[:, 0] - ego[0], xy[:, 1] - ego[1])

@@ -145,6 +145,13 @@ def test_bad_arguments():
         MovingObstacles(ENV, "seed")
     with pytest.raises(ScenarioError, match="si_to_uni"):
         MovingObstacles(ENV, 0).commands(ENV.initial_poses())
+    # positions without headings: the retreat rule reads theta, so (2, N) is an error up front
+    with pytest.raises(ScenarioError, match=r"poses of shape \(2, 5\)"):
+        MovingObstacles(ENV, 0).nominal_velocities(ENV.initial_poses()[:2])
+    with pytest.raises(ScenarioError, match="not finite"):
+        poses = ENV.initial_poses().copy()
+        poses[0, 2] = np.nan
+        MovingObstacles(ENV, 0).nominal_velocities(poses)
 
 
 def test_a_jammed_obstacle_replans_away_from_occupied_cells():
