@@ -28,6 +28,12 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
 3. Ego: u_v from the Lyapunov tracker (stl_cbf/maze/tracking.py) for s(tau), filtered by the CBF
    filter with alpha(h) = 2 h, Eq. (eq:example_controller), and limited to U = [-0.2, 0.2] x
    [-pi/4, pi/4] and the wheel-speed limit (so the Robotarium never counts an actuator event).
+   Sampled data (a deviation, ``sampled_data``): the filter's continuous-time condition is
+   checked at the step's start, the command is then held for 0.033 s; its speed is corrected so
+   that the held forward-Euler step keeps h(x_{k+1}) >= (1 - 2 dt) h(x_k) exactly
+   (:func:`sampled_data_step` derives why a margin on dh/dt cannot do this), and for thin tubes
+   ``turn_first`` uses the heading tolerance that makes the first step feasible
+   (:func:`heading_tolerance`).
 4. Moving obstacles: the maze's moving-obstacle nominal velocities (rule 4 stop logic) through
    the rps functions taken from the bindings (:class:`ObstacleDriver`).
 5. The run ends when the ego is within ``goal_tolerance`` of the centre of the current goal of the
@@ -104,6 +110,9 @@ class TrialParameters:
         tube_window: the tube is built on the first ``tube_window`` seconds of each expert
             signal [s] (>= 2 re-query periods): h is identical there, construction is ~7x cheaper
             than on all 10 s, and a tube kept after a failed query expires at the window's end.
+        sampled_data: correct the filtered command so that the held step keeps the
+            discrete-time CBF condition h(x_{k+1}) >= (1 - alpha dt) h(x_k)
+            (:func:`sampled_data_step`; False: the paper's continuous-time filter only).
         obstacle_speed: linear speed limit of the moving obstacles [m/s].
         number_of_robots: N = 5 (ego + 4 moving obstacles, Section V).
         show_figure: Robotarium ``show_figure`` (draws the maze, tube and path on the arena).
@@ -133,6 +142,7 @@ class TrialParameters:
     turn_threshold: float = 0.3  # [rad]
     turn_rho: float = 0.1  # [m]
     tube_window: float = 0.5  # [s]
+    sampled_data: bool = True
     obstacle_speed: float = 0.1  # [m/s]
     number_of_robots: int = 5
     show_figure: bool = False
@@ -204,6 +214,7 @@ class TrialParameters:
             )
         flags = (
             "wheel_limit",
+            "sampled_data",
             "stop_at_final_goal",
             "turn_first",
             "show_figure",
@@ -641,6 +652,8 @@ def run_trial(
         "kept_tube": 0,
         "hold_queries": 0,
         "turn_first": 0,
+        "sampled_data": 0,
+        "sampled_data_infeasible": 0,
     }
     goal_reached = False
     k = 0
@@ -677,8 +690,17 @@ def run_trial(
             p_now = math.hypot(ego[0] - goal_x, ego[1] - goal_y)
             values, rho = result.values, float(result.rho)
             if params.turn_first and result.feasible and 0.0 < rho < params.turn_rho:
+                threshold = params.turn_threshold
+                if params.sampled_data:
+                    threshold = min(
+                        threshold, heading_tolerance(rho, params.alpha, dt, params.expert_speed)
+                    )
                 values, rho, delayed = turn_first(
-                    result, ego[2], params.omega_max, params.turn_threshold
+                    result,
+                    ego[2],
+                    params.omega_max,
+                    threshold,
+                    heading_gain=params.heading_gain if params.sampled_data else None,
                 )
                 counts["turn_first"] += delayed
             rec.query[k] = True
@@ -710,8 +732,18 @@ def run_trial(
             v_nom, w_nom = tracker.command(ego, s, s_dot)
             h, dh_dx, dh_dt = tube.evaluate_floats(ego, tau)
             res = ego_filter.filter(ego, (v_nom, w_nom), h, dh_dx, dh_dt)
-            dxu[0, 0] = res.u[0]
-            dxu[1, 0] = res.u[1]
+            v_cmd, w_cmd = float(res.u[0]), float(res.u[1])
+            if params.sampled_data:
+                s_next = tube.reference(tau + dt)[0]
+                v_cmd, w_cmd, fixed = sampled_data_step(
+                    ego, s_next, h, tube.rho, v_cmd, w_cmd, params.alpha, dt, params.v_max
+                )
+                if fixed:
+                    counts["sampled_data"] += 1
+                    if fixed > 1:
+                        counts["sampled_data_infeasible"] += 1
+            dxu[0, 0] = v_cmd
+            dxu[1, 0] = w_cmd
             rec.u_nominal[k, 0] = v_nom
             rec.u_nominal[k, 1] = w_nom
             rec.h[k] = h
@@ -773,7 +805,12 @@ TURN_MIN_MOVE = 1e-3
 
 
 def turn_first(
-    query: Any, theta: float, omega_max: float, threshold: float
+    query: Any,
+    theta: float,
+    omega_max: float,
+    threshold: float,
+    *,
+    heading_gain: float | None = None,
 ) -> tuple[np.ndarray, float, bool]:
     """Delay the expert until the unicycle has turned to its direction (a choice of ours).
 
@@ -797,6 +834,9 @@ def turn_first(
         theta: the ego's heading at the query [rad].
         omega_max: the turn rate the ego can use [rad/s] (U's bound, pi/4).
         threshold: heading errors [rad] up to this are left to the tracker.
+        heading_gain: the tracker's k_theta [1/s]; given, the hold lasts until its proportional
+            turn omega = min(k_theta error, omega_max) is within ``threshold`` (:func:`turn_time`);
+            None: delta / omega_max (a turn at the full rate).
 
     Returns:
         (values (T, 3), rho, delayed): the signal and robustness for the tube, and whether the
@@ -818,7 +858,10 @@ def turn_first(
     delta = abs((heading - theta + math.pi) % (2.0 * math.pi) - math.pi)
     if delta <= threshold:
         return values, float(query.rho), False
-    n = min(math.ceil(delta / omega_max / query.dt - 1e-9), values.shape[0] - 1)
+    n = min(
+        math.ceil(turn_time(delta, omega_max, threshold, heading_gain) / query.dt - 1e-9),
+        values.shape[0] - 1,
+    )
     hold = np.repeat(values[:1], n, axis=0)
     hold[:, 2] = heading
     retimed = np.concatenate([hold, values[: values.shape[0] - n]])
@@ -837,6 +880,150 @@ def turn_first(
     if rho >= 0.0:
         return held, rho, True
     return values, float(query.rho), False
+
+
+def sampled_data_step(
+    x: list[float],
+    s_next: Any,
+    h: float,
+    rho: float,
+    v: float,
+    omega: float,
+    alpha: float,
+    dt: float,
+    v_max: float = V_MAX,
+    lipschitz: float = 1.0,
+) -> tuple[float, float, int]:
+    """Keep the held command's one-step tube value: h(x_{k+1}, t + dt) >= (1 - alpha dt) h(x_k, t).
+
+    The paper's filter enforces the continuous-time condition dh/dt >= -alpha h at the start of
+    each 0.033 s step, and the command is then held (Section V). Over the held step the Robotarium
+    moves the ego by forward Euler with the pre-step heading (rps ``step()``; the shim too):
+    p_{k+1} = p_k + dt v c, c = (cos theta_k, sin theta_k) -- omega does not move p in one step.
+    With L = 1 and Q = diag(1, 1, 0) (Eq. (eq:example_barrier_filter)) the exact next value is
+
+        h_{k+1} = rho^2 - L^2 |p_{k+1} - s(t + dt)|^2
+                = h_k - 2 L^2 dt e^T (v c - s_bar) - L^2 dt^2 |v c - s_bar|^2,
+
+    e = p_k - s(t), s_bar = (s(t + dt) - s(t)) / dt the reference's mean velocity over the step.
+    The filter's linear condition differs from this in two terms:
+
+    * s_bar instead of the right derivative s_dot(t): the expert's 0.05 s knots fall inside the
+      0.033 s steps, and where the expert stops at a knot the two differ by up to its speed;
+    * the second-order term -L^2 dt^2 |v c - s_bar|^2 <= 0: up to dt^2 (v_max + sigma)^2 =
+      0.033^2 0.4^2 = 1.7e-4 m^2, the square of a 13 mm tube. At e = 0 -- every query step, the
+      tube starts at x0 -- L_g h = 0: the continuous condition does not depend on u at all
+      (Theorem 3, case (a)), so no margin epsilon folded into dh/dt can act there, while
+      h_{k+1} = rho^2 - L^2 dt^2 |v c - s_bar|^2 is exactly this loss.
+
+    So the command is corrected on the exact one-step value instead: the discrete-time CBF
+    condition h_{k+1} >= (1 - alpha dt) h_k (the forward-Euler form of dh/dt >= -alpha h, a
+    standard sampled-data CBF), with e' = p_k - s(t + dt), a = c^T e', b^2 = |e'|^2 - a^2 and
+    R^2 = rho^2 - (1 - alpha dt) h_k, reads (a + dt v)^2 + b^2 <= R^2 / L^2, an interval of v:
+
+        v in [(-a - r) / dt, (-a + r) / dt],   r = sqrt(R^2 / L^2 - b^2).
+
+    The filtered v is clipped to it (omega kept; the smallest change of the filtered command), then
+    to the box and the wheel cap |v| + |omega| B / 2 <= r_w 12.5 * 0.99 (omega is reduced if v
+    needs the room). If b^2 > R^2 / L^2 no speed keeps the condition (the reference moves across
+    the ego's heading faster than the tube allows): then the same interval for h_{k+1} >= 0
+    (R^2 = rho^2), and if even that is empty v = -a / dt, the speed that ends nearest to
+    s(t + dt), clipped (best effort, returned code 2).
+
+    Args:
+        x: (3,) ego pose [m, m, rad] at the step's start.
+        s_next: (>= 2,) reference s(t + dt) of the tube in force [m].
+        h: h(x_k, t) of that tube.
+        rho: its radius rho(s, 0) [m].
+        v, omega: the filtered command (inside U) [m/s, rad/s].
+        alpha: the class-K gain (alpha(h) = alpha h) [1/s].
+        dt: the hold time [s].
+        v_max: U's speed bound [m/s].
+        lipschitz: L_psi (1 in Section V).
+
+    Returns:
+        (v, omega, code): the command to send; code 0 unchanged, 1 corrected, 2 best effort.
+    """
+    ex = x[0] - float(s_next[0])
+    ey = x[1] - float(s_next[1])
+    c, sn = math.cos(x[2]), math.sin(x[2])
+    a = c * ex + sn * ey
+    b2 = max(ex * ex + ey * ey - a * a, 0.0)
+    room = (rho * rho - (1.0 - alpha * dt) * h) / (lipschitz * lipschitz) - b2
+    step = a + dt * v
+    if room >= 0.0 and step * step <= room:
+        return v, omega, 0
+    code = 1
+    if room < 0.0:  # no decay-rate-alpha step: keep h_{k+1} >= 0 at least (R^2 = rho^2)
+        room = rho * rho / (lipschitz * lipschitz) - b2
+        code = 2
+    if room >= 0.0:
+        r = math.sqrt(room) * (1.0 - 1e-6)  # strictly inside: rounding never lands outside
+        lo, hi = (-a - r) / dt, (-a + r) / dt
+    else:
+        lo = hi = -a / dt
+    wheel_v = WHEEL_RADIUS * MAX_WHEEL_VELOCITY * WHEEL_MARGIN  # [m/s] one wheel's cap
+    top = min(v_max, wheel_v)  # |v| allowed with omega = 0
+    if lo > top or hi < -top:  # even omega = 0 leaves no room: nearest speed, best effort
+        return (top if lo > top else -top), 0.0, 2
+    v_new = min(max(v, lo), hi)
+    v_new = min(max(v_new, -top), top)
+    spare = wheel_v - abs(v_new)  # [m/s] left for the turn: |omega| B / 2 <= spare
+    w_cap = max(spare, 0.0) / (BASE_LENGTH / 2.0)
+    if abs(omega) > w_cap:
+        omega = math.copysign(w_cap, omega)
+    return v_new, omega, code
+
+
+def heading_tolerance(rho: float, alpha: float, dt: float, speed: float) -> float:
+    """Largest heading error [rad] with which the ego can leave x0 inside a tube of radius rho.
+
+    At a query the tube starts at e = 0 (h = rho^2). Over the first held step the reference
+    moves dt s_dot, |s_dot| = ``speed``, at an angle delta to the ego's heading c; the ego can
+    only move along c, so (with the notation of :func:`sampled_data_step`) the part of the
+    reference's step across c stays: b = dt speed sin(delta), and R^2 = alpha dt rho^2. The step
+    keeps h_{k+1} >= (1 - alpha dt) h_k only if b^2 <= R^2, i.e.
+
+        sin(delta) <= rho sqrt(alpha / dt) / speed.
+
+    Half of that bound is returned (the next steps start with e != 0 and the turn is not over),
+    so ``turn_first`` turns the ego in place first when its heading error is larger. For rho >=
+    0.05 m (rho sqrt(alpha / dt) / 2 >= speed at 0.2 m/s) there is no bound: pi.
+
+    Args:
+        rho: the tube radius rho(s, 0) [m].
+        alpha: class-K gain [1/s].
+        dt: hold time [s].
+        speed: the expert's speed [m/s].
+    """
+    ratio = 0.5 * rho * math.sqrt(alpha / dt) / speed
+    return math.asin(ratio) if ratio < 1.0 else math.pi
+
+
+def turn_time(
+    delta: float, omega_max: float, tolerance: float, heading_gain: float | None = None
+) -> float:
+    """Time [s] for the tracker to turn a heading error ``delta`` down to ``tolerance`` in place.
+
+    The tracker turns at omega = k_theta error on a resting reference (tracking.py), limited to
+    omega_max: at the full rate down to the error omega_max / k_theta, then exponentially at rate
+    k_theta: t = (delta - e_s) / omega_max + ln(e_s / tolerance) / k_theta, e_s = min(delta,
+    omega_max / k_theta) (the log term only while e_s > tolerance). Without a gain:
+    delta / omega_max.
+
+    Args:
+        delta: heading error [rad] >= 0.
+        omega_max: turn-rate bound [rad/s].
+        tolerance: the error at which the turn counts as done [rad] > 0.
+        heading_gain: k_theta [1/s], or None.
+    """
+    if heading_gain is None:
+        return delta / omega_max
+    knee = min(delta, omega_max / heading_gain)
+    t = (delta - knee) / omega_max
+    if knee > tolerance:
+        t += math.log(knee / tolerance) / heading_gain
+    return t
 
 
 def oa_point(
