@@ -113,6 +113,8 @@ class TrialParameters:
         sampled_data: correct the filtered command so that the held step keeps the
             discrete-time CBF condition h(x_{k+1}) >= (1 - alpha dt) h(x_k)
             (:func:`sampled_data_step`; False: the paper's continuous-time filter only).
+        obstacles_yield: while the expert holds for want of a path, moving obstacles on the
+            ego's static shortest path drive off it (:meth:`ObstacleDriver.ego_blocked`).
         obstacle_speed: linear speed limit of the moving obstacles [m/s].
         number_of_robots: N = 5 (ego + 4 moving obstacles, Section V).
         show_figure: Robotarium ``show_figure`` (draws the maze, tube and path on the arena).
@@ -143,6 +145,7 @@ class TrialParameters:
     turn_rho: float = 0.1  # [m]
     tube_window: float = 0.5  # [s]
     sampled_data: bool = True
+    obstacles_yield: bool = True
     obstacle_speed: float = 0.1  # [m/s]
     number_of_robots: int = 5
     show_figure: bool = False
@@ -215,6 +218,7 @@ class TrialParameters:
         flags = (
             "wheel_limit",
             "sampled_data",
+            "obstacles_yield",
             "stop_at_final_goal",
             "turn_first",
             "show_figure",
@@ -523,10 +527,87 @@ class ObstacleDriver:
         self.ego_index = int(obstacles.ego_index)
         self._v_max = WHEEL_RADIUS * MAX_WHEEL_VELOCITY * WHEEL_MARGIN  # [m/s] per wheel
         self._half = BASE_LENGTH / 2.0  # [m]
+        self._ego_path: frozenset[int] = frozenset()  # cells the blocked ego needs (yield rule)
+        self._yield_to: dict[int, int] = {}  # obstacle -> the off-path cell it yields to
+
+    def ego_blocked(self, path: Any) -> None:
+        """Tell the obstacles which cells the ego needs while its expert holds (step 1b).
+
+        Args:
+            path: flat cell indices of the ego's shortest path through the static maze to its
+                goal set (moving obstacles ignored), or None / empty when the ego is not blocked
+                (then every obstacle returns to its own targets).
+        """
+        self._ego_path = frozenset(int(c) for c in path) if path else frozenset()
+        if not self._ego_path:
+            self._yield_to.clear()
+
+    def _yield_velocities(self, poses: np.ndarray, dxi: np.ndarray) -> None:
+        """Step 1b: obstacles on the blocked ego's path leave it (``dxi`` changed in place).
+
+        An obstacle whose cells (its own and those within the BFS clearance of 0.03 m, as the
+        expert blocks them) meet the ego's path picks the nearest free cell off the path (BFS
+        through the static maze, never through the ego's cell; not a cell of another robot) and
+        drives there along its BFS route at its own speed; it stays at that cell's centre until
+        the ego's expert finds a path again (a target that the ego's new path crosses is
+        replaced). A halted obstacle (rule 4) only moves if that takes it away from the ego.
+        """
+        from stl_cbf.maze.grid import CELL_CENTERS, cell_indices_of
+        from stl_cbf.maze.path_distance import bfs, frozen_obstacle_mask, reconstruct_path
+
+        path = self._ego_path
+        obstacles = self.obstacles
+        e = self.ego_index
+        xy = poses[:2].T  # (N, 2)
+        cells = cell_indices_of(xy).tolist()
+        ego = xy[e]
+        static = obstacles.env.static_blocked
+        for i, rid in enumerate(self.ids):
+            p = xy[rid]
+            target = self._yield_to.get(i)
+            if target is not None and target in path:
+                target = None
+            own = np.flatnonzero(frozen_obstacle_mask(p[None, :])).tolist()
+            if target is None and not path.intersection(own):
+                continue  # not in the ego's way
+            blocked = static.copy()
+            blocked[cells[e]] = True  # never through the ego's own cell
+            blocked[cells[rid]] = False
+            dist, parent = bfs(cells[rid], blocked)
+            if target is None:
+                taken = set(self._yield_to.values())
+                occupied = {c for j, c in enumerate(cells) if j != rid}
+                free = [
+                    c
+                    for c in range(len(dist))
+                    if dist[c] >= 0
+                    and c not in path
+                    and c not in occupied
+                    and c not in taken
+                    and not static[c]
+                ]
+                if not free:
+                    continue
+                target = min(free, key=lambda c: (dist[c], c))
+                self._yield_to[i] = target
+            if dist[target] < 0:  # cut off (the ego moved into the route): wait
+                dxi[:, i] = 0.0
+                continue
+            route = reconstruct_path(parent, target)
+            wp = CELL_CENTERS[route[1]] if len(route) > 1 else CELL_CENTERS[target]
+            v = obstacles.gain * (wp - p)
+            norm = float(np.hypot(*v))
+            if norm > obstacles.speed:
+                v *= obstacles.speed / norm
+            if obstacles.halted[i] and float(v @ (p - ego)) < 0.0:
+                v = np.zeros(2)  # rule 4: a halted obstacle may only move away from the ego
+            dxi[:, i] = v
 
     def velocities(self, poses: np.ndarray) -> np.ndarray:
         """(2, 4) unicycle commands of robots 1..4 from the (3, N) poses."""
         dxi = self.obstacles.nominal_velocities(poses)
+        if self._ego_path:
+            self._yield_velocities(poses, dxi)
         x = poses[:, self.ids]
         dxu = np.array(self.si_to_uni(dxi, x), dtype=float)
         e = self.ego_index
@@ -707,6 +788,8 @@ def run_trial(
             rec.rho[k] = rho
             if not result.feasible:
                 counts["infeasible_queries"] += 1
+            if params.obstacles_yield:
+                obstacles.ego_blocked(None if result.feasible else ego_path(env, ego, basing))
             if rho >= 0.0:  # a tube (rho = 0: the expert holds, the ego stays put with h = 0)
                 if rho == 0.0:
                     counts["hold_queries"] += 1
@@ -1024,6 +1107,28 @@ def turn_time(
     if knee > tolerance:
         t += math.log(knee / tolerance) / heading_gain
     return t
+
+
+def ego_path(env: Any, ego: Any, basing: bool) -> tuple[int, ...]:
+    """The ego's shortest path (flat cell indices) to its goal set through the static maze.
+
+    The same BFS as P_⊙ (stl_cbf/maze/path_distance.py) with no moving obstacle blocked: the
+    cells the moving obstacles must leave for the ego's expert to find a path again.
+
+    Args:
+        env: the MazeEnvironment.
+        ego: (>= 2,) ego position [m].
+        basing: B (True: the home set H, else G).
+    """
+    from stl_cbf.maze.path_distance import path_distances
+
+    pd_g, pd_h = path_distances(
+        np.array([float(ego[0]), float(ego[1])]),
+        (env.goal_cells, env.home_cells),
+        blocked_static=env.static_blocked,
+    )
+    pd = pd_h if basing else pd_g
+    return tuple(pd.path) if pd.feasible else ()
 
 
 def oa_point(

@@ -469,3 +469,45 @@ def _stub_bindings():
         transformations=ns(create_si_to_uni_dynamics=lambda: None),
         misc=ns(),
     )
+
+
+# ----------------------------------------------------------------------------- yield rule
+class _YieldObstacles(_FakeObstacles):
+    """_FakeObstacles with what the yield rule reads: env, gain and speed."""
+
+    def __init__(self):
+        from stl_cbf.maze.environment import generate_environment
+
+        super().__init__()
+        self.env = generate_environment(0)  # static (6, 2), (7, 2), ... (see the test)
+        self.gain, self.speed = 1.0, 0.1
+
+
+def test_obstacles_leave_the_path_of_a_blocked_ego_and_stay_off_it():
+    from stl_cbf.maze.grid import cell_center, cell_index
+    from stl_cbf.maze.trial import ObstacleDriver
+
+    driver = ObstacleDriver(_YieldObstacles(), si_to_uni=None, barrier=None)
+    # ego in the corner cell (7, 0), obstacle 1 at the centre of (7, 1) on the ego's path
+    # (7, 0) (7, 1) (6, 1) (5, 1); (7, 2) and (6, 2) are static, so the nearest free cell off the
+    # path (never through the ego's cell) is (6, 0), two moves away via (6, 1)
+    poses = np.zeros((3, 5))
+    poses[:2, 0] = cell_center((7, 0))
+    poses[:2, 1] = cell_center((7, 1))
+    poses[:2, 2:] = np.array([cell_center(c) for c in [(0, 4), (1, 4), (2, 4)]]).T
+    driver.ego_blocked([cell_index(c) for c in [(7, 0), (7, 1), (6, 1), (5, 1)]])
+    dxi = np.zeros((2, 4))
+    driver._yield_velocities(poses, dxi)
+    # towards the centre of (6, 1) (0.4 m in -x), gain 1 capped at 0.1 m/s; the others are not
+    # in the way
+    np.testing.assert_allclose(dxi, [[-0.1, 0, 0, 0], [0, 0, 0, 0]], atol=1e-12)
+    # at the centre of (6, 0) it stays put while the ego is still blocked
+    poses[:2, 1] = cell_center((6, 0))
+    dxi[:] = 0.3
+    driver._yield_velocities(poses, dxi)
+    np.testing.assert_allclose(dxi[:, 0], [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(dxi[:, 1:], 0.3)
+    driver.ego_blocked(None)  # the ego's expert found a path: everyone back to its own targets
+    dxi[:] = 0.3
+    driver._yield_velocities(poses, dxi)
+    np.testing.assert_allclose(dxi, 0.3)
