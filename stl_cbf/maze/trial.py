@@ -472,6 +472,8 @@ CASCADE_RADIUS = 0.25
 FACE_RADIUS = 0.25
 FACE_COS = 0.5
 FACE_TURN_RATE = 2.5
+#: A yielding obstacle this close to the ego [m] never moves towards it (ObstacleDriver 1b).
+YIELD_CLOSE = 0.3
 #: An obstacle closer than GIVE_WAY_RADIUS [m] to the ego backs away at GIVE_WAY_SPEED [m/s].
 GIVE_WAY_RADIUS = 0.19
 GIVE_WAY_SPEED = 0.05
@@ -550,7 +552,11 @@ class ObstacleDriver:
         through the static maze, never through the ego's cell; not a cell of another robot) and
         drives there along its BFS route at its own speed; it stays at that cell's centre until
         the ego's expert finds a path again (a target that the ego's new path crosses is
-        replaced). A halted obstacle (rule 4) only moves if that takes it away from the ego.
+        replaced). A halted obstacle (rule 4), or one within ``YIELD_CLOSE`` = 0.3 m of the ego,
+        never approaches the ego: the approaching part of its route velocity is dropped, and if
+        the route runs straight at the ego it backs straight away from it instead (the ego's own
+        cell, or the one next to it, is on the path: it must make room, and step 4 would stop
+        any motion towards the ego anyway).
         """
         from stl_cbf.maze.grid import CELL_CENTERS, cell_indices_of
         from stl_cbf.maze.path_distance import bfs, frozen_obstacle_mask, reconstruct_path
@@ -599,8 +605,15 @@ class ObstacleDriver:
             norm = float(np.hypot(*v))
             if norm > obstacles.speed:
                 v *= obstacles.speed / norm
-            if obstacles.halted[i] and float(v @ (p - ego)) < 0.0:
-                v = np.zeros(2)  # rule 4: a halted obstacle may only move away from the ego
+            away = p - ego
+            gap = float(np.hypot(*away))
+            if obstacles.halted[i] or gap < YIELD_CLOSE:  # never towards a close ego (rule 4)
+                away = away / max(gap, 1e-9)
+                along = float(v @ away)
+                if along < 0.0:  # drop the approach, keep the sideways part of the route
+                    v = v - along * away
+                    if float(np.hypot(*v)) < 0.3 * obstacles.speed:  # the route runs at the ego
+                        v = obstacles.speed * away
             dxi[:, i] = v
 
     def velocities(self, poses: np.ndarray) -> np.ndarray:
