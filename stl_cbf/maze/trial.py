@@ -115,6 +115,11 @@ class TrialParameters:
             (:func:`sampled_data_step`; False: the paper's continuous-time filter only).
         obstacles_yield: while the expert holds for want of a path, moving obstacles on the
             ego's static shortest path drive off it (:meth:`ObstacleDriver.ego_blocked`).
+        keep_course: at each query also try the previous expert's path continued from the new
+            x0 (:func:`keep_course`), so the ego does not turn back and forth when the expert's
+            choice flips between consecutive queries.
+        keep_course_ratio: the continued path is used if its rho(s, 0) >= this times the new
+            expert's rho.
         obstacle_speed: linear speed limit of the moving obstacles [m/s].
         number_of_robots: N = 5 (ego + 4 moving obstacles, Section V).
         show_figure: Robotarium ``show_figure`` (draws the maze, tube and path on the arena).
@@ -146,6 +151,8 @@ class TrialParameters:
     tube_window: float = 0.5  # [s]
     sampled_data: bool = True
     obstacles_yield: bool = True
+    keep_course: bool = True
+    keep_course_ratio: float = 0.5
     obstacle_speed: float = 0.1  # [m/s]
     number_of_robots: int = 5
     show_figure: bool = False
@@ -174,6 +181,7 @@ class TrialParameters:
             "tube_window",
             "turn_threshold",
             "turn_rho",
+            "keep_course_ratio",
         )
         for name in positive:
             value = getattr(self, name)
@@ -219,6 +227,7 @@ class TrialParameters:
             "wheel_limit",
             "sampled_data",
             "obstacles_yield",
+            "keep_course",
             "stop_at_final_goal",
             "turn_first",
             "show_figure",
@@ -737,6 +746,7 @@ def run_trial(
 
     tube = None
     t_reset = 0.0
+    plan, t_plan = None, 0.0  # the last moving expert signal and its reset time (keep_course)
     basing = False
     goal_reached_time: list[float] = []
     counts = {
@@ -748,6 +758,7 @@ def run_trial(
         "turn_first": 0,
         "sampled_data": 0,
         "sampled_data_infeasible": 0,
+        "keep_course": 0,
     }
     goal_reached = False
     k = 0
@@ -783,6 +794,18 @@ def run_trial(
             goal_x, goal_y = (float(v) for v in result.path_distance.center)
             p_now = math.hypot(ego[0] - goal_x, ego[1] - goal_y)
             values, rho = result.values, float(result.rho)
+            if params.keep_course and plan is not None and result.feasible and rho > 0.0:
+                kept = keep_course(result, plan, t - t_plan, params.expert_speed)
+                if (
+                    kept is not None
+                    and kept[1] >= params.keep_course_ratio * rho
+                    and reverses(values, kept[0])
+                ):
+                    values, rho, kept_signal = kept
+                    result = dataclasses.replace(
+                        result, values=values, rho=rho, signal=kept_signal, kind="keep-course"
+                    )
+                    counts["keep_course"] += 1
             if params.turn_first and result.feasible and 0.0 < rho < params.turn_rho:
                 threshold = params.turn_threshold
                 if params.sampled_data:
@@ -810,6 +833,8 @@ def run_trial(
                     window = math.ceil(params.tube_window / result.dt - 1e-9) + 1
                 tube = ExpertTube(values[:window], result.dt, rho=rho, lipschitz=lipschitz, Q=Q)
                 t_reset = t
+                moving = rho > 0.0 and bool(np.any(values[-1, :2] != values[0, :2]))
+                plan, t_plan = (values, t) if moving else (None, t)
                 if artist is not None:
                     artist.update(expert=values)
             else:  # rho < 0: the ego is already too close to an obstacle (OA(x0) < 0)
@@ -1142,6 +1167,68 @@ def ego_path(env: Any, ego: Any, basing: bool) -> tuple[int, ...]:
     )
     pd = pd_h if basing else pd_g
     return tuple(pd.path) if pd.feasible else ()
+
+
+def keep_course(
+    query: Any, plan: np.ndarray, elapsed: float, speed: float
+) -> tuple[np.ndarray, float, Any] | None:
+    """The previous expert's path continued from the new x0, as a candidate expert signal.
+
+    Near cell borders and next to obstacles the expert's best candidate can flip between
+    consecutive queries (its own-centre variant against the direct one, or one of two equally
+    short BFS routes), and the ego turns back and forth on the spot. This candidate keeps the
+    course: the polyline from the new x0 (the ego's position, so the paper's reset x0 = x(t_r)
+    holds) through the previous signal's positions from ``elapsed`` on, walked at the expert's
+    ``speed`` (so it is a single-integrator signal with speed <= 0.2 m/s, like the expert's own
+    candidates) and held at its end, heading as in the expert (``headings``). Its robustness is
+    the same formula psi with the new query's exogenous data (x0, goals, frozen obstacles, B);
+    the trial uses it only when the new expert leaves x0 in the opposite direction
+    (:func:`reverses`) and its rho is at least ``keep_course_ratio`` = 0.5 times the new
+    expert's (145 paper seeds: 140 -> 141 reach home, 11537 -> 10614 queries; using it whenever
+    it is that good, or only when at least as good, was worse or no better).
+
+    Args:
+        query: the new ``ExpertQuery``.
+        plan: (T, 3) the previous moving expert signal.
+        elapsed: time since that signal's reset [s].
+        speed: the expert's speed [m/s].
+
+    Returns:
+        (values (T, 3), rho, signal), or None when the old plan has no motion left.
+    """
+    from stl_cbf.maze.expert import headings
+    from stl_cbf.signal import Signal
+
+    dt = float(query.dt)
+    k = min(int(elapsed / dt + 1e-9), plan.shape[0] - 1)
+    points = np.vstack([query.x0[None, :2], plan[k:, :2]])
+    seg = np.hypot(*np.diff(points, axis=0).T)
+    keep = np.concatenate([[True], seg > 1e-12])
+    points = points[keep]
+    if points.shape[0] < 2:
+        return None
+    arc = np.concatenate([[0.0], np.cumsum(seg[seg > 1e-12])])
+    a = np.minimum(speed * dt * np.arange(plan.shape[0]), arc[-1])
+    w = np.column_stack([np.interp(a, arc, points[:, 0]), np.interp(a, arc, points[:, 1])])
+    values = np.column_stack([w, headings(w, float(query.x0[2]))])
+    signal = Signal(values, dt, exogenous=query.signal.exogenous)
+    return values, float(query.spec.robustness(signal, 0)), signal
+
+
+def reverses(new: np.ndarray, old: np.ndarray, lookahead: float = TURN_LOOKAHEAD) -> bool:
+    """Whether two expert signals from the same x0 leave it in opposite directions (> 90 deg).
+
+    The direction is that from x0 to the first sample ``lookahead`` away (as in ``turn_first``);
+    a signal that never gets that far counts as not reversing.
+    """
+    dirs = []
+    for values in (new, old):
+        gap = np.hypot(values[:, 0] - values[0, 0], values[:, 1] - values[0, 1])
+        far = np.flatnonzero(gap >= lookahead)
+        if not far.size:
+            return False
+        dirs.append(values[int(far[0]), :2] - values[0, :2])
+    return float(dirs[0] @ dirs[1]) < 0.0
 
 
 def oa_point(

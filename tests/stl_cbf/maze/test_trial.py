@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -511,3 +512,29 @@ def test_obstacles_leave_the_path_of_a_blocked_ego_and_stay_off_it():
     dxi[:] = 0.3
     driver._yield_velocities(poses, dxi)
     np.testing.assert_allclose(dxi, 0.3)
+
+
+# ----------------------------------------------------------------------------- keep course
+def test_keep_course_from_the_plan_start_reproduces_the_plan(first_query):
+    """Continuing a forward expert from its own x0 at elapsed 0 walks the same polyline at the
+    same speed: the same samples (up to interpolation rounding) and the same rho."""
+    from stl_cbf.maze.trial import keep_course
+
+    values, rho, signal = keep_course(first_query, first_query.values, 0.0, 0.2)
+    np.testing.assert_allclose(values[:, :2], first_query.values[:, :2], atol=1e-9)
+    assert rho == pytest.approx(first_query.rho, abs=1e-9)
+    assert signal.values is values or np.array_equal(signal.values, values)
+
+
+def test_keep_course_and_reverses_by_hand(first_query):
+    from stl_cbf.maze.trial import keep_course, reverses
+
+    t = np.arange(11)[:, None] * 0.01  # 0.1 m in 10 samples
+    east = np.hstack([t, 0 * t, 0 * t])
+    north = np.hstack([0 * t, t, 0 * t])
+    assert reverses(east, -east) and not reverses(east, east) and not reverses(east, north)
+    assert not reverses(east, 0 * east)  # a holding signal never reverses
+    # a plan that has ended (all its motion elapsed) from its own end point: nothing to keep
+    plan = first_query.values
+    end = dataclasses.replace(first_query, x0=plan[-1].copy())
+    assert keep_course(end, plan, 10.0, 0.2) is None
