@@ -481,6 +481,9 @@ CASCADE_RADIUS = 0.25
 FACE_RADIUS = 0.25
 FACE_COS = 0.5
 FACE_TURN_RATE = 2.5
+#: Obstacles keep yielding until the ego's expert has found paths for this long [s] (the
+#: expert's feasibility can alternate between consecutive queries while an obstacle leaves).
+YIELD_RELEASE = 2.0
 #: A yielding obstacle this close to the ego [m] never moves towards it (ObstacleDriver 1b).
 YIELD_CLOSE = 0.3
 #: An obstacle closer than GIVE_WAY_RADIUS [m] to the ego backs away at GIVE_WAY_SPEED [m/s].
@@ -747,6 +750,7 @@ def run_trial(
     tube = None
     t_reset = 0.0
     plan, t_plan = None, 0.0  # the last moving expert signal and its reset time (keep_course)
+    blocked_at = -math.inf  # [s] the last query whose expert held for want of a path
     basing = False
     goal_reached_time: list[float] = []
     counts = {
@@ -824,8 +828,12 @@ def run_trial(
             rec.rho[k] = rho
             if not result.feasible:
                 counts["infeasible_queries"] += 1
-            if params.obstacles_yield:
-                obstacles.ego_blocked(None if result.feasible else ego_path(env, ego, basing))
+            if params.obstacles_yield:  # ObstacleDriver step 1b, released YIELD_RELEASE later
+                if not result.feasible:
+                    obstacles.ego_blocked(ego_path(env, ego, basing))
+                    blocked_at = t
+                elif t - blocked_at >= YIELD_RELEASE:
+                    obstacles.ego_blocked(None)
             if rho >= 0.0:  # a tube (rho = 0: the expert holds, the ego stays put with h = 0)
                 if rho == 0.0:
                     counts["hold_queries"] += 1
