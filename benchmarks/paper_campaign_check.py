@@ -7,6 +7,8 @@ before each trial, initialization phase on, every other TrialParameters field at
 * trials with h(x(t), t) < 0 at some step, and the minimum h;
 * trials with OA(x(t), t) <= 0 at some step, and the minimum OA [m];
 * expert queries with rho(s, 0) < 0;
+* how much closer the nearest moving obstacle got to the ego than its position frozen at the
+  last query (the spec freezes it there, Section V), and the minimum moving-obstacle OA term;
 * Robotarium collision / boundary / actuator events (summed over trials);
 * trials that reached the final goal (home) within the time limit.
 
@@ -59,6 +61,12 @@ def _one(job: tuple[int, dict]) -> dict:
         rec = run_trial(params, bindings)
     wall = time.perf_counter() - start
     h = rec.h[np.isfinite(rec.h)]
+    # moving obstacles between queries: the spec freezes them at the query (Section V), they
+    # move on; how much closer to the ego are they than their frozen positions [m]?
+    last = np.maximum.accumulate(np.where(rec.query, np.arange(len(rec)), 0))
+    ego = rec.poses[:, :2, 0][:, :, None]
+    now = np.min(np.hypot(*(rec.poses[:, :2, 1:] - ego).transpose(1, 0, 2)), axis=1)
+    frozen = np.min(np.hypot(*(rec.poses[last, :2, 1:] - ego).transpose(1, 0, 2)), axis=1)
     rho = rec.rho[rec.query]
     errors = rec.metadata["robotarium"]
     return {
@@ -66,6 +74,8 @@ def _one(job: tuple[int, dict]) -> dict:
         "h_min": float(h.min()) if h.size else math.nan,
         "oa_min": float(rec.oa.min()) if len(rec) else math.nan,
         "rho_negative": int(np.count_nonzero(rho < 0)),
+        "moving_oa_loss": float(np.max(frozen - now)) if len(rec) else 0.0,
+        "moving_oa_min": float(np.min(now)) - 0.18 if len(rec) else math.nan,
         "queries": int(rho.size),
         "held_steps": int(np.count_nonzero(~np.isfinite(rec.h))),
         "collisions": int(errors["collisions"]),
@@ -131,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
         "oa_nonpositive_trials": sum(r["oa_min"] <= 0 for r in rows),
         "oa_min": min(r["oa_min"] for r in rows),
         "rho_negative_queries": sum(r["rho_negative"] for r in rows),
+        "moving_oa_loss_max": max(r["moving_oa_loss"] for r in rows),
+        "moving_oa_min": min(r["moving_oa_min"] for r in rows),
         "queries": sum(r["queries"] for r in rows),
         "collisions": sum(r["collisions"] for r in rows),
         "boundary": sum(r["boundary"] for r in rows),

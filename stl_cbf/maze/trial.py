@@ -18,7 +18,9 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
    h^s_psi(x, tau) = rho^2 - (x - s(tau))^T Q (x - s(tau)), Q = diag(1, 1, 0), tau = t - t_r,
    Eq. (eq:example_barrier_filter), built on the first ``tube_window`` = 0.5 s of s. For a thin
    tube (rho < 0.1 m) and a heading far from the expert's direction, the expert is first
-   re-timed so the ego can turn in place (:func:`turn_first`; rho recomputed).
+   re-timed so the ego can turn in place (:func:`turn_first`; rho recomputed). If the new
+   expert leaves x0 opposite to the previous plan, the previous path continued from x0 is
+   used instead when its rho is >= half the new one (:func:`keep_course`; rho recomputed).
    A query with rho(s, 0) = 0 -- the expert holds at x0 (no feasible path, or no progress
    possible; expert.py) -- gives the degenerate tube h = -||x - x0||_Q^2: the ego stays exactly
    where it is (u_v = 0) and h = 0. A query with rho(s, 0) < 0 (the ego is already closer than
@@ -35,7 +37,9 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
    ``turn_first`` uses the heading tolerance that makes the first step feasible
    (:func:`heading_tolerance`).
 4. Moving obstacles: the maze's moving-obstacle nominal velocities (rule 4 stop logic) through
-   the rps functions taken from the bindings (:class:`ObstacleDriver`).
+   the rps functions taken from the bindings (:class:`ObstacleDriver`). While the expert
+   holds for want of a path, obstacles on the ego's static shortest path leave it
+   (``obstacles_yield``, ObstacleDriver step 1b).
 5. The run ends when the ego is within ``goal_tolerance`` of the centre of the current goal of the
    final goal set (H if the schedule ever turns B on, else G), or at ``duration``.
 
@@ -497,6 +501,10 @@ class ObstacleDriver:
     Per step, for the 4 obstacles (robots 1..4):
 
     1. ``MovingObstacles.nominal_velocities`` (random BFS targets, rule-4 halt and retreat);
+       1b. while the ego's expert holds for want of a path (and for ``YIELD_RELEASE`` = 2 s
+       after it finds one again), obstacles on the ego's shortest static path drive to the
+       nearest free cell off it and wait there (:meth:`_yield_velocities`; our addition: the
+       paper's obstacles do not block the ego for long, ours wandered in its only corridor);
     2. rps ``si_to_uni``; a halted obstacle's forward speed towards the ego is zeroed (rule 4);
        an obstacle within ``FACE_RADIUS`` = 0.25 m whose front faces the ego (within +-60 deg)
        stops and turns away in place: the ego's OA keeps the centres >= 0.18 m apart, but with
