@@ -1,21 +1,22 @@
 """The 4 moving obstacles of Section V: real Robotarium robots driven between free cells.
 
-Each obstacle (robot ids 1..4; the ego is robot 0) repeatedly picks a random target cell from its
-own seeded ``np.random.Generator`` and follows the BFS path of cell centres to it through cells
-free of static obstacles (4-connected, :func:`stl_cbf.maze.path_distance.bfs`), with a
-saturated proportional single-integrator law, mapped to unicycle commands and made collision-free
-by rps utilities that the CALLER injects (stl_cbf never imports rps), e.g.::
+:class:`MovingObstacles` is the one obstacle driver: the trial loop (stl_cbf/maze/trial.py) calls
+``commands(poses)`` once per step. Each obstacle (robot ids 1..4; the ego is robot 0) repeatedly
+picks a random target cell from its own seeded ``np.random.Generator`` and follows the BFS path of
+cell centres to it through cells free of static obstacles (4-connected,
+:func:`stl_cbf.maze.path_distance.bfs`) with a saturated proportional single-integrator law; the
+velocities are mapped to unicycle commands and made collision-free by rps utilities that the
+CALLER injects (stl_cbf never imports rps), e.g.::
 
-    si_to_uni = rps.utilities.transformations.create_si_to_uni_dynamics()
-    barrier = rps.utilities.barrier_certificates.create_uni_barrier_certificate_with_boundary()
-    obstacles = MovingObstacles(env, rng=np.random.default_rng(seed))
-    dxu_obstacles = obstacles.commands(poses, barrier_fn=barrier, si_to_uni_fn=si_to_uni)  # (2, 4)
+    obstacles = MovingObstacles(
+        env,
+        rng=np.random.default_rng(seed),
+        si_to_uni=rps.utilities.transformations.create_si_to_uni_dynamics(),
+        barrier=rps.utilities.barrier_certificates.create_uni_barrier_certificate_with_boundary(),
+    )
+    dxu_obstacles = obstacles.commands(poses)  # (2, 4)
 
-The barrier is called on the obstacles only, with the ego's position passed as an ``obstacles=``
-point, so the obstacles also keep away from the ego (set ``ego_as_obstacle=False`` for a barrier
-without that keyword).
-
-Rule 4 (Section V) with the details the paper leaves open:
+Rule 4 (Section V) with the details the paper leaves open (``MovingObstacles.nominal_velocities``):
 
 * an obstacle *halts* (nominal velocity 0) when its centre is within ``stop_radius`` = 0.2 m of
   the ego's centre, or would be after one more step at full speed (``lookahead``: it stops when
@@ -28,10 +29,11 @@ Rule 4 (Section V) with the details the paper leaves open:
   cell occupied by another robot, and, if the ego is within ``resume_radius``, whose first cell
   centre is farther from the ego and not behind it. A halted obstacle may then *retreat*: it
   moves only while its velocity does not point towards the ego (``v . (p - ego) >= 0``, checked
-  along its actual heading), which never brings it closer;
-* the barrier certificate still acts on halted obstacles (nominal 0), so a halted obstacle can be
-  nudged away from a robot that approaches it, but the forward speed of a halted obstacle is
-  zeroed whenever it would carry it towards the ego.
+  along its actual heading), which never brings it closer.
+
+What :meth:`MovingObstacles.commands` adds around the injected rps functions (turn-away,
+give-way, no approach after the certificate, one wheel-limit scale factor, the yield rule) is
+listed in its docstring.
 
 Default speed 0.1 m/s (half the ego's 0.2 m/s, like the paper's slower-moving obstacles); the
 stress configurations use up to 0.2 m/s.
@@ -41,13 +43,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from stl_cbf.errors import ScenarioError
 from stl_cbf.maze.environment import MazeEnvironment
 from stl_cbf.maze.grid import CELL_CENTERS, NUM_CELLS, cell_indices_of
-from stl_cbf.maze.path_distance import bfs, reconstruct_path
+from stl_cbf.maze.path_distance import bfs, frozen_obstacle_mask, reconstruct_path
 
 OBSTACLE_SPEED = 0.1  # [m/s] default moving-obstacle speed
 STOP_RADIUS = 0.2  # [m] rule 4: halt within this distance of the ego (Section V)
@@ -56,11 +59,33 @@ REPLAN_AFTER = 3.0  # [s] stuck this long (halted or jammed): re-plan (retreat i
 STUCK_DISTANCE = 0.02  # [m] an obstacle that moved less than this since the last check is stuck
 WAYPOINT_TOLERANCE = 0.05  # [m] a waypoint within this distance counts as reached
 POSITION_GAIN = 1.0  # [1/s] proportional gain of the single-integrator law
-TIME_STEP = 0.033  # [s] Robotarium step, one commands() call per step
+#: Robotarium time step [s] (rps TIME_STEP): one :meth:`MovingObstacles.commands` call per step.
+TIME_STEP = 0.033
+#: rps 2.1.0 wheel model (robotarium.md §2.2): radius [m], base length [m], wheel cap [rad/s].
+WHEEL_RADIUS = 0.016
+BASE_LENGTH = 0.11
+MAX_WHEEL_VELOCITY = 12.5
+#: Fraction of the wheel cap a robot may use (rounding margin, so rps never counts an event).
+WHEEL_MARGIN = 0.99
+#: An obstacle never drives forward towards the ego when their centres are closer than this [m]
+#: (rule 4's 0.2 m plus one step at 0.2 m/s, rounded up).
+CLOSE_RADIUS = 0.21
+#: ... nor towards an obstacle stopped by that rule when their centres are closer than this [m].
+CASCADE_RADIUS = 0.25
+#: An obstacle whose front faces the ego (within +-60 deg) closer than FACE_RADIUS [m] turns
+#: away in place at FACE_TURN_RATE [rad/s] (wheels: 2.5 * 0.055 / 0.016 = 8.6 rad/s < 12.5).
+FACE_RADIUS = 0.25
+FACE_COS = 0.5
+FACE_TURN_RATE = 2.5
+#: A yielding obstacle this close to the ego [m] never moves towards it (commands, step 1b).
+YIELD_CLOSE = 0.3
+#: An obstacle closer than GIVE_WAY_RADIUS [m] to the ego backs away at GIVE_WAY_SPEED [m/s].
+GIVE_WAY_RADIUS = 0.19
+GIVE_WAY_SPEED = 0.05
 
 
 class MovingObstacles:
-    """Random-target waypoint followers with the rule-4 stop logic.
+    """The moving obstacles' driver: random-target waypoint followers, rule 4, injected rps tools.
 
     Args:
         env: the environment (static cells, start cells).
@@ -74,9 +99,14 @@ class MovingObstacles:
         gain: [1/s] proportional gain towards the current waypoint.
         ids: robot indices of the obstacles in the (3, N) pose array (default 1..4).
         ego_index: robot index of the ego (default 0).
+        si_to_uni: ``f(dxi (2, M), x (3, M)) -> (2, M)``, rps's
+            ``create_si_to_uni_dynamics()`` closure (needed by :meth:`commands` only).
+        barrier: ``f(dxu (2, M), x (3, M), obstacles=(2, 1)) -> (2, M)``, rps's
+            ``create_uni_barrier_certificate_with_boundary()`` closure (needed by
+            :meth:`commands` only).
 
     Attributes:
-        halted: (M,) bool, rule-4 state after the last :meth:`commands` call.
+        halted: (M,) bool, rule-4 state after the last :meth:`nominal_velocities` call.
         targets: (M,) flat cell indices of the current targets (-1 before the first call).
     """
 
@@ -94,6 +124,8 @@ class MovingObstacles:
         gain: float = POSITION_GAIN,
         ids: tuple[int, ...] | None = None,
         ego_index: int = 0,
+        si_to_uni: Callable | None = None,
+        barrier: Callable | None = None,
     ) -> None:
         if not isinstance(env, MazeEnvironment):
             raise ScenarioError(f"env={env!r}: expected a MazeEnvironment")
@@ -117,6 +149,9 @@ class MovingObstacles:
             raise ScenarioError(f"time_step={time_step!r} s: expected > 0")
         if not (math.isfinite(gain) and gain > 0):
             raise ScenarioError(f"gain={gain!r} 1/s: expected > 0")
+        for name, fn in (("si_to_uni", si_to_uni), ("barrier", barrier)):
+            if fn is not None and not callable(fn):
+                raise ScenarioError(f"{name}={fn!r} is not callable: pass the rps closure")
         m = len(env.obstacle_start_cells)
         ids = tuple(range(1, m + 1)) if ids is None else tuple(int(i) for i in ids)
         if len(ids) != m or ego_index in ids or len(set(ids)) != m:
@@ -140,6 +175,12 @@ class MovingObstacles:
         self._stuck_steps = np.zeros(m, dtype=int)
         self._paths: list[list[int]] = [[] for _ in range(m)]
         self._retreat = np.zeros(m, dtype=bool)
+        self.si_to_uni = si_to_uni
+        self.barrier = barrier
+        self._wheel_speed = WHEEL_RADIUS * MAX_WHEEL_VELOCITY * WHEEL_MARGIN  # [m/s] per wheel
+        self._half = BASE_LENGTH / 2.0  # [m]
+        self._ego_path: frozenset[int] = frozenset()  # cells the blocked ego needs (yield rule)
+        self._yield_to: dict[int, int] = {}  # obstacle -> the off-path cell it yields to
 
     @property
     def count(self) -> int:
@@ -150,6 +191,14 @@ class MovingObstacles:
         """(K, 2) remaining waypoint centres of obstacle ``i`` (0-based among the obstacles)."""
         path = self._paths[i]
         return CELL_CENTERS[path].copy() if path else np.zeros((0, 2))
+
+    def _toward(self, waypoint: np.ndarray, position: np.ndarray) -> np.ndarray:
+        """(2,) saturated proportional velocity ``gain (waypoint - position)``, norm <= speed."""
+        v = self.gain * (waypoint - position)
+        norm = float(np.hypot(*v))
+        if norm > self.speed:
+            v *= self.speed / norm
+        return v
 
     # -- planning -----------------------------------------------------------------------------
     def _new_target(
@@ -212,8 +261,7 @@ class MovingObstacles:
     def nominal_velocities(self, poses: np.ndarray) -> np.ndarray:
         """Single-integrator velocities (2, M) of the obstacles after the rule-4 update.
 
-        Updates ``halted``, the targets and the paths. Called by :meth:`commands`; call it
-        directly only to drive the obstacles with your own mapping.
+        Updates ``halted``, the targets and the paths: step 1 of :meth:`commands`.
 
         Args:
             poses: (3, N) poses of all robots (ego and obstacles) [m, m, rad].
@@ -249,11 +297,7 @@ class MovingObstacles:
                 near = bool(d[i] < self.resume_radius)  # then the first step must lead away
                 self._new_target(i, xy[i], ego if near else None, others)
                 self._stuck_steps[i] = 0
-            wp = self._waypoint(i, xy[i])
-            v = self.gain * (wp - xy[i])
-            norm = float(np.hypot(*v))
-            if norm > self.speed:
-                v *= self.speed / norm
+            v = self._toward(self._waypoint(i, xy[i]), xy[i])
             if self.halted[i]:
                 v = self._retreat_velocity(v, poses[2, self.ids[i]], xy[i] - ego, i)
             out[:, i] = v
@@ -275,48 +319,195 @@ class MovingObstacles:
             return v
         return v - forward * e
 
-    def commands(
-        self,
-        poses: np.ndarray,
-        barrier_fn: Callable | None = None,
-        si_to_uni_fn: Callable | None = None,
-        *,
-        ego_as_obstacle: bool = True,
-    ) -> np.ndarray:
-        """Unicycle commands (2, M) ``[v; omega]`` for the obstacles at this step.
+    # -- the yield rule (commands, step 1b) -----------------------------------------------------
+    def ego_blocked(self, path: Any) -> None:
+        """Tell the obstacles which cells the ego needs while its expert holds (step 1b).
 
         Args:
-            poses: (3, N) poses of all robots [m, m, rad].
-            barrier_fn: ``f(dxu (2, M), x (3, M)[, obstacles=(2, 1)]) -> (2, M)``, e.g. rps's
-                ``create_uni_barrier_certificate_with_boundary()``; None: no barrier.
-            si_to_uni_fn: ``f(dxi (2, M), x (3, M)) -> (2, M)``, e.g. rps's
-                ``create_si_to_uni_dynamics()``. Required.
-            ego_as_obstacle: pass the ego's position to ``barrier_fn`` as ``obstacles=``.
+            path: flat cell indices of the ego's shortest path through the static maze to its
+                goal set (moving obstacles ignored), or None / empty when the ego is not blocked
+                (then every obstacle returns to its own targets).
+        """
+        self._ego_path = frozenset(int(c) for c in path) if path else frozenset()
+        if not self._ego_path:
+            self._yield_to.clear()
+
+    def _yield_velocities(self, poses: np.ndarray, dxi: np.ndarray) -> None:
+        """Step 1b: obstacles on the blocked ego's path leave it (``dxi`` changed in place).
+
+        An obstacle whose cells (its own and those within the BFS clearance of 0.03 m, as the
+        expert blocks them) meet the ego's path picks the nearest free cell off the path (BFS
+        through the static maze, never through the ego's cell; not a cell of another robot) and
+        drives there along its BFS route at its own speed; it stays at that cell's centre until
+        the ego's expert finds a path again (a target that the ego's new path crosses is
+        replaced). A halted obstacle (rule 4), or one within ``YIELD_CLOSE`` = 0.3 m of the ego,
+        never approaches the ego: the approaching part of its route velocity is dropped, and if
+        the route runs straight at the ego it backs straight away from it instead (the ego's own
+        cell, or the one next to it, is on the path: it must make room, and step 4 would stop
+        any motion towards the ego anyway).
+        """
+        path = self._ego_path
+        e = self.ego_index
+        xy = poses[:2].T  # (N, 2)
+        cells = cell_indices_of(xy).tolist()
+        ego = xy[e]
+        static = self.env.static_blocked
+        for i, rid in enumerate(self.ids):
+            p = xy[rid]
+            target = self._yield_to.get(i)
+            if target is not None and target in path:
+                target = None
+            own = np.flatnonzero(frozen_obstacle_mask(p[None, :])).tolist()
+            if target is None and not path.intersection(own):
+                continue  # not in the ego's way
+            blocked = static.copy()
+            blocked[cells[e]] = True  # never through the ego's own cell
+            blocked[cells[rid]] = False
+            dist, parent = bfs(cells[rid], blocked)
+            if target is None:
+                taken = set(self._yield_to.values())
+                occupied = {c for j, c in enumerate(cells) if j != rid}
+                free = [
+                    c
+                    for c in range(len(dist))
+                    if dist[c] >= 0
+                    and c not in path
+                    and c not in occupied
+                    and c not in taken
+                    and not static[c]
+                ]
+                if not free:
+                    continue
+                target = min(free, key=lambda c: (dist[c], c))
+                self._yield_to[i] = target
+            if dist[target] < 0:  # cut off (the ego moved into the route): wait
+                dxi[:, i] = 0.0
+                continue
+            route = reconstruct_path(parent, target)
+            v = self._toward(CELL_CENTERS[route[1] if len(route) > 1 else target], p)
+            away = p - ego
+            gap = float(np.hypot(*away))
+            if self.halted[i] or gap < YIELD_CLOSE:  # never towards a close ego (rule 4)
+                away = away / max(gap, 1e-9)
+                along = float(v @ away)
+                if along < 0.0:  # drop the approach, keep the sideways part of the route
+                    v = v - along * away
+                    if float(np.hypot(*v)) < 0.3 * self.speed:  # the route runs at the ego
+                        v = self.speed * away
+            dxi[:, i] = v
+
+    # -- the per-step commands ----------------------------------------------------------------
+    def commands(self, poses: np.ndarray) -> np.ndarray:
+        """Unicycle commands (2, M) ``[v; omega]`` of the obstacles ``ids`` at this step.
+
+        Per step, for the M = 4 obstacles (robots 1..4):
+
+        1. :meth:`nominal_velocities` (random BFS targets, rule-4 halt and retreat);
+           1b. while the ego's expert holds for want of a path (the trial calls
+           :meth:`ego_blocked`), obstacles on the ego's shortest static path drive to the
+           nearest free cell off it and wait there (:meth:`_yield_velocities`; our addition:
+           the paper's obstacles do not block the ego for long, ours wandered in its only
+           corridor);
+        2. rps ``si_to_uni``; a halted obstacle's forward speed towards the ego is zeroed (rule
+           4); an obstacle within ``FACE_RADIUS`` = 0.25 m whose front faces the ego (within
+           +-60 deg) stops and turns away in place: the ego's OA keeps the centres >= 0.18 m
+           apart, but with both fronts facing, the collision points 0.025 m ahead are then
+           0.13 m apart, inside the Robotarium's 0.135 m (observed); turned sideways they are
+           >= 0.155 m apart; an obstacle closer than ``GIVE_WAY_RADIUS`` = 0.19 m backs away at
+           0.05 m/s along its heading (with OA(x0) < 0 no expert signal has rho >= 0, and a
+           halted obstacle would wait for the ego forever);
+        3. rps barrier certificate (obstacles among themselves and the arena boundary; the ego's
+           position joins as an ``obstacles=`` point);
+        4. no obstacle drives forward towards the ego while their centres are within
+           ``CLOSE_RADIUS`` = 0.21 m, nor (cascading) towards an obstacle this rule stopped
+           while within ``CASCADE_RADIUS`` = 0.25 m of it (turning in place and backing away
+           stay allowed);
+        5. one common wheel-limit scale factor.
+
+        Why step 4: rps's certificate treats ``obstacles=`` points as extra *free* agents of its
+        QP, so it assigns half of every avoidance manoeuvre to the (actually uncontrolled) ego,
+        and zeroing a halted robot after the joint QP likewise leaves its partner half the work:
+        both were observed to end in collisions (too close per the Robotarium's 0.135 m test).
+        Step 4 gives each obstacle full responsibility for not closing in on the ego; its
+        cascade covers the partner of an obstacle it stopped (otherwise the QP is exact among
+        the obstacles: every agent is controlled, and its SI radius 0.18 m at points 0.03 m
+        ahead keeps collision points >= 0.175 m apart).
+
+        Why step 5: rps's unicycle certificate returns turn rates up to ~6 rad/s, beyond the
+        wheels' 12.5 rad/s, which the Robotarium counts as actuator events. All obstacles'
+        commands are scaled by ONE factor lambda in (0, 1] until every wheel is within
+        ``WHEEL_MARGIN`` x 12.5 rad/s; the certificate's rows A v <= b with b = gamma h^3 >= 0
+        are linear in the commands, so lambda v still satisfies them (different factors per
+        robot would not).
+
+        Args:
+            poses: (3, N) poses of all robots (ego and obstacles) [m, m, rad].
 
         Returns:
             (2, M) commands for the robots ``ids``, in that order.
+
+        Raises:
+            ScenarioError: if ``si_to_uni`` or ``barrier`` was not given, or ``poses`` is bad.
         """
-        if si_to_uni_fn is None or not callable(si_to_uni_fn):
+        if self.si_to_uni is None or self.barrier is None:
             raise ScenarioError(
-                "si_to_uni_fn is required: pass e.g. "
-                "rps.utilities.transformations.create_si_to_uni_dynamics()"
+                "MovingObstacles.commands needs si_to_uni and barrier: pass e.g. "
+                "si_to_uni=rps.utilities.transformations.create_si_to_uni_dynamics(), "
+                "barrier=rps.utilities.barrier_certificates"
+                ".create_uni_barrier_certificate_with_boundary()"
             )
-        if barrier_fn is not None and not callable(barrier_fn):
-            raise ScenarioError(f"barrier_fn={barrier_fn!r} is not callable")
+        poses = np.asarray(poses, dtype=float)
         dxi = self.nominal_velocities(poses)
-        x = np.asarray(poses, dtype=float)[:, list(self.ids)]
-        dxu = np.asarray(si_to_uni_fn(dxi, x), dtype=float)
-        if barrier_fn is not None:
-            if ego_as_obstacle:
-                ego = np.asarray(poses, dtype=float)[:2, self.ego_index].reshape(2, 1)
-                dxu = barrier_fn(dxu, x, obstacles=ego)
-            else:
-                dxu = barrier_fn(dxu, x)
-        dxu = np.array(dxu, dtype=float)
-        # a halted obstacle never drives towards the ego, not even when the barrier nudges it
-        ego = np.asarray(poses, dtype=float)[:2, self.ego_index]
-        for i in np.flatnonzero(self.halted):
-            e = np.array([math.cos(x[2, i]), math.sin(x[2, i])])
-            if dxu[0, i] * float(e @ (ego - x[:2, i])) > 0.0:
+        if self._ego_path:
+            self._yield_velocities(poses, dxi)
+        x = poses[:, list(self.ids)]
+        dxu = np.array(self.si_to_uni(dxi, x), dtype=float)
+        e = self.ego_index
+        ego = poses[:2, e : e + 1]
+        px, py = float(poses[0, e]), float(poses[1, e])
+        xs, ys, ths = x.tolist()
+        cs = [math.cos(th) for th in ths]
+        sn = [math.sin(th) for th in ths]
+        m = len(xs)
+        halted = self.halted.tolist()
+        for i in range(m):  # step 2: rule 4 and facing, before the certificate
+            ox, oy = px - xs[i], py - ys[i]
+            along = cs[i] * ox + sn[i] * oy  # [m] ego ahead of the obstacle along its heading
+            if halted[i] and dxu[0, i] * along > 0.0:
                 dxu[0, i] = 0.0
-        return dxu
+            d2 = ox * ox + oy * oy
+            if d2 < GIVE_WAY_RADIUS * GIVE_WAY_RADIUS:
+                # the ego is (almost) inside OA's 0.18 m margin: no expert can help it (rho < 0),
+                # so the obstacle gives way, along its heading away from the ego
+                dxu[0, i] = -GIVE_WAY_SPEED if along > 0.0 else GIVE_WAY_SPEED
+            if d2 < FACE_RADIUS * FACE_RADIUS and along > FACE_COS * math.sqrt(d2):
+                # the ego is close and in front: turn away in place (the ego's OA margin keeps
+                # centres >= 0.18 m apart, which is not enough when both fronts face each other)
+                if dxu[0, i] * along > 0.0:
+                    dxu[0, i] = 0.0
+                left = cs[i] * oy - sn[i] * ox > 0.0  # ego to the obstacle's left
+                dxu[1, i] = -FACE_TURN_RATE if left else FACE_TURN_RATE
+        dxu = np.array(self.barrier(dxu, x, obstacles=ego), dtype=float)
+        # step 4: no forward motion towards a close ego, then (cascade) none towards a close
+        # obstacle that step 4 itself stopped -- the certificate had counted on that one to move
+        v = dxu[0].tolist()
+        targets = [(px, py, CLOSE_RADIUS * CLOSE_RADIUS)]
+        while targets:
+            tx, ty, r2 = targets.pop()
+            for i in range(m):
+                if v[i] == 0.0:
+                    continue
+                ox, oy = tx - xs[i], ty - ys[i]
+                if ox * ox + oy * oy < r2 and v[i] * (cs[i] * ox + sn[i] * oy) > 0.0:
+                    v[i] = 0.0
+                    targets.append((xs[i], ys[i], CASCADE_RADIUS * CASCADE_RADIUS))
+        # step 5: the faster wheel of a differential drive runs at (|v| + |omega| d / 2) / r
+        w = dxu[1].tolist()
+        peak = max(abs(vi) + abs(wi) * self._half for vi, wi in zip(v, w, strict=True))
+        scale = self._wheel_speed / peak if peak > self._wheel_speed else 1.0
+        out = np.empty((2, m))
+        out[0] = v
+        out[1] = w
+        if scale != 1.0:
+            out *= scale
+        return out

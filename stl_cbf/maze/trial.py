@@ -36,10 +36,10 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
    (:func:`sampled_data_step` derives why a margin on dh/dt cannot do this), and for thin tubes
    ``turn_first`` uses the heading tolerance that makes the first step feasible
    (:func:`heading_tolerance`).
-4. Moving obstacles: the maze's moving-obstacle nominal velocities (rule 4 stop logic) through
-   the rps functions taken from the bindings (:class:`ObstacleDriver`). While the expert
-   holds for want of a path, obstacles on the ego's static shortest path leave it
-   (``obstacles_yield``, ObstacleDriver step 1b).
+4. Moving obstacles: ``MovingObstacles.commands`` (stl_cbf/maze/moving_obstacles.py: rule-4
+   stop logic, the rps functions taken from the bindings). While the expert holds for want of a
+   path (and ``YIELD_RELEASE`` = 4 s after), obstacles on the ego's static shortest path leave it
+   (``obstacles_yield``, :meth:`MovingObstacles.ego_blocked`, commands step 1b).
 5. The run ends when the ego is within ``goal_tolerance`` of the centre of the current goal of the
    final goal set (H if the schedule ever turns B on, else G), or at ``duration``.
 
@@ -62,21 +62,24 @@ from typing import Any
 import numpy as np
 
 from stl_cbf.errors import ScenarioError
+from stl_cbf.maze.moving_obstacles import (
+    BASE_LENGTH,
+    MAX_WHEEL_VELOCITY,
+    TIME_STEP,
+    WHEEL_MARGIN,
+    WHEEL_RADIUS,
+    MovingObstacles,
+)
 from stl_cbf.maze.obstacle_avoidance import MOVING_MARGIN, STATIC_MARGIN
 from stl_cbf.maze.record import HELD, TrialRecord
 from stl_cbf.maze.tracking import LyapunovTracker
 
-#: Robotarium time step [s] (rps TIME_STEP); used if the Robotarium object does not say.
-TIME_STEP = 0.033
+#: TIME_STEP (0.033 s, rps TIME_STEP) is used if the Robotarium object does not say; it and the
+#: rps 2.1.0 wheel model (WHEEL_RADIUS, BASE_LENGTH, MAX_WHEEL_VELOCITY, WHEEL_MARGIN) are
+#: defined once in stl_cbf/maze/moving_obstacles.py (the obstacles are Robotarium robots too).
 #: The paper's input box U = [-0.2, 0.2] x [-pi/4, pi/4] (Section V, "Implementation").
 V_MAX = 0.2  # [m/s]
 OMEGA_MAX = math.pi / 4  # [rad/s]
-#: rps 2.1.0 wheel model (robotarium.md §2.2): radius [m], base length [m], wheel cap [rad/s].
-WHEEL_RADIUS = 0.016
-BASE_LENGTH = 0.11
-MAX_WHEEL_VELOCITY = 12.5
-#: Fraction of the wheel cap the ego may use (rounding margin, so rps never counts an event).
-WHEEL_MARGIN = 0.99
 
 BASING_SCHEDULES = ("never", "at_time", "on_goal")
 FILTER_BACKENDS = ("closed_form", "cvxopt", "cvxpy")
@@ -118,7 +121,7 @@ class TrialParameters:
             discrete-time CBF condition h(x_{k+1}) >= (1 - alpha dt) h(x_k)
             (:func:`sampled_data_step`; False: the paper's continuous-time filter only).
         obstacles_yield: while the expert holds for want of a path, moving obstacles on the
-            ego's static shortest path drive off it (:meth:`ObstacleDriver.ego_blocked`).
+            ego's static shortest path drive off it (:meth:`MovingObstacles.ego_blocked`).
         keep_course: at each query also try the previous expert's path continued from the new
             x0 (:func:`keep_course`), so the ego does not turn back and forth when the expert's
             choice flips between consecutive queries.
@@ -400,14 +403,15 @@ class TrialControllers:
         tracker: the Lyapunov tracker u_v (tracking.py).
         ego_filter: the CBFFilter with alpha(h) = 2 h and U (box & wheel limit).
         planner: the expert (single-integrator planner) for s(t).
-        obstacles: the moving obstacles' controller (rule 4 stop logic, rps certificate).
+        obstacles: the moving obstacles' driver (``MovingObstacles``: rule-4 stop logic,
+            the rps certificate; ``commands(poses)`` per step).
     """
 
     env: Any
     tracker: LyapunovTracker
     ego_filter: Any
     planner: Any
-    obstacles: Any
+    obstacles: MovingObstacles
 
 
 def input_set(params: TrialParameters) -> Any:
@@ -444,7 +448,6 @@ def build_controllers(
     from stl_cbf.dynamics import Unicycle
     from stl_cbf.maze.environment import generate_environment
     from stl_cbf.maze.expert import ExpertPlanner
-    from stl_cbf.maze.moving_obstacles import MovingObstacles
     from stl_cbf.safety_filter import CBFFilter
 
     if env is None:
@@ -458,12 +461,10 @@ def build_controllers(
         backend=params.filter_backend,
     )
     planner = ExpertPlanner(env, speed=params.expert_speed, horizon=params.horizon)
-    obstacles = ObstacleDriver(
-        MovingObstacles(
-            env,
-            rng=np.random.default_rng(np.random.SeedSequence([int(params.env_seed), 4])),
-            speed=params.obstacle_speed,
-        ),
+    obstacles = MovingObstacles(
+        env,
+        rng=np.random.default_rng(np.random.SeedSequence([int(params.env_seed), 4])),
+        speed=params.obstacle_speed,
         # rps's own tools, as in the rps examples (robotarium.md §2.3, §2.5): SI -> unicycle map
         # and the unicycle barrier certificate with the arena boundary (SI radius 0.18 m at
         # points 0.03 m ahead); the ego's position joins it as an obstacle point
@@ -475,230 +476,11 @@ def build_controllers(
     )
 
 
-#: An obstacle never drives forward towards the ego when their centres are closer than this [m]
-#: (rule 4's 0.2 m plus one step at 0.2 m/s, rounded up).
-CLOSE_RADIUS = 0.21
-#: ... nor towards an obstacle stopped by that rule when their centres are closer than this [m].
-CASCADE_RADIUS = 0.25
-#: An obstacle whose front faces the ego (within +-60 deg) closer than FACE_RADIUS [m] turns
-#: away in place at FACE_TURN_RATE [rad/s] (wheels: 2.5 * 0.055 / 0.016 = 8.6 rad/s < 12.5).
-FACE_RADIUS = 0.25
-FACE_COS = 0.5
-FACE_TURN_RATE = 2.5
 #: Obstacles keep yielding until the ego's expert has found paths for this long [s] (the
 #: expert's feasibility can alternate between consecutive queries while an obstacle leaves).
 #: 145 paper seeds reaching home, initialization on / off: 0 s 140/-, 2 s 144/141, 3 s 143/142,
 #: 4 s 143/144 (the experiments' paper_fig3 config skips the initialization).
 YIELD_RELEASE = 4.0
-#: A yielding obstacle this close to the ego [m] never moves towards it (ObstacleDriver 1b).
-YIELD_CLOSE = 0.3
-#: An obstacle closer than GIVE_WAY_RADIUS [m] to the ego backs away at GIVE_WAY_SPEED [m/s].
-GIVE_WAY_RADIUS = 0.19
-GIVE_WAY_SPEED = 0.05
-
-
-class ObstacleDriver:
-    """The moving obstacles' per-step commands: rule-4 nominal velocities + the injected rps tools.
-
-    Per step, for the 4 obstacles (robots 1..4):
-
-    1. ``MovingObstacles.nominal_velocities`` (random BFS targets, rule-4 halt and retreat);
-       1b. while the ego's expert holds for want of a path (and for ``YIELD_RELEASE`` = 4 s
-       after it finds one again), obstacles on the ego's shortest static path drive to the
-       nearest free cell off it and wait there (:meth:`_yield_velocities`; our addition: the
-       paper's obstacles do not block the ego for long, ours wandered in its only corridor);
-    2. rps ``si_to_uni``; a halted obstacle's forward speed towards the ego is zeroed (rule 4);
-       an obstacle within ``FACE_RADIUS`` = 0.25 m whose front faces the ego (within +-60 deg)
-       stops and turns away in place: the ego's OA keeps the centres >= 0.18 m apart, but with
-       both fronts facing, the collision points 0.025 m ahead are then 0.13 m apart, inside the
-       Robotarium's 0.135 m (observed); turned sideways they are >= 0.155 m apart; an obstacle
-       closer than ``GIVE_WAY_RADIUS`` = 0.19 m backs away at 0.05 m/s along its heading (with
-       OA(x0) < 0 no expert signal has rho >= 0, and a halted obstacle would wait for the ego
-       forever);
-    3. rps barrier certificate (obstacles among themselves and the arena boundary; the ego's
-       position joins as an obstacle point);
-    4. no obstacle drives forward towards the ego while their centres are within
-       ``CLOSE_RADIUS`` = 0.21 m, nor (cascading) towards an obstacle this rule stopped while
-       within ``CASCADE_RADIUS`` = 0.25 m of it (turning in place and backing away stay allowed);
-    5. one common wheel-limit scale factor.
-
-    Why step 4: rps's certificate treats ``obstacles=`` points as extra *free* agents of its QP,
-    so it assigns half of every avoidance manoeuvre to the (actually uncontrolled) ego, and
-    zeroing a halted robot after the joint QP likewise leaves its partner half the work: both were
-    observed to end in collisions (too close per the Robotarium's 0.135 m test). Step 4 gives
-    each obstacle full responsibility for not closing in on the ego; its cascade covers the
-    partner of an obstacle it stopped (otherwise the QP is exact among the obstacles: every agent
-    is controlled, and its SI radius 0.18 m at points 0.03 m ahead keeps collision points
-    >= 0.175 m apart).
-
-    Why step 5: rps's unicycle certificate returns turn rates up to ~6 rad/s, beyond the wheels'
-    12.5 rad/s, which the Robotarium counts as actuator events. All obstacles' commands are
-    scaled by ONE factor lambda in (0, 1] until every wheel is within ``WHEEL_MARGIN`` x
-    12.5 rad/s; the certificate's rows A v <= b with b = gamma h^3 >= 0 are linear in the
-    commands, so lambda v still satisfies them (different factors per robot would not).
-
-    Args:
-        obstacles: a :class:`stl_cbf.maze.moving_obstacles.MovingObstacles`.
-        si_to_uni: rps ``create_si_to_uni_dynamics()`` closure.
-        barrier: rps ``create_uni_barrier_certificate_with_boundary()`` closure.
-    """
-
-    def __init__(self, obstacles: Any, si_to_uni: Any, barrier: Any) -> None:
-        self.obstacles = obstacles
-        self.si_to_uni = si_to_uni
-        self.barrier = barrier
-        self.ids = list(obstacles.ids)
-        self.ego_index = int(obstacles.ego_index)
-        self._v_max = WHEEL_RADIUS * MAX_WHEEL_VELOCITY * WHEEL_MARGIN  # [m/s] per wheel
-        self._half = BASE_LENGTH / 2.0  # [m]
-        self._ego_path: frozenset[int] = frozenset()  # cells the blocked ego needs (yield rule)
-        self._yield_to: dict[int, int] = {}  # obstacle -> the off-path cell it yields to
-
-    def ego_blocked(self, path: Any) -> None:
-        """Tell the obstacles which cells the ego needs while its expert holds (step 1b).
-
-        Args:
-            path: flat cell indices of the ego's shortest path through the static maze to its
-                goal set (moving obstacles ignored), or None / empty when the ego is not blocked
-                (then every obstacle returns to its own targets).
-        """
-        self._ego_path = frozenset(int(c) for c in path) if path else frozenset()
-        if not self._ego_path:
-            self._yield_to.clear()
-
-    def _yield_velocities(self, poses: np.ndarray, dxi: np.ndarray) -> None:
-        """Step 1b: obstacles on the blocked ego's path leave it (``dxi`` changed in place).
-
-        An obstacle whose cells (its own and those within the BFS clearance of 0.03 m, as the
-        expert blocks them) meet the ego's path picks the nearest free cell off the path (BFS
-        through the static maze, never through the ego's cell; not a cell of another robot) and
-        drives there along its BFS route at its own speed; it stays at that cell's centre until
-        the ego's expert finds a path again (a target that the ego's new path crosses is
-        replaced). A halted obstacle (rule 4), or one within ``YIELD_CLOSE`` = 0.3 m of the ego,
-        never approaches the ego: the approaching part of its route velocity is dropped, and if
-        the route runs straight at the ego it backs straight away from it instead (the ego's own
-        cell, or the one next to it, is on the path: it must make room, and step 4 would stop
-        any motion towards the ego anyway).
-        """
-        from stl_cbf.maze.grid import CELL_CENTERS, cell_indices_of
-        from stl_cbf.maze.path_distance import bfs, frozen_obstacle_mask, reconstruct_path
-
-        path = self._ego_path
-        obstacles = self.obstacles
-        e = self.ego_index
-        xy = poses[:2].T  # (N, 2)
-        cells = cell_indices_of(xy).tolist()
-        ego = xy[e]
-        static = obstacles.env.static_blocked
-        for i, rid in enumerate(self.ids):
-            p = xy[rid]
-            target = self._yield_to.get(i)
-            if target is not None and target in path:
-                target = None
-            own = np.flatnonzero(frozen_obstacle_mask(p[None, :])).tolist()
-            if target is None and not path.intersection(own):
-                continue  # not in the ego's way
-            blocked = static.copy()
-            blocked[cells[e]] = True  # never through the ego's own cell
-            blocked[cells[rid]] = False
-            dist, parent = bfs(cells[rid], blocked)
-            if target is None:
-                taken = set(self._yield_to.values())
-                occupied = {c for j, c in enumerate(cells) if j != rid}
-                free = [
-                    c
-                    for c in range(len(dist))
-                    if dist[c] >= 0
-                    and c not in path
-                    and c not in occupied
-                    and c not in taken
-                    and not static[c]
-                ]
-                if not free:
-                    continue
-                target = min(free, key=lambda c: (dist[c], c))
-                self._yield_to[i] = target
-            if dist[target] < 0:  # cut off (the ego moved into the route): wait
-                dxi[:, i] = 0.0
-                continue
-            route = reconstruct_path(parent, target)
-            wp = CELL_CENTERS[route[1]] if len(route) > 1 else CELL_CENTERS[target]
-            v = obstacles.gain * (wp - p)
-            norm = float(np.hypot(*v))
-            if norm > obstacles.speed:
-                v *= obstacles.speed / norm
-            away = p - ego
-            gap = float(np.hypot(*away))
-            if obstacles.halted[i] or gap < YIELD_CLOSE:  # never towards a close ego (rule 4)
-                away = away / max(gap, 1e-9)
-                along = float(v @ away)
-                if along < 0.0:  # drop the approach, keep the sideways part of the route
-                    v = v - along * away
-                    if float(np.hypot(*v)) < 0.3 * obstacles.speed:  # the route runs at the ego
-                        v = obstacles.speed * away
-            dxi[:, i] = v
-
-    def velocities(self, poses: np.ndarray) -> np.ndarray:
-        """(2, 4) unicycle commands of robots 1..4 from the (3, N) poses."""
-        dxi = self.obstacles.nominal_velocities(poses)
-        if self._ego_path:
-            self._yield_velocities(poses, dxi)
-        x = poses[:, self.ids]
-        dxu = np.array(self.si_to_uni(dxi, x), dtype=float)
-        e = self.ego_index
-        ego = poses[:2, e : e + 1]
-        px, py = float(poses[0, e]), float(poses[1, e])
-        xs, ys, ths = x.tolist()
-        cs = [math.cos(th) for th in ths]
-        sn = [math.sin(th) for th in ths]
-        m = len(xs)
-        halted = self.obstacles.halted.tolist()
-        for i in range(m):  # step 2: rule 4 and facing, before the certificate
-            ox, oy = px - xs[i], py - ys[i]
-            along = cs[i] * ox + sn[i] * oy  # [m] ego ahead of the obstacle along its heading
-            if halted[i] and dxu[0, i] * along > 0.0:
-                dxu[0, i] = 0.0
-            d2 = ox * ox + oy * oy
-            if d2 < GIVE_WAY_RADIUS * GIVE_WAY_RADIUS:
-                # the ego is (almost) inside OA's 0.18 m margin: no expert can help it (rho < 0),
-                # so the obstacle gives way, along its heading away from the ego
-                dxu[0, i] = -GIVE_WAY_SPEED if along > 0.0 else GIVE_WAY_SPEED
-            if d2 < FACE_RADIUS * FACE_RADIUS and along > FACE_COS * math.sqrt(d2):
-                # the ego is close and in front: turn away in place (the ego's OA margin keeps
-                # centres >= 0.18 m apart, which is not enough when both fronts face each other)
-                if dxu[0, i] * along > 0.0:
-                    dxu[0, i] = 0.0
-                left = cs[i] * oy - sn[i] * ox > 0.0  # ego to the obstacle's left
-                dxu[1, i] = -FACE_TURN_RATE if left else FACE_TURN_RATE
-        dxu = np.array(self.barrier(dxu, x, obstacles=ego), dtype=float)
-        # step 4: no forward motion towards a close ego, then (cascade) none towards a close
-        # obstacle that step 4 itself stopped -- the certificate had counted on that one to move
-        v = dxu[0].tolist()
-        targets = [(px, py, CLOSE_RADIUS * CLOSE_RADIUS)]
-        while targets:
-            tx, ty, r2 = targets.pop()
-            for i in range(m):
-                if v[i] == 0.0:
-                    continue
-                ox, oy = tx - xs[i], ty - ys[i]
-                if ox * ox + oy * oy < r2 and v[i] * (cs[i] * ox + sn[i] * oy) > 0.0:
-                    v[i] = 0.0
-                    targets.append((xs[i], ys[i], CASCADE_RADIUS * CASCADE_RADIUS))
-        # step 5: the faster wheel of a differential drive runs at (|v| + |omega| d / 2) / r
-        w = dxu[1].tolist()
-        peak = max(abs(vi) + abs(wi) * self._half for vi, wi in zip(v, w, strict=True))
-        scale = self._v_max / peak if peak > self._v_max else 1.0
-        out = np.empty((2, m))
-        out[0] = v
-        out[1] = w
-        if scale != 1.0:
-            out *= scale
-        return out
-
-    @property
-    def halted(self) -> np.ndarray:
-        """(4,) bool: rule-4 state after the last call."""
-        return self.obstacles.halted
 
 
 def _make_artist(r: Any, env: Any) -> Any:
@@ -838,7 +620,7 @@ def run_trial(
             rec.rho[k] = rho
             if not result.feasible:
                 counts["infeasible_queries"] += 1
-            if params.obstacles_yield:  # ObstacleDriver step 1b, released YIELD_RELEASE later
+            if params.obstacles_yield:  # obstacles' step 1b, released YIELD_RELEASE later
                 if not result.feasible:
                     obstacles.ego_blocked(ego_path(env, ego, basing))
                     blocked_at = t
@@ -896,7 +678,7 @@ def run_trial(
             rec.filter_status[k] = HELD
 
         # -- moving obstacles: their own controller, certificate and rule 4 stop logic
-        dxu[:, 1:] = obstacles.velocities(x)
+        dxu[:, 1:] = obstacles.commands(x)
 
         r.set_velocities(ids, dxu)
         rec.poses[k] = x

@@ -1,4 +1,5 @@
-"""Moving obstacles (Section V): rule 4 (stop within 0.2 m of the ego), targets, injected rps."""
+"""Moving obstacles (Section V): rule 4 (stop within 0.2 m of the ego), targets, injected rps,
+and the driver's own rules around the rps tools (MovingObstacles.commands steps 1b-5)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,11 @@ def si_to_uni(dxi, x):
     fwd = c * dxi[0] + s * dxi[1]
     side = -s * dxi[0] + c * dxi[1]
     return np.vstack([fwd, np.pi * np.arctan2(side, fwd) / (np.pi / 2)])
+
+
+def passthrough(dxu, x, obstacles=None):
+    """A barrier certificate that changes nothing (the driver's own rules alone)."""
+    return dxu
 
 
 def step(poses, ids, dxu, dt=0.033):
@@ -71,12 +77,12 @@ def test_speed_limit_targets_are_free_cells_and_seeded():
 
 def test_obstacles_never_drive_within_stop_radius_of_a_still_ego():
     # 60 s with the ego parked at a cell centre the obstacles pass through
-    mo = MovingObstacles(ENV, 3, speed=0.2)
+    mo = MovingObstacles(ENV, 3, speed=0.2, si_to_uni=si_to_uni, barrier=passthrough)
     poses = ENV.initial_poses()
     min_d = math.inf
     visits = set()
     for _ in range(1800):
-        step(poses, mo.ids, mo.commands(poses, None, si_to_uni))
+        step(poses, mo.ids, mo.commands(poses))
         d = np.hypot(*(poses[:2, 1:] - poses[:2, :1]))
         min_d = min(min_d, float(d.min()))
         visits.update(cell_indices_of(poses[:2, 1:].T).tolist())
@@ -86,13 +92,13 @@ def test_obstacles_never_drive_within_stop_radius_of_a_still_ego():
 
 
 def test_retreat_breaks_a_standoff_without_approaching_the_ego():
-    mo = MovingObstacles(ENV, 1, replan_after=1.0)
+    mo = MovingObstacles(ENV, 1, replan_after=1.0, si_to_uni=si_to_uni, barrier=passthrough)
     poses = ENV.initial_poses()
     poses[:2, 0] = poses[:2, 1] + [0.15, 0.0]
     d0 = 0.15
     moved = False
     for _ in range(200):  # ~6.6 s: the ego never moves
-        dxu = mo.commands(poses, None, si_to_uni)
+        dxu = mo.commands(poses)
         step(poses, mo.ids, dxu)
         d = float(np.hypot(*(poses[:2, 1] - poses[:2, 0])))
         assert d >= d0 - 1e-12  # a halted obstacle never closes in
@@ -108,16 +114,12 @@ def test_injected_barrier_gets_the_ego_as_an_obstacle_point():
         seen["x"], seen["obstacles"] = x.copy(), obstacles.copy()
         return dxu * 0.5
 
-    mo = MovingObstacles(ENV, 0)
+    mo = MovingObstacles(ENV, 0, si_to_uni=si_to_uni, barrier=barrier)
     poses = ENV.initial_poses()
-    out = mo.commands(poses, barrier, si_to_uni)
+    out = mo.commands(poses)
     assert out.shape == (2, 4)
     np.testing.assert_array_equal(seen["x"], poses[:, 1:])
     np.testing.assert_array_equal(seen["obstacles"], poses[:2, :1])
-    plain = MovingObstacles(ENV, 0).commands(
-        poses, lambda u, x: u * 0.5, si_to_uni, ego_as_obstacle=False
-    )
-    np.testing.assert_allclose(out, plain)
 
 
 def test_rps_shim_barrier_keeps_obstacles_apart():
@@ -125,10 +127,10 @@ def test_rps_shim_barrier_keeps_obstacles_apart():
     tr = pytest.importorskip("rps_shim.utilities.transformations")
     barrier = bc.create_uni_barrier_certificate_with_boundary()
     s2u = tr.create_si_to_uni_dynamics()
-    mo = MovingObstacles(ENV, 7, speed=0.2)
+    mo = MovingObstacles(ENV, 7, speed=0.2, si_to_uni=s2u, barrier=barrier)
     poses = ENV.initial_poses()
     for _ in range(600):
-        step(poses, mo.ids, mo.commands(poses, barrier, s2u))
+        step(poses, mo.ids, mo.commands(poses))
         p = poses[:2, 1:]
         pair = np.hypot(p[0][:, None] - p[0], p[1][:, None] - p[1]) + 9 * np.eye(4)
         assert pair.min() > 0.135  # the Robotarium's collision distance
@@ -145,6 +147,8 @@ def test_bad_arguments():
         MovingObstacles(ENV, "seed")
     with pytest.raises(ScenarioError, match="si_to_uni"):
         MovingObstacles(ENV, 0).commands(ENV.initial_poses())
+    with pytest.raises(ScenarioError, match="barrier=3 is not callable"):
+        MovingObstacles(ENV, 0, barrier=3)
     # positions without headings: the retreat rule reads theta, so (2, N) is an error up front
     with pytest.raises(ScenarioError, match=r"poses of shape \(2, 5\)"):
         MovingObstacles(ENV, 0).nominal_velocities(ENV.initial_poses()[:2])
@@ -162,16 +166,116 @@ def test_a_jammed_obstacle_replans_away_from_occupied_cells():
         out[:, 0] = 0.0
         return out
 
-    mo = MovingObstacles(ENV, 5, replan_after=1.0)
+    mo = MovingObstacles(ENV, 5, replan_after=1.0, si_to_uni=si_to_uni, barrier=jam)
     poses = ENV.initial_poses()
     poses[:2, 0] = [5.0, 5.0]  # ego far away: rule 4 plays no part
-    mo.commands(poses, jam, si_to_uni)
+    mo.commands(poses)
     first_target = int(mo.targets[0])
     changes = 0
     for _ in range(int(1.0 / 0.033) + 2):
-        step(poses, mo.ids, mo.commands(poses, jam, si_to_uni))
+        step(poses, mo.ids, mo.commands(poses))
         changes += int(mo.targets[0]) != first_target
         first_target = int(mo.targets[0])
     assert changes == 1 and not mo.halted[0]
     others = set(cell_indices_of(poses[:2, [0, 2, 3, 4]].T).tolist())
     assert int(cell_indices_of(mo.waypoints(0)[0])) not in others
+
+
+# ----------------------------------------------------------------------------- commands, steps 2-5
+class _FixedNominal(MovingObstacles):
+    """MovingObstacles whose step 1 gives zero velocities and keeps the given halted flags, so
+    that commands() steps 2-5 are seen alone."""
+
+    def __init__(self, si_to_uni, barrier, halted=(False,) * 4):
+        super().__init__(ENV, 0, si_to_uni=si_to_uni, barrier=barrier)
+        self.halted = np.array(halted)
+
+    def nominal_velocities(self, poses):
+        return np.zeros((2, self.count))
+
+
+def _driver(barrier_output, halted=(False,) * 4):
+    return _FixedNominal(
+        si_to_uni=lambda dxi, x: np.zeros((2, x.shape[1])),
+        barrier=lambda dxu, x, obstacles=None: np.array(barrier_output, dtype=float),
+        halted=halted,
+    )
+
+
+# ego at the origin facing +x; obstacles at (0.15, 0) facing -x (towards the ego), (1, 0) facing
+# -x, (0, 0.15) facing +y (away), (-1, -0.5) facing +x
+POSES = np.array(
+    [
+        [0.0, 0.15, 1.0, 0.0, -1.0],
+        [0.0, 0.0, 0.0, 0.15, -0.5],
+        [0.0, math.pi, math.pi, math.pi / 2, 0.0],
+    ]
+)
+
+
+def test_driver_stops_forward_motion_towards_a_close_ego():
+    out = _driver([[0.1, 0.1, 0.1, 0.1], [0.0, 0.0, 0.0, 0.0]]).commands(POSES)
+    # obstacle 1 is 0.15 m < 0.21 m from the ego and heads at it: stopped; obstacle 2 heads at
+    # the ego but is 1 m away; obstacle 3 is close but drives away; obstacle 4 is far
+    np.testing.assert_array_equal(out[0], [0.0, 0.1, 0.1, 0.1])
+    # backing away from the close ego stays allowed
+    out = _driver([[-0.1, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]).commands(POSES)
+    assert out[0, 0] == -0.1
+
+
+def test_driver_scales_all_obstacles_by_one_wheel_factor():
+    # obstacle 2: |v| + |omega| d / 2 = 0.05 + 6 * 0.055 = 0.38 m/s at the rim, above
+    # 0.99 * 0.016 * 12.5 = 0.198: every command is scaled by 0.198 / 0.38
+    out = _driver([[0.0, 0.05, 0.1, 0.1], [0.0, 6.0, 0.0, 1.0]]).commands(POSES)
+    factor = 0.99 * 0.016 * 12.5 / (0.05 + 6.0 * 0.055)
+    np.testing.assert_allclose(
+        out, np.array([[0.0, 0.05, 0.1, 0.1], [0.0, 6.0, 0.0, 1.0]]) * factor
+    )
+    wheels = (np.abs(out[0]) + np.abs(out[1]) * 0.055) / 0.016
+    assert wheels.max() == pytest.approx(0.99 * 12.5)
+
+
+def test_driver_close_obstacle_facing_the_ego_backs_off_and_turns_away():
+    driver = _FixedNominal(
+        si_to_uni=lambda dxi, x: np.full((2, x.shape[1]), 0.1),  # everyone: forward, turning
+        barrier=passthrough,  # see the driver's own rules
+    )
+    out = driver.commands(POSES)
+    # obstacle 1: 0.15 m < 0.19 m from the ego, facing it: backs away at 0.05 m/s and turns
+    # at 2.5 rad/s (ego dead ahead: either way round)
+    assert out[0, 0] == pytest.approx(-0.05) and abs(out[1, 0]) == pytest.approx(2.5)
+    # obstacle 3: 0.15 m away but facing away (+y): gives way forwards, keeps its turn rate
+    np.testing.assert_allclose(out[:, 2], [0.05, 0.1])
+    # obstacles 2 and 4 are far: untouched
+    np.testing.assert_allclose(out[:, [1, 3]], 0.1)
+
+
+# ----------------------------------------------------------------------------- yield rule (step 1b)
+def test_obstacles_leave_the_path_of_a_blocked_ego_and_stay_off_it():
+    from stl_cbf.maze.grid import cell_center
+
+    # E(0): static (6, 2), (7, 2), ... (see below); gain 1, speed 0.1 m/s
+    driver = MovingObstacles(generate_environment(0), 0, speed=0.1)
+    # ego in the corner cell (7, 0), obstacle 1 at the centre of (7, 1) on the ego's path
+    # (7, 0) (7, 1) (6, 1) (5, 1); (7, 2) and (6, 2) are static, so the nearest free cell off the
+    # path (never through the ego's cell) is (6, 0), two moves away via (6, 1)
+    poses = np.zeros((3, 5))
+    poses[:2, 0] = cell_center((7, 0))
+    poses[:2, 1] = cell_center((7, 1))
+    poses[:2, 2:] = np.array([cell_center(c) for c in [(0, 4), (1, 4), (2, 4)]]).T
+    driver.ego_blocked([cell_index(c) for c in [(7, 0), (7, 1), (6, 1), (5, 1)]])
+    dxi = np.zeros((2, 4))
+    driver._yield_velocities(poses, dxi)
+    # towards the centre of (6, 1) (0.4 m in -x), gain 1 capped at 0.1 m/s; the others are not
+    # in the way
+    np.testing.assert_allclose(dxi, [[-0.1, 0, 0, 0], [0, 0, 0, 0]], atol=1e-12)
+    # at the centre of (6, 0) it stays put while the ego is still blocked
+    poses[:2, 1] = cell_center((6, 0))
+    dxi[:] = 0.3
+    driver._yield_velocities(poses, dxi)
+    np.testing.assert_allclose(dxi[:, 0], [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(dxi[:, 1:], 0.3)
+    driver.ego_blocked(None)  # the ego's expert found a path: everyone back to its own targets
+    dxi[:] = 0.3
+    driver._yield_velocities(poses, dxi)
+    np.testing.assert_allclose(dxi, 0.3)

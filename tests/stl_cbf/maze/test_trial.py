@@ -262,63 +262,6 @@ def test_figure_mode_draws_the_maze_on_the_robotarium_axes(bindings):
     plt.close(r._fig)
 
 
-# ----------------------------------------------------------------------------- obstacle driver
-class _FakeObstacles:
-    """Stands in for MovingObstacles: fixed nominal velocities and halted flags."""
-
-    ids = (1, 2, 3, 4)
-    ego_index = 0
-
-    def __init__(self, halted=(False,) * 4):
-        self.halted = np.array(halted)
-
-    def nominal_velocities(self, poses):
-        return np.zeros((2, 4))
-
-
-def _driver(barrier_output, halted=(False,) * 4):
-    from stl_cbf.maze.trial import ObstacleDriver
-
-    return ObstacleDriver(
-        _FakeObstacles(halted),
-        si_to_uni=lambda dxi, x: np.zeros((2, x.shape[1])),
-        barrier=lambda dxu, x, obstacles=None: np.array(barrier_output, dtype=float),
-    )
-
-
-# ego at the origin facing +x; obstacles at (0.15, 0) facing -x (towards the ego), (1, 0) facing
-# -x, (0, 0.15) facing +y (away), (-1, -0.5) facing +x
-POSES = np.array(
-    [
-        [0.0, 0.15, 1.0, 0.0, -1.0],
-        [0.0, 0.0, 0.0, 0.15, -0.5],
-        [0.0, math.pi, math.pi, math.pi / 2, 0.0],
-    ]
-)
-
-
-def test_driver_stops_forward_motion_towards_a_close_ego():
-    out = _driver([[0.1, 0.1, 0.1, 0.1], [0.0, 0.0, 0.0, 0.0]]).velocities(POSES)
-    # obstacle 1 is 0.15 m < 0.21 m from the ego and heads at it: stopped; obstacle 2 heads at
-    # the ego but is 1 m away; obstacle 3 is close but drives away; obstacle 4 is far
-    np.testing.assert_array_equal(out[0], [0.0, 0.1, 0.1, 0.1])
-    # backing away from the close ego stays allowed
-    out = _driver([[-0.1, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]).velocities(POSES)
-    assert out[0, 0] == -0.1
-
-
-def test_driver_scales_all_obstacles_by_one_wheel_factor():
-    # obstacle 2: |v| + |omega| d / 2 = 0.05 + 6 * 0.055 = 0.38 m/s at the rim, above
-    # 0.99 * 0.016 * 12.5 = 0.198: every command is scaled by 0.198 / 0.38
-    out = _driver([[0.0, 0.05, 0.1, 0.1], [0.0, 6.0, 0.0, 1.0]]).velocities(POSES)
-    factor = 0.99 * 0.016 * 12.5 / (0.05 + 6.0 * 0.055)
-    np.testing.assert_allclose(
-        out, np.array([[0.0, 0.05, 0.1, 0.1], [0.0, 6.0, 0.0, 1.0]]) * factor
-    )
-    wheels = (np.abs(out[0]) + np.abs(out[1]) * 0.055) / 0.016
-    assert wheels.max() == pytest.approx(0.99 * 12.5)
-
-
 # ----------------------------------------------------------------------------- turn first
 @pytest.fixture(scope="module")
 def first_query():
@@ -360,24 +303,6 @@ def test_every_parameter_is_documented():
 
     for field in dataclasses.fields(TrialParameters):
         assert f"        {field.name}:" in TrialParameters.__doc__, field.name
-
-
-def test_driver_close_obstacle_facing_the_ego_backs_off_and_turns_away():
-    from stl_cbf.maze.trial import ObstacleDriver
-
-    driver = ObstacleDriver(
-        _FakeObstacles(),
-        si_to_uni=lambda dxi, x: np.full((2, x.shape[1]), 0.1),  # everyone: forward, turning
-        barrier=lambda dxu, x, obstacles=None: dxu,  # pass-through: see the driver's own rules
-    )
-    out = driver.velocities(POSES)
-    # obstacle 1: 0.15 m < 0.19 m from the ego, facing it: backs away at 0.05 m/s and turns
-    # at 2.5 rad/s (ego dead ahead: either way round)
-    assert out[0, 0] == pytest.approx(-0.05) and abs(out[1, 0]) == pytest.approx(2.5)
-    # obstacle 3: 0.15 m away but facing away (+y): gives way forwards, keeps its turn rate
-    np.testing.assert_allclose(out[:, 2], [0.05, 0.1])
-    # obstacles 2 and 4 are far: untouched
-    np.testing.assert_allclose(out[:, [1, 3]], 0.1)
 
 
 # ----------------------------------------------------------------------------- sampled data
@@ -470,48 +395,6 @@ def _stub_bindings():
         transformations=ns(create_si_to_uni_dynamics=lambda: None),
         misc=ns(),
     )
-
-
-# ----------------------------------------------------------------------------- yield rule
-class _YieldObstacles(_FakeObstacles):
-    """_FakeObstacles with what the yield rule reads: env, gain and speed."""
-
-    def __init__(self):
-        from stl_cbf.maze.environment import generate_environment
-
-        super().__init__()
-        self.env = generate_environment(0)  # static (6, 2), (7, 2), ... (see the test)
-        self.gain, self.speed = 1.0, 0.1
-
-
-def test_obstacles_leave_the_path_of_a_blocked_ego_and_stay_off_it():
-    from stl_cbf.maze.grid import cell_center, cell_index
-    from stl_cbf.maze.trial import ObstacleDriver
-
-    driver = ObstacleDriver(_YieldObstacles(), si_to_uni=None, barrier=None)
-    # ego in the corner cell (7, 0), obstacle 1 at the centre of (7, 1) on the ego's path
-    # (7, 0) (7, 1) (6, 1) (5, 1); (7, 2) and (6, 2) are static, so the nearest free cell off the
-    # path (never through the ego's cell) is (6, 0), two moves away via (6, 1)
-    poses = np.zeros((3, 5))
-    poses[:2, 0] = cell_center((7, 0))
-    poses[:2, 1] = cell_center((7, 1))
-    poses[:2, 2:] = np.array([cell_center(c) for c in [(0, 4), (1, 4), (2, 4)]]).T
-    driver.ego_blocked([cell_index(c) for c in [(7, 0), (7, 1), (6, 1), (5, 1)]])
-    dxi = np.zeros((2, 4))
-    driver._yield_velocities(poses, dxi)
-    # towards the centre of (6, 1) (0.4 m in -x), gain 1 capped at 0.1 m/s; the others are not
-    # in the way
-    np.testing.assert_allclose(dxi, [[-0.1, 0, 0, 0], [0, 0, 0, 0]], atol=1e-12)
-    # at the centre of (6, 0) it stays put while the ego is still blocked
-    poses[:2, 1] = cell_center((6, 0))
-    dxi[:] = 0.3
-    driver._yield_velocities(poses, dxi)
-    np.testing.assert_allclose(dxi[:, 0], [0.0, 0.0], atol=1e-12)
-    np.testing.assert_allclose(dxi[:, 1:], 0.3)
-    driver.ego_blocked(None)  # the ego's expert found a path: everyone back to its own targets
-    dxi[:] = 0.3
-    driver._yield_velocities(poses, dxi)
-    np.testing.assert_allclose(dxi, 0.3)
 
 
 # ----------------------------------------------------------------------------- keep course
