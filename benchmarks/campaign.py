@@ -3,10 +3,11 @@
 Measures, in one process:
 
 * warm-up: a 2-trial quick campaign (imports, forkserver, caches);
-* baseline: the first ``--baseline-trials`` trials of paper_fig3 run serially in this process
-  (``--workers 1``), giving the serial wall time per simulated second;
-* the full paper_fig3 campaign with ``--workers`` processes (default: every core), ``--runs``
-  times into fresh directories; the median is reported.
+* ``--runs`` times, interleaved (so a burst of load from other jobs hits both alike):
+  the baseline, the first ``--baseline-trials`` trials of paper_fig3 run serially in this process
+  (``--workers 1``: serial wall time per simulated second), then the full paper_fig3 campaign
+  with ``--workers`` processes (default: every core) into a fresh directory. Medians are reported;
+  the speed-up is the median over runs of (serial s/s) / (parallel s/s).
 
 Figures: campaign wall time [s] (target <= 60 s on 2 cores), wall time per simulated second of the
 campaign, the same per worker (core-seconds per simulated second), and the parallel speed-up
@@ -50,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="full campaigns to time (median)")
     parser.add_argument("--workers", type=int, default=default_workers())
-    parser.add_argument("--baseline-trials", type=int, default=8)
+    parser.add_argument("--baseline-trials", type=int, default=16)
     parser.add_argument(
         "--keep",
         type=Path,
@@ -68,15 +69,16 @@ def main(argv: list[str] | None = None) -> int:
 
         n_base = min(args.baseline_trials, paper.campaign.trials)
         base_cfg = load_config("paper_fig3", [*args.overrides, f"campaign.trials={n_base}"])
-        base_wall, base = _campaign(base_cfg, tmp / "baseline", 1)
-        serial_per_sim = base_wall / base.sim_time
 
-        walls, reports = [], []
+        walls, reports, serials, ratios = [], [], [], []
         for run in range(args.runs):
+            base_wall, base = _campaign(base_cfg, tmp / f"baseline{run}", 1)
+            serials.append(base_wall / base.sim_time)
             out = tmp / f"run{run}"
             wall, report = _campaign(paper, out, args.workers)
             walls.append(wall)
             reports.append(report)
+            ratios.append(serials[-1] / (wall / report.sim_time))
             print(
                 f"run {run}: {wall:.1f} s wall, {report.sim_time:.0f} s simulated, "
                 f"{report.failures} failures",
@@ -88,7 +90,8 @@ def main(argv: list[str] | None = None) -> int:
     report = reports[walls.index(sorted(walls)[(len(walls) - 1) // 2])]
     per_sim = wall / report.sim_time
     per_core = per_sim * report.workers
-    speedup = serial_per_sim / per_sim
+    serial_per_sim = statistics.median(serials)
+    speedup = statistics.median(ratios)
     rows = [
         ("trials", f"{report.total}"),
         ("workers", f"{report.workers} ({report.backend})"),
