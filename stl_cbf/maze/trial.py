@@ -764,14 +764,8 @@ def turn_first(
         signal was re-timed.
     """
     values = query.values
-    # the direction in which the expert leaves x0: towards its first sample TURN_LOOKAHEAD away
-    # (not the first segment's heading: a first leg to the centre of x0's own cell can be a few
-    # mm long and point anywhere)
-    gap = np.hypot(values[:, 0] - values[0, 0], values[:, 1] - values[0, 1])
-    far = np.flatnonzero(gap >= TURN_LOOKAHEAD)
-    if far.size:
-        aim = int(far[0])
-    else:  # a short expert (it stops where its margin peaks): aim at its farthest sample
+    aim, gap = departure(values)
+    if aim is None:  # a short expert (it stops where its margin peaks): aim at its farthest sample
         aim = int(np.argmax(gap))
         if gap[aim] < TURN_MIN_MOVE:  # the expert holds: nothing to turn to
             return values, float(query.rho), False
@@ -1015,19 +1009,37 @@ def keep_course(
     return values, float(query.spec.robustness(signal, 0)), signal
 
 
+def departure(values: np.ndarray, lookahead: float = TURN_LOOKAHEAD) -> tuple[int | None, Any]:
+    """Where an expert signal leaves x0 = ``values[0]``: its first sample ``lookahead`` away.
+
+    The direction from x0 to that sample is the one the signal leaves in (not the first
+    segment's heading: a first leg to the centre of x0's own cell can be a few mm long and point
+    anywhere); used by :func:`turn_first` and :func:`reverses`.
+
+    Args:
+        values: (T, >= 2) signal samples [m].
+        lookahead: [m].
+
+    Returns:
+        (index or None if no sample gets that far, gaps (T,) [m] of every sample from x0).
+    """
+    gap = np.hypot(values[:, 0] - values[0, 0], values[:, 1] - values[0, 1])
+    far = np.flatnonzero(gap >= lookahead)
+    return (int(far[0]) if far.size else None), gap
+
+
 def reverses(new: np.ndarray, old: np.ndarray, lookahead: float = TURN_LOOKAHEAD) -> bool:
     """Whether two expert signals from the same x0 leave it in opposite directions (> 90 deg).
 
-    The direction is that from x0 to the first sample ``lookahead`` away (as in ``turn_first``);
-    a signal that never gets that far counts as not reversing.
+    The direction is that from x0 to the first sample ``lookahead`` away (:func:`departure`, as
+    in ``turn_first``); a signal that never gets that far counts as not reversing.
     """
     dirs = []
     for values in (new, old):
-        gap = np.hypot(values[:, 0] - values[0, 0], values[:, 1] - values[0, 1])
-        far = np.flatnonzero(gap >= lookahead)
-        if not far.size:
+        aim, _ = departure(values, lookahead)
+        if aim is None:
             return False
-        dirs.append(values[int(far[0]), :2] - values[0, :2])
+        dirs.append(values[aim, :2] - values[0, :2])
     return float(dirs[0] @ dirs[1]) < 0.0
 
 
