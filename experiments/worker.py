@@ -72,7 +72,6 @@ class TrialOutcome:
 def robotarium_bindings():
     """RobotariumBindings built from the shim's modules (the campaign always runs in the shim)."""
     import rps_shim.robotarium
-
     from rps_shim.utilities import barrier_certificates, controllers, misc, transformations
     from stl_cbf.maze.trial import RobotariumBindings
 
