@@ -119,11 +119,12 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
         from experiments.config import TrialConfig
         from stl_cbf.maze.trial import run_trial
 
-        rps_shim.set_headless(True)
         params = TrialConfig(task.overrides).parameters(env_seed=task.env_seed)
         bindings = robotarium_bindings()
         seed_everything(task.sim_seed)
+        # headless for this trial only: an in-process worker must not leave the override set
         with (
+            rps_shim.headless(True),
             contextlib.redirect_stdout(captured),
             warnings.catch_warnings(record=True) as caught,
         ):

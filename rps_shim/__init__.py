@@ -8,19 +8,21 @@ Everything defined in this file is shim-only:
 * ``install_rps_alias()``: ``import rps...`` resolves to ``rps_shim...`` (idempotent).
 * ``use_shim_if_rps_missing()``: the same, only when a real ``rps`` is not importable.
 * ``set_headless(flag)`` / ``is_headless()`` (or ``RPS_SHIM_HEADLESS=1``): every Robotarium built
-  afterwards gets ``show_figure=False`` and ``sim_in_real_time=False``.
+  afterwards gets ``show_figure=False`` and ``sim_in_real_time=False``; ``with headless():`` does
+  the same for one block only.
 
 Importing this package is cheap (numpy only); matplotlib is imported with ``rps_shim.robotarium``.
 """
 
 from rps_shim._alias import install_rps_alias, uninstall_rps_alias, use_shim_if_rps_missing
-from rps_shim._config import is_headless, set_headless
+from rps_shim._config import headless, is_headless, set_headless
 from rps_shim._rng import get_rng, seed
 
 __version__ = "2.1.0"  # the rps version whose API is mirrored
 
 __all__ = [
     "get_rng",
+    "headless",
     "install_rps_alias",
     "is_headless",
     "seed",

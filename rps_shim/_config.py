@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 
 HEADLESS_ENV = "RPS_SHIM_HEADLESS"
 _headless: bool = False
@@ -23,3 +25,19 @@ def is_headless() -> bool:
     """True if ``set_headless(True)`` was called or ``RPS_SHIM_HEADLESS`` is 1/true/yes/on."""
     env = os.environ.get(HEADLESS_ENV, "").strip().lower()
     return _headless or env in ("1", "true", "yes", "on")
+
+
+@contextlib.contextmanager
+def headless(flag: bool = True) -> Iterator[None]:
+    """``set_headless(flag)`` for the duration of a ``with`` block, then the previous setting.
+
+    For code that runs trials inside a longer-lived process (a campaign worker, a test session),
+    where a process-wide ``set_headless(True)`` would leak into whatever runs next.
+    """
+    global _headless
+    previous = _headless
+    set_headless(flag)
+    try:
+        yield
+    finally:
+        _headless = previous

@@ -229,3 +229,17 @@ def test_a_killed_pool_worker_is_replaced_and_its_trial_redone(reference, tmp_pa
         path.write_bytes(outcome.npz)
         expected = TrialRecord.load(reference / "trials" / f"{trial_name(k)}.npz")
         assert differences(TrialRecord.load(path), expected) == []
+
+
+def test_an_in_process_trial_leaves_the_headless_override_off():
+    # A one-worker campaign runs trials in the calling process; the override used for the trial
+    # must not leak into later Robotariums (a figure-mode run after a campaign, in one session).
+    import rps_shim
+    from experiments.worker import TrialTask, execute_trial
+
+    config = quick_config("campaign.trials=1")
+    task = TrialTask(0, *trial_seeds(config.campaign.seed, 0), overrides=config.trial.overrides)
+    assert not rps_shim.is_headless()
+    outcome = execute_trial(task)
+    assert outcome.ok, outcome.error
+    assert not rps_shim.is_headless()

@@ -504,3 +504,17 @@ def test_float_and_numpy_step_paths_agree(seed):
     assert vector._errors == floats._errors
     assert vector._errors.get("robots_too_close", 0) >= 1
     assert vector._iteration == floats._iteration == 1
+
+
+def test_headless_block_restores_the_previous_setting():
+    # The conftest fixture starts every test with the override off.
+    assert not rps_shim.is_headless()
+    with rps_shim.headless():
+        assert rps_shim.is_headless()
+        r = make([[0.0], [0.0], [0.0]], show_figure=True, sim_in_real_time=True)
+        assert r.show_figure is False and r._sim_in_real_time is False
+    assert not rps_shim.is_headless()
+    rps_shim.set_headless(True)
+    with rps_shim.headless(False):
+        assert not rps_shim.is_headless()
+    assert rps_shim.is_headless()  # an outer set_headless(True) survives the block
