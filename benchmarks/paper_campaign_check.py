@@ -41,20 +41,13 @@ def _one(job: tuple[int, dict]) -> dict:
     import numpy as np
 
     import rps_shim
-    import rps_shim.robotarium as robotarium
-    from rps_shim.utilities import barrier_certificates, controllers, misc, transformations
-    from stl_cbf.maze.trial import RobotariumBindings, TrialParameters, run_trial
+    from experiments.worker import robotarium_bindings
+    from stl_cbf.maze.trial import TrialParameters, run_trial
 
     seed, overrides = job
     rps_shim.set_headless(True)
     rps_shim.seed(seed)
-    bindings = RobotariumBindings(
-        robotarium=robotarium,
-        barrier_certificates=barrier_certificates,
-        controllers=controllers,
-        transformations=transformations,
-        misc=misc,
-    )
+    bindings = robotarium_bindings()
     params = TrialParameters(env_seed=seed, **overrides)
     start = time.perf_counter()
     with contextlib.redirect_stdout(io.StringIO()):

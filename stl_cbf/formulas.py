@@ -485,8 +485,11 @@ class Or(_NAry):
 
 
 class _Temporal(Formula):
+    """Shared body of ``G`` and ``F``: a sliding ``_kernel`` (min or max) over ``[t+a, t+b]``."""
+
     __slots__ = ("_child", "_interval")
     _symbol = ""
+    _kernel: Any = None
 
     def __init__(self, child: Formula, a: Any = 0.0, b: Any = None, unit: str = "seconds") -> None:
         if not isinstance(child, Formula):
@@ -524,6 +527,10 @@ class _Temporal(Formula):
     def __str__(self) -> str:
         return f"{self._symbol}{self._interval}({self._child})"
 
+    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
+        a, b = self._interval.to_samples(ctx.dt)
+        return self._kernel(self._child._eval(ctx, boolean), a, b)
+
 
 class Always(_Temporal):
     """``G[a,b] phi``: ``rho(t) = min_{t' in [t+a, t+b]} rho_phi(t')`` (``+inf`` if cut away).
@@ -537,10 +544,7 @@ class Always(_Temporal):
 
     __slots__ = ()
     _symbol = "G"
-
-    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
-        a, b = self._interval.to_samples(ctx.dt)
-        return sliding.window_min(self._child._eval(ctx, boolean), a, b)
+    _kernel = staticmethod(sliding.window_min)
 
 
 class Eventually(_Temporal):
@@ -555,10 +559,7 @@ class Eventually(_Temporal):
 
     __slots__ = ()
     _symbol = "F"
-
-    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
-        a, b = self._interval.to_samples(ctx.dt)
-        return sliding.window_max(self._child._eval(ctx, boolean), a, b)
+    _kernel = staticmethod(sliding.window_max)
 
 
 class Until(Formula):
