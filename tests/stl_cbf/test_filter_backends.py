@@ -205,6 +205,10 @@ def test_cvxpy_problems_are_dpp_and_solved_by_clarabel():
     assert all(problem.is_dpp() for problem in backend.problems.values())
     FILTERS[("box&wheels", "qp", "cvxpy")].filter([0, 0, 0], [0.1, 0.0], -0.1, [1, 0, 0], 0.0)
     assert backend.problems["qp"].solver_stats.solver_name == "CLARABEL"
+    # the per-call fast path hands the same canonical data to Clarabel directly
+    import clarabel
+
+    assert backend.fast and isinstance(backend.canonical["qp"].solver, clarabel.DefaultSolver)
 
 
 @pytest.mark.parametrize("missing", ["cvxpy", "clarabel"])
@@ -260,5 +264,88 @@ def test_cvxopt_retries_a_stalled_solve_with_a_rescaled_objective(monkeypatch):
     # stalling at every scale: the closed form's answer, flagged
     monkeypatch.setattr(filt._backend, "_qp", lambda P, q, G, h, options: {"status": "unknown"})
     result = filt.filter(*args)
+    assert result.fallback and result.backend == "closed_form"
+    np.testing.assert_array_equal(result.u, exact.u)
+
+
+def _cvxpy_parameter_points(name, count, seed):
+    """Random theta = (w, a, c) (or w alone for "project") where every problem is feasible."""
+    # a . u >= c with c <= 0 contains u = 0, which is in every input set here: feasible.
+    rng = np.random.default_rng(seed)
+    points = []
+    for _ in range(count):
+        w = rng.uniform(-0.5, 0.5, size=2) * [1.0, 6.0]
+        if name == "project":
+            points.append(w)
+            continue
+        a = rng.normal(size=2)
+        points.append(np.concatenate([w, a / np.linalg.norm(a), [rng.uniform(-0.3, 0.0)]]))
+    return points
+
+
+@pytest.mark.parametrize("use_update", [True, False])
+@pytest.mark.parametrize("name", ["halfspace", "qp", "project"])
+def test_cvxpy_fast_path_equals_problem_solve(name, use_update):
+    # The fast path (affine data map + clarabel.DefaultSolver, updated or rebuilt) against plain
+    # problem.solve(solver=cp.CLARABEL) on the same DPP problem: both unpolished, to 1e-9.
+    backend = CBFFilter(Unicycle(), input_set=HEXAGON, mode="qp", backend="cvxpy")._backend
+    canonical = backend.canonical[name]
+    canonical.use_update = use_update
+    for theta in _cvxpy_parameter_points(name, 40, seed=3):
+        fast = canonical.solve(theta)
+        reference = backend.solve_with_cvxpy(name, theta)
+        np.testing.assert_allclose(fast, reference, atol=1e-9, rtol=0, err_msg=str(theta))
+    assert canonical.updates  # clarabel 0.11 allows data updates on these problems
+
+
+@pytest.mark.parametrize("name", ["halfspace", "qp", "project"])
+def test_cvxpy_affine_data_map_equals_cvxpys_canonical_data(name):
+    # DPP: Clarabel's P, q, A, b are affine in theta, so the map read off at 0 and the unit
+    # vectors reproduces cvxpy's get_problem_data at any other theta, up to float rounding.
+    import cvxpy as cp
+    import scipy.sparse
+
+    backend = CACHED_3D[("qp", "cvxpy")]._backend  # m = 3: k = 7 (qp, halfspace) or 3
+    canonical = backend.canonical[name]
+    problem = backend.problems[name]
+    rng = np.random.default_rng(7)
+    for theta in rng.uniform(-2.0, 2.0, size=(5, canonical.k)):
+        canonical.set_parameters(theta)
+        data, _, _ = problem.get_problem_data(cp.CLARABEL, enforce_dpp=True)
+        P, q, A, b = canonical.matrices(canonical.data(theta))
+        np.testing.assert_allclose(P.toarray(), scipy.sparse.triu(data["P"]).toarray(), atol=1e-12)
+        np.testing.assert_allclose(q, data["c"], atol=1e-12)
+        np.testing.assert_allclose(A.toarray(), data["A"].toarray(), atol=1e-12)
+        np.testing.assert_allclose(b, data["b"], atol=1e-12)
+    # u is the canonical variable's slice at cvxpy's offset
+    assert canonical.m == 3 and 0 <= canonical.offset <= canonical.n - 3
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_cvxpy_filter_with_and_without_the_fast_path_agree(mode):
+    fast = CBFFilter(Unicycle(), input_set=HEXAGON, mode=mode, backend="cvxpy")
+    slow = CBFFilter(Unicycle(), input_set=HEXAGON, mode=mode, backend="cvxpy")
+    slow._backend.fast = False  # every call through problem.solve
+    tube = ExpertTube(np.zeros((41, 3)), dt=0.25, rho=0.1, lipschitz=1.0, Q=Q_PAPER)
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        x = np.array([*rng.uniform(-0.15, 0.15, size=2), rng.uniform(-3, 3)])
+        u_nominal = [rng.uniform(-0.3, 0.3), rng.uniform(-2, 2)]
+        a, b = fast.filter_tube(x, 1.0, u_nominal, tube), slow.filter_tube(x, 1.0, u_nominal, tube)
+        assert a.status == b.status and not a.fallback and not b.fallback
+        np.testing.assert_allclose(a.u, b.u, atol=1e-9, rtol=0)
+
+
+def test_cvxpy_fast_path_unsolved_status_falls_back_to_the_closed_form():
+    # One interior-point iteration cannot reach 1e-12 gaps: status MaxIterations, not Solved, so
+    # the filter uses the closed form, flagged. (Settings reach Clarabel when a solver is built:
+    # the rebuild path, forced here.)
+    filt = CBFFilter(SingleIntegrator(2), input_set=HEXAGON, mode="qp", backend="cvxpy")
+    canonical = filt._backend.canonical["qp"]
+    canonical.settings.max_iter = 1
+    canonical.use_update = False
+    args = ([0, 0], [0.0, 0.0], -0.25, [1.0, 1.0], 0.0)  # u0 + u1 >= 0.5
+    result = filt.filter(*args)
+    exact = CBFFilter(SingleIntegrator(2), input_set=HEXAGON, mode="qp").filter(*args)
     assert result.fallback and result.backend == "closed_form"
     np.testing.assert_array_equal(result.u, exact.u)
