@@ -20,7 +20,8 @@ Per step (t = k * 0.033 s, the Robotarium's TIME_STEP; every command is held for
    tube (rho < 0.1 m) and a heading far from the expert's direction, the expert is first
    re-timed so the ego can turn in place (:func:`turn_first`; rho recomputed). If the new
    expert leaves x0 opposite to the previous plan, the previous path continued from x0 is
-   used instead when its rho is >= half the new one (:func:`keep_course`; rho recomputed).
+   used instead when its rho is >= half the new one (:func:`keep_course`; rho recomputed);
+   a detour is never continued (:func:`continuable`).
    A query with rho(s, 0) = 0 -- the expert holds at x0 (no feasible path, or no progress
    possible; expert.py) -- gives the degenerate tube h = -||x - x0||_Q^2: the ego stays exactly
    where it is (u_v = 0) and h = 0. A query with rho(s, 0) < 0 (the ego is already closer than
@@ -633,8 +634,7 @@ def run_trial(
                     window = math.ceil(params.tube_window / result.dt - 1e-9) + 1
                 tube = ExpertTube(values[:window], result.dt, rho=rho, lipschitz=lipschitz, Q=Q)
                 t_reset = t
-                moving = rho > 0.0 and bool(np.any(values[-1, :2] != values[0, :2]))
-                plan, t_plan = (values, t) if moving else (None, t)
+                plan, t_plan = (values, t) if continuable(values, rho, result.kind) else (None, t)
                 if artist is not None:
                     artist.update(expert=values)
             else:  # rho < 0: the ego is already too close to an obstacle (OA(x0) < 0)
@@ -979,7 +979,9 @@ def keep_course(
     the trial uses it only when the new expert leaves x0 in the opposite direction
     (:func:`reverses`) and its rho is at least ``keep_course_ratio`` = 0.5 times the new
     expert's (145 paper seeds: 140 -> 141 reach home, 11537 -> 10614 queries; using it whenever
-    it is that good, or only when at least as good, was worse or no better).
+    it is that good, or only when at least as good, was worse or no better). The previous
+    signal is continued only if :func:`continuable` (not a detour, whose way back leads away
+    from the goal).
 
     Args:
         query: the new ``ExpertQuery``.
@@ -1007,6 +1009,29 @@ def keep_course(
     values = np.column_stack([w, headings(w, float(query.x0[2]))])
     signal = Signal(values, dt, exogenous=query.signal.exogenous)
     return values, float(query.spec.robustness(signal, 0)), signal
+
+
+def continuable(values: np.ndarray, rho: float, kind: str) -> bool:
+    """Whether an expert signal may be continued by a later :func:`keep_course`.
+
+    Only a signal that moves (rho > 0 and its end differs from x0) and heads for the goal: a
+    detour (expert.py, ``kind`` "detour" or "detour-via-centre") goes out along the path and
+    comes back to a tip a few cm from its x0; it is made for its first 0.25 s. Continued from a
+    later x0, its way back leads the ego away from the goal for up to 5 s, and as each continued
+    plan is the next query's plan the ego can circle for seconds (seed 97 of the paper campaign,
+    t = 27 ... 35 s). 145 paper seeds reaching home, initialization on / off: 143 / 144 with
+    detours continued, 144 / 145 without; paper_fig3 144 / 145 either way; the 1000-trial
+    stress campaign (obstacles at 0.2 m/s) 999 -> 996 (outcomes there change chaotically with
+    any change of the ego's path). Continuing a detour's outbound leg only: 142 / 145.
+
+    Args:
+        values: (T, >= 2) the signal the tube was built on [m].
+        rho: its robustness rho(s, 0).
+        kind: the expert's candidate kind (``ExpertQuery.kind``, or "keep-course").
+    """
+    if not (rho > 0.0) or kind.startswith("detour"):
+        return False
+    return bool(np.any(values[-1, :2] != values[0, :2]))
 
 
 def departure(values: np.ndarray, lookahead: float = TURN_LOOKAHEAD) -> tuple[int | None, Any]:

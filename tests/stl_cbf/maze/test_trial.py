@@ -409,6 +409,41 @@ def test_keep_course_from_the_plan_start_reproduces_the_plan(first_query):
     assert signal.values is values or np.array_equal(signal.values, values)
 
 
+def test_continuable_excludes_detours_holds_and_still_signals():
+    """keep_course continues only moving non-detour plans (trial.continuable): a detour's way
+    back would lead away from the goal when continued from a later x0."""
+    from stl_cbf.maze.trial import continuable
+
+    t = np.arange(11)[:, None] * 0.01  # 0.1 m east in 10 samples
+    east = np.hstack([t, 0 * t, 0 * t])
+    out_and_back = np.vstack([east, east[-2::-1]])  # ends where it started
+    assert continuable(east, 0.2, "forward") and continuable(east, 0.2, "forward-via-centre")
+    assert continuable(east, 0.2, "keep-course")
+    assert not continuable(east, 0.2, "detour") and not continuable(east, 0.2, "detour-via-centre")
+    assert not continuable(east, 0.0, "forward")  # rho = 0: the expert holds
+    assert not continuable(0 * east, 0.2, "forward")  # no motion
+    assert not continuable(out_and_back, 0.2, "forward")  # ends at x0
+
+
+def test_detour_queries_are_not_continuable():
+    """A real detour query is not continuable: the query of seed 97's closed loop at t = 2.0 s
+    (initialization on; x0 and the frozen obstacles copied from its printout)."""
+    from stl_cbf.maze.environment import generate_environment
+    from stl_cbf.maze.expert import ExpertPlanner
+    from stl_cbf.maze.trial import continuable
+
+    env = generate_environment(97)
+    planner = ExpertPlanner(env)
+    # the ego in cell (5, 4); its path to G's (2, 0) first leads away from the goal
+    q = planner.query(
+        np.array([0.701, 0.769, -2.57]),
+        np.array([[-0.3, -0.38], [-0.72, 0.79], [0.39, 0.39], [1.23, 0.03]]),
+        False,
+    )
+    assert q.kind.startswith("detour") and q.rho > 0
+    assert not continuable(q.values, q.rho, q.kind)
+
+
 def test_keep_course_and_reverses_by_hand(first_query):
     from stl_cbf.maze.trial import keep_course, reverses
 
