@@ -719,7 +719,7 @@ def run_trial(
     return rec
 
 
-#: turn_first aims at the first expert sample at least this far from x0 [m].
+#: turn_first aims at the first expert sample at least this far (or rho, if smaller) from x0 [m].
 TURN_LOOKAHEAD = 0.05
 #: ... or at its farthest sample if it never gets that far, unless that is closer than this [m].
 TURN_MIN_MOVE = 1e-3
@@ -739,8 +739,11 @@ def turn_first(
     once, and a unicycle heading elsewhere cannot follow -- with a thin tube (rho of a few cm,
     e.g. next to a halted obstacle) h turns negative within 0.1 s. If the heading error
     delta = |wrap(psi - theta)| exceeds ``threshold`` -- psi the direction from x0 to the first
-    expert sample ``TURN_LOOKAHEAD`` = 5 cm away (or to its farthest sample, for an expert that
-    stops sooner) -- the expert signal is re-timed: it holds x0
+    expert sample min(``TURN_LOOKAHEAD`` = 5 cm, rho) away (or to its farthest sample, for an
+    expert that stops sooner; samples closer than rho to x0 cannot leave a waiting ego's tube,
+    while a 5 cm chord in a thinner tube can average a first leg across the heading with the
+    next one: the 1000-trial stress campaign had h < 0 in 4 trials that way, none since) -- the
+    expert signal is re-timed: it holds x0
     (heading psi) for n = ceil(delta / omega_max / dt) samples, then follows the
     same samples (the last n dropped, so it stays 10 s long). While it holds, the tracker turns
     the ego in place (tracking.py) and h = rho^2 does not decrease. The re-timed signal is a
@@ -764,7 +767,10 @@ def turn_first(
         signal was re-timed.
     """
     values = query.values
-    aim, gap = departure(values)
+    # the direction that matters is the reference's until it is rho from x0 (closer, the ego
+    # can still wait at x0 inside the tube): a 5 cm chord in a thinner tube can mix in the next
+    # leg's direction (stress trials 354, 949: h < 0 after a 4 cm first leg at 100 deg)
+    aim, gap = departure(values, min(TURN_LOOKAHEAD, max(float(query.rho), TURN_MIN_MOVE)))
     if aim is None:  # a short expert (it stops where its margin peaks): aim at its farthest sample
         aim = int(np.argmax(gap))
         if gap[aim] < TURN_MIN_MOVE:  # the expert holds: nothing to turn to
@@ -843,7 +849,10 @@ def sampled_data_step(
     needs the room). If b^2 > R^2 / L^2 no speed keeps the condition (the reference moves across
     the ego's heading faster than the tube allows): then the same interval for h_{k+1} >= 0
     (R^2 = rho^2), and if even that is empty v = -a / dt, the speed that ends nearest to
-    s(t + dt), clipped (best effort, returned code 2).
+    s(t + dt), clipped (best effort, returned code 2). No held speed can help then: h_{k+1} =
+    rho^2 - L^2 ((a + dt v)^2 + b^2) < 0 for every v once b^2 > rho^2 / L^2; the cause is
+    upstream, a thin tube whose reference leaves across the ego's heading, which
+    :func:`turn_first` must catch (it looks min(5 cm, rho) ahead for that reason).
 
     Args:
         x: (3,) ego pose [m, m, rad] at the step's start.

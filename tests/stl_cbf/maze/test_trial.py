@@ -409,6 +409,37 @@ def test_keep_course_from_the_plan_start_reproduces_the_plan(first_query):
     assert signal.values is values or np.array_equal(signal.values, values)
 
 
+def test_turn_first_looks_only_rho_ahead_in_a_thin_tube():
+    """A 3 cm tube whose expert first goes 4.4 cm at -148 deg, then turns to 0 deg, with the ego
+    heading -45 deg (stress campaign trial 949 at t = 23.76 s; x0 and the frozen obstacles
+    copied from its record). The chord to the first sample 5 cm away points at about -29 deg
+    (16 deg off the heading, under the 0.3 rad threshold), but the reference is rho away after
+    3 samples along -148 deg (103 deg off): the ego could not follow it across its heading
+    (h < 0 within 0.2 s before this fix), so turn_first must re-time the expert."""
+    from stl_cbf.maze.environment import generate_environment
+    from stl_cbf.maze.expert import ExpertPlanner
+    from stl_cbf.maze.trial import TURN_LOOKAHEAD, departure, turn_first
+
+    planner = ExpertPlanner(generate_environment(3139959231))
+    x0 = np.array([0.63935864741252, -0.3756289999152486, -0.782718368101416])
+    obstacles = np.array(
+        [
+            [-0.2918619057178635, -0.4695229329814778],
+            [-0.2850187328168168, -0.18485483662785443],
+            [-0.04217571253499671, -0.22591862940867571],
+            [0.7143110729071169, -0.17953626652899585],
+        ]
+    )
+    q = planner.query(x0, obstacles, True)
+    assert q.kind == "forward-via-centre" and 0.0 < q.rho < 0.035
+    aim, _ = departure(q.values, TURN_LOOKAHEAD)
+    chord = math.atan2(*(q.values[aim, :2] - x0[:2])[::-1])
+    assert abs(chord - x0[2]) < 0.3  # the 5 cm chord alone would not turn the ego
+    values, rho, delayed = turn_first(q, float(x0[2]), math.pi / 4, 0.3, heading_gain=4.0)
+    assert delayed and rho >= 0.0
+    np.testing.assert_array_equal(values[:2, :2], np.repeat(x0[None, :2], 2, axis=0))  # waits
+
+
 def test_continuable_excludes_detours_holds_and_still_signals():
     """keep_course continues only moving non-detour plans (trial.continuable): a detour's way
     back would lead away from the goal when continued from a later x0."""
