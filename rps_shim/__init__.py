@@ -7,6 +7,8 @@ Everything defined in this file is shim-only:
 * ``seed(n)`` / ``get_rng()``: the process-wide ``np.random.Generator`` shim randomness comes
   from; ``with rng_scope(n):`` a fresh ``np.random.default_rng(n)`` for the current thread only.
   Each Robotarium captures ``get_rng()`` when built and draws only from that generator.
+  ``seed_like_rps(n)``: rps's own two streams after ``np.random.seed(n)``/``random.seed(n)``,
+  drawn in rps's order (what ``python -m rps_shim run --seed N`` uses).
 * ``install_rps_alias()``: ``import rps...`` resolves to ``rps_shim...`` (idempotent).
 * ``use_shim_if_rps_missing()``: the same, only when a real ``rps`` is not importable.
 * ``set_headless(flag)`` / ``is_headless()`` (or ``RPS_SHIM_HEADLESS=1``): every Robotarium built
@@ -20,7 +22,7 @@ Importing this package is cheap (numpy only); matplotlib is imported with ``rps_
 from rps_shim import __version__  # noqa: F401  (a module, as in rps; .__version__ = "2.1.0")
 from rps_shim._alias import install_rps_alias, uninstall_rps_alias, use_shim_if_rps_missing
 from rps_shim._config import headless, is_headless, keeps_figures, set_headless
-from rps_shim._rng import get_rng, rng_scope, seed
+from rps_shim._rng import get_rng, rng_scope, seed, seed_like_rps
 
 __all__ = [
     "get_rng",
@@ -30,6 +32,7 @@ __all__ = [
     "keeps_figures",
     "rng_scope",
     "seed",
+    "seed_like_rps",
     "set_headless",
     "uninstall_rps_alias",
     "use_shim_if_rps_missing",

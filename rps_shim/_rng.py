@@ -13,11 +13,16 @@ The shim draws every one of those numbers from an ``np.random.Generator`` instea
   one. A ``Robotarium`` captures ``get_rng()`` when it is built and draws all its own randomness
   (charger poses, initial poses, initialization waypoints, sensor noise) from that captured
   generator for the rest of its life, whatever ``seed``/``rng_scope`` happen afterwards.
+* ``seed_like_rps(n)`` replaces it with ``RpsStreams(n)``: the two streams rps itself draws from
+  after ``np.random.seed(n)`` and ``random.seed(n)``, consumed in rps's order (charger poses,
+  random poses, distance-sensor readings, encoder and IMU noise every step), so a script that
+  skips the initialization phase sees rps's very numbers at the same seed.
 """
 
 from __future__ import annotations
 
 import contextlib
+import random
 import threading
 from collections.abc import Iterator
 
@@ -31,6 +36,33 @@ def _checked(n: object, where: str) -> int | None:
     if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 0):
         raise ValueError(f"rps_shim.{where}: seed must be a non-negative int or None, got {n!r}")
     return None if n is None else int(n)
+
+
+class RpsStreams(np.random.RandomState):
+    """rps 2.1.0's random streams as one object: ``np.random``'s legacy MT19937 (this
+    ``RandomState``, as after ``np.random.seed(n)``) and stdlib ``random`` (``.stdlib``, as after
+    ``random.seed(n)``; rps samples the charger poses from it).
+
+    A Robotarium that captures one draws in rps's order instead of the shim's batched order
+    (readings one by one, robot by robot; encoder, accelerometer, gyro, magnetometer and
+    orientation noise every step), so where the two simulators compute the same thing they
+    draw the same numbers. It is also a generator the shim's functions accept (``integers``).
+    """
+
+    def __init__(self, n: int):
+        super().__init__(n)
+        self._n = n
+        self.stdlib = random.Random(n)
+
+    @property
+    def bit_generator(self) -> np.random.BitGenerator:
+        """What ``np.random.default_rng(n).bit_generator`` is (for code that spawns child
+        generators from the current one, e.g. the hardware-like mode)."""
+        return np.random.default_rng(self._n).bit_generator
+
+    def integers(self, low, high=None, size=None):
+        """``Generator.integers``'s signature on ``randint`` (half-open, as both are)."""
+        return self.randint(low, high, size)
 
 
 def seed(n: int | None) -> np.random.Generator:
@@ -48,6 +80,29 @@ def seed(n: int | None) -> np.random.Generator:
     """
     global _GENERATOR
     generator = np.random.default_rng(_checked(n, "seed"))
+    stack = getattr(_SCOPED, "stack", None)
+    if stack:
+        stack[-1] = generator
+    else:
+        _GENERATOR = generator
+    return generator
+
+
+def seed_like_rps(n: int) -> RpsStreams:
+    """Replace the process-wide generator (or, inside an ``rng_scope``, the scope's) with
+    ``RpsStreams(n)``: what rps draws after ``np.random.seed(n)``; ``random.seed(n)``.
+
+    Args:
+        n: A non-negative int seed.
+
+    Returns:
+        The new streams (also what ``get_rng()`` returns from now on in this scope).
+    """
+    global _GENERATOR
+    n = _checked(n, "seed_like_rps")
+    if n is None:
+        raise ValueError("rps_shim.seed_like_rps: seed must be a non-negative int, got None")
+    generator = RpsStreams(n)
     stack = getattr(_SCOPED, "stack", None)
     if stack:
         stack[-1] = generator

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from rps_shim._config import is_headless, keeps_figures
 from rps_shim._errors import require
 from rps_shim._initialization import drive
-from rps_shim._rng import get_rng, using
+from rps_shim._rng import RpsStreams, get_rng, using
 from rps_shim.hardware_like import attach as _attach_hardware_like
 from rps_shim.robotarium_abc import ARobotarium
 from rps_shim.utilities.barrier_certificates import create_uni_barrier_certificate
@@ -58,6 +58,13 @@ from rps_shim.utilities.misc import (
 )
 from rps_shim.utilities.sensors import simulate_distance_sensors  # noqa: F401  (rps surface)
 
+# rps's per-step IMU simulations, in its order (after the encoders)
+_IMU_SIMULATIONS = (
+    "simulate_accelerations",
+    "simulate_gyros",
+    "simulate_magnetometers",
+    "simulate_orientations",
+)
 _SMALL = 8  # up to this many robots step() runs on Python floats (cheaper than numpy calls)
 
 KWARGS = (
@@ -104,6 +111,7 @@ class Robotarium(ARobotarium):
         # All of this robotarium's randomness comes from the generator current now (seed,
         # rng_scope), for its whole life: concurrent trials in threads never share a stream.
         self._rng = get_rng()
+        self._rps_order = isinstance(self._rng, RpsStreams)  # draw as rps, in rps's order
         number_of_robots = kwargs.get("number_of_robots", -1)
         show_figure = kwargs.get("show_figure", False)
         initial_conditions = kwargs.get("initial_conditions", np.array([]))
@@ -269,10 +277,13 @@ class Robotarium(ARobotarium):
             wheels = self._advance()
         if self._distance_sensors_enabled:
             self.simulate_distances()
-        self._encoder_backlog.append(wheels)  # clipped wheel speeds; noise drawn in batches
-        if len(self._encoder_backlog) >= self._ENCODER_BATCH:
-            self._flush_encoders()
         self._imu_ready = True
+        if self._rps_order:
+            self._simulate_in_rps_order()
+        else:
+            self._encoder_backlog.append(wheels)  # clipped wheel speeds; noise drawn in batches
+            if len(self._encoder_backlog) >= self._ENCODER_BATCH:
+                self._flush_encoders()
 
         if self.show_figure:
             self._draw_robots()
@@ -284,6 +295,14 @@ class Robotarium(ARobotarium):
             if remaining > 0:
                 time.sleep(remaining)
             self._previous_render_time = time.perf_counter()
+
+    def _simulate_in_rps_order(self) -> None:
+        """Encoders, accelerometer, gyro, magnetometer and orientation, every step and in that
+        order, as rps does (with ``RpsStreams``: the same numbers drawn as in rps)."""
+        self.simulate_encoder_readings()
+        for simulate in _IMU_SIMULATIONS:
+            getattr(self, simulate)()
+            self._sensor_stamps[simulate] = self._iteration
 
     def _advance(self):
         """Validate, count, threshold and integrate one step, vectorised; returns the clipped

@@ -9,8 +9,11 @@ its own directory first on ``sys.path``; a script inside an ``rps`` package tree
 ``draw_idle()`` does nothing, ``draw()`` and ``savefig`` render) and ``sim_in_real_time=False``
 for every Robotarium the script builds; a Robotarium asked for ``show_figure=True`` still gets
 its figure objects (``_fig``, ``_axes_handle``, robot patches), so scripts that draw on them run.
-``--seed N`` seeds the shim's generator (charger poses, random poses, waypoints, sensor noise) so
-the run is repeatable.
+``--seed N`` seeds as rps's users seed rps (``np.random.seed(N)``; ``random.seed(N)``): the shim
+draws from ``rps_shim.seed_like_rps(N)`` (rps's two streams, consumed in rps's order), and the
+script's own ``np.random``/``random`` draws are seeded with N too, so the run is repeatable bit for
+bit, and a script that skips the initialization phase and draws nothing itself (the
+distance-sensor example) gets rps's very noise at the same seed.
 
 ``RPS_SHIM_MAX_STEPS=K`` (environment) stops the script after K experiment steps of any one
 Robotarium (initialization steps are not counted): the runner then prints that Robotarium's
@@ -24,12 +27,15 @@ from __future__ import annotations
 
 import argparse
 import os
+import random
 import runpy
 import sys
 
+import numpy as np
+
 from rps_shim._alias import add_fallback_root, install_rps_alias, rps_folder_of
 from rps_shim._config import HEADLESS_ENV, KEEP_FIGURES, set_headless
-from rps_shim._rng import seed
+from rps_shim._rng import seed_like_rps
 from rps_shim.hardware_like import add_arguments as _add_hardware_like_arguments
 from rps_shim.hardware_like import enable as _enable_hardware_like
 from rps_shim.hardware_like import params_from_arguments as _hardware_like_params
@@ -84,7 +90,12 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no real-time pacing and no rendering (Agg backend; figure objects are kept)",
     )
-    parser.add_argument("--seed", type=int, default=None, help="seed of the shim's generator")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed rps's streams as np.random.seed(N) and random.seed(N) would",
+    )
     _add_hardware_like_arguments(parser)  # --hardware-like, --hw KEY=VALUE (hardware_like.py)
     parser.epilog = "Arguments after a lone -- are passed to the script as sys.argv[1:]."
     return parser
@@ -113,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.seed < 0:
             print(f"rps_shim run: --seed must be >= 0, got {args.seed}", file=sys.stderr)
             return 2
-        seed(args.seed)
+        seed_like_rps(args.seed)
+        random.seed(args.seed)  # the script's own draws, as in a seeded rps run
+        np.random.seed(args.seed)
     try:
         limit = _max_steps()
         hardware_like = _hardware_like_params(args)

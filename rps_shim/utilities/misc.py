@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rps_shim._errors import require
-from rps_shim._rng import get_rng
+from rps_shim._rng import RpsStreams, get_rng
 from rps_shim.robotarium_abc import ARobotarium
 
 _CHARGER_SLOTS = 22  # 11 x positions on each of the two long walls
@@ -46,7 +46,11 @@ def generate_initial_poses(N: int, width: float = 3.0, height: float = 1.0) -> N
         raise ValueError("Sample larger than population or is negative")
     if N == 0:
         return np.array([])
-    chosen = get_rng().choice(_CHARGER_SLOTS, size=N, replace=False)
+    rng = get_rng()
+    if isinstance(rng, RpsStreams):  # rps: random.sample(slots, N) on stdlib random
+        chosen = rng.stdlib.sample(range(_CHARGER_SLOTS), N)
+    else:
+        chosen = rng.choice(_CHARGER_SLOTS, size=N, replace=False)
     return np.array([slots[k] for k in chosen]).T
 
 

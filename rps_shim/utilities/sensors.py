@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from rps_shim._rng import get_rng
+from rps_shim._rng import RpsStreams, get_rng
 
 _PARALLEL = 1e-10  # |ray × segment| below this: parallel, no hit (rps's threshold)
 
@@ -89,6 +89,8 @@ def _noisy(true: np.ndarray, reach, error, dropout, outlier, rng) -> np.ndarray:
     """rps's reading model on the true distances (S, N): −1 for no hit or a dropout, a uniform
     outlier, else Gaussian noise ∝ distance, clipped to [0, reach]."""
     readings = np.full(true.shape, -1.0)
+    if isinstance(rng, RpsStreams):
+        return _noisy_in_rps_order(true, readings, reach, error, dropout, outlier, rng)
     detected = np.flatnonzero(true < reach)
     if detected.size == 0:
         return readings
@@ -101,6 +103,24 @@ def _noisy(true: np.ndarray, reach, error, dropout, outlier, rng) -> np.ndarray:
     value = np.where(u_outlier < outlier, spread, value)
     value = np.where(u_dropout < dropout, -1.0, value)
     readings.reshape(-1)[detected] = value
+    return readings
+
+
+def _noisy_in_rps_order(true, readings, reach, error, dropout, outlier, rng) -> np.ndarray:
+    """``_noisy`` drawing as rps does: reading by reading, robot-major, and only the numbers a
+    reading needs (dropout test; outlier test if not dropped; then the outlier or the noise)."""
+    S, N = true.shape
+    for i in range(N):
+        for j in range(S):
+            d = true[j, i]
+            if not d < reach:
+                continue
+            if rng.rand() < dropout:
+                continue  # -1
+            if rng.rand() < outlier:
+                readings[j, i] = rng.uniform(0, reach)
+            else:
+                readings[j, i] = np.clip(d + error * d * rng.randn(), 0, reach)
     return readings
 
 

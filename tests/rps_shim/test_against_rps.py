@@ -20,10 +20,11 @@ import pytest
 
 # Import every shim module first: importing barrier_certificates sets cvxopt's global options
 # (as rps does), which must not undo the tightening below.
+import rps_shim
 import rps_shim.robotarium
 import rps_shim.utilities.barrier_certificates
 import rps_shim.utilities.controllers
-import rps_shim.utilities.transformations  # noqa: F401
+import rps_shim.utilities.transformations
 
 
 @pytest.fixture(scope="module")
@@ -292,6 +293,59 @@ def test_distance_sensor_geometry_matches_rps(rps):
             )
             seen += int((theirs >= 0).sum())
     assert seen > 200  # enough rays hit something
+
+
+def test_rps_streams_draw_rps_numbers_in_rps_order(rps):
+    # rps_shim.seed_like_rps(n) against rps after np.random.seed(n) / random.seed(n): the same
+    # charger poses, the same noisy readings with dropouts and outliers at high rates (30 scenes),
+    # the same robot's encoder and IMU noise over a 40-step run, and afterwards both streams at
+    # the same place (the next draws are equal: nothing was consumed out of order).
+    import random
+
+    orientation = shim("robotarium").Robotarium.DISTANCE_SENSORS_ORIENTATION
+    cases = np.random.default_rng(12)
+    rps_shim.seed_like_rps(7)
+    random.seed(7)
+    np.random.seed(7)
+    for n in (1, 5, 22):
+        np.testing.assert_array_equal(
+            shim("utilities.misc").generate_initial_poses(n, 3.09, 1.89),
+            rps["utilities.misc"].generate_initial_poses(n, 3.09, 1.89),
+        )
+    for _ in range(30):
+        poses, obstacles = _sensor_case(cases, int(cases.integers(1, 7)), int(cases.integers(0, 6)))
+        args = (poses, obstacles, orientation, 0.11, 0.01, 1.2, 0.03, 0.2, 0.2)
+        ours = shim("utilities.sensors").simulate_distance_sensors(*args)
+        theirs = rps["utilities.sensors"].simulate_distance_sensors(*args)
+        np.testing.assert_allclose(ours, theirs, atol=1e-12)
+
+    ic = np.array([[-0.5, 0.5], [0.0, 0.2], [0.0, 1.0]])
+    kwargs = dict(
+        number_of_robots=2,
+        initial_conditions=ic,
+        sim_in_real_time=False,
+        skip_initialization=True,
+        use_distance_sensors=True,
+        obstacles=np.array([[[-1.6, -1.0], [1.6, -1.0]], [[1.6, -1.0], [1.6, 1.0]]]),
+    )
+    rps_shim.seed_like_rps(3)
+    ours = shim("robotarium").Robotarium(**kwargs)
+    np.random.seed(3)
+    random.seed(3)
+    theirs = rps["robotarium"].Robotarium(**kwargs)
+    for k in range(40):
+        for r in (ours, theirs):
+            r.get_poses()
+            r.set_velocities(np.arange(2), np.array([[0.1, 0.05], [0.5, -0.3 + 0.01 * k]]))
+            r.step()
+        np.testing.assert_allclose(ours.get_distances(), theirs.get_distances(), atol=1e-12)
+        for getter in ("get_accelerations", "get_gyros", "get_magnetic_fields", "get_orientations"):
+            np.testing.assert_allclose(
+                getattr(ours, getter)(), getattr(theirs, getter)(), atol=1e-9, err_msg=getter
+            )
+    np.testing.assert_array_equal(ours.get_encoders(), theirs.get_encoders())
+    assert rps_shim.get_rng().rand() == np.random.rand()
+    assert rps_shim.get_rng().stdlib.random() == random.random()
 
 
 def test_distance_sensor_noise_statistics_match_rps(rps):
