@@ -14,7 +14,8 @@ processes (spawn), each running one trial at a time, each exiting when this proc
 worker that dies is replaced and its trial rerun (a trial that kills two workers is recorded as
 failed), and a trial past its wall-clock limit (``[campaign] trial_timeout``) has its worker
 killed and is recorded as failed. ``--dask ADDRESS`` sends the same tasks to a Dask distributed
-scheduler (any number of threads per worker).
+scheduler (any number of threads per worker); a Dask worker that does not stop a trial past its
+limit is restarted and the trial recorded as failed.
 """
 
 from __future__ import annotations
@@ -600,16 +601,34 @@ def connect_dask(address: Any, timeout: float = 20.0):
         ) from exc
 
 
-def _run_dask(tasks: list[TrialTask], client: Any, address: Any) -> Iterator[TrialOutcome]:
+def _run_dask(
+    tasks: list[TrialTask],
+    client: Any,
+    address: Any,
+    function: Callable[[TrialTask], TrialOutcome] = execute_trial,
+    poll: float = 1.0,
+) -> Iterator[TrialOutcome]:
     """Run tasks on a Dask distributed cluster.
 
     Workers may have any number of threads and may join at any time: each trial owns its random
-    generator (``worker.trial_rng``) and trials in one worker process take turns.
+    generator (``worker.trial_rng``) and trials in one worker process take turns. A trial that
+    its worker does not stop at ``task.timeout`` (the worker process stopped, or stuck in one C
+    call) is found here: each worker announces when a trial gets its turn
+    (``worker.announce_start``), and ``KILL_GRACE`` seconds past the timeout the runner records
+    the trial as timed out, cancels it and restarts that worker (removes it from the cluster
+    when it has no nanny); the worker's other trials go to the workers left.
+
+    Args:
+        tasks: The trials.
+        client: A connected ``distributed.Client``.
+        address: The scheduler's address (for messages).
+        function: What runs one trial on a worker (tests inject faults here).
+        poll: Seconds between looks at the started trials' clocks.
 
     Raises:
         CampaignRuntimeError: If the scheduler is lost; trials saved before are kept.
     """
-    from distributed import as_completed
+    from distributed import wait
 
     if not client.nthreads():
         print(
@@ -619,13 +638,27 @@ def _run_dask(tasks: list[TrialTask], client: Any, address: Any) -> Iterator[Tri
     token = f"{os.getpid()}-{time.time_ns()}"
     done = 0
     lost = (OSError, TimeoutError, *concurrent_errors())
+    watch = any(t.timeout is not None for t in tasks)
     try:
         futures = client.map(
-            execute_trial, tasks, key=[f"trial-{t.index}-{token}" for t in tasks], pure=False
+            function, tasks, key=[f"trial-{t.index}-{token}" for t in tasks], pure=False
         )
-        for future in as_completed(futures):
-            yield future.result()
-            done += 1
+        by_key = {str(f.key): (f, t) for f, t in zip(futures, tasks, strict=True)}
+        pending = set(futures)
+        started: dict[str, tuple[str, float]] = {}  # key -> (worker, when the runner saw it)
+        while pending:
+            try:
+                finished = wait(pending, timeout=poll, return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                finished = set()
+            for future in finished:
+                pending.discard(future)
+                yield future.result()
+                done += 1
+            if watch and pending:
+                for outcome in _overrun_trials(client, by_key, pending, started):
+                    done += 1
+                    yield outcome
     except RuntimeError as exc:
         if "deserializ" not in str(exc):
             raise
@@ -642,6 +675,48 @@ def _run_dask(tasks: list[TrialTask], client: Any, address: Any) -> Iterator[Tri
             f"{len(tasks) - done} trials unfinished; the trials saved so far are kept: restart "
             "the scheduler and rerun the same command to resume"
         ) from exc
+
+
+def _overrun_trials(client, by_key, pending: set, started: dict) -> Iterator[TrialOutcome]:
+    """Timed-out outcomes of the pending trials running ``KILL_GRACE`` s past their timeout on
+    their worker; each is cancelled (removed from ``pending``) and its worker replaced."""
+    from experiments.worker import TRIAL_START_TOPIC
+
+    now = time.monotonic()
+    for _, event in client.get_events(TRIAL_START_TOPIC):
+        key = str(event.get("key"))
+        ours = key in by_key and by_key[key][0] in pending
+        # a retried trial announces again: its clock restarts on the new worker
+        if ours and (key not in started or started[key][0] != event["worker"]):
+            started[key] = (event["worker"], now)
+    for key, (worker, since) in list(started.items()):
+        future, task = by_key[key]
+        elapsed = now - since
+        if future not in pending or task.timeout is None or elapsed < task.timeout + KILL_GRACE:
+            continue
+        pending.discard(future)
+        del started[key]
+        future.cancel()
+        how = _replace_dask_worker(client, worker)
+        yield timeout_outcome(task, task.timeout, elapsed, how)
+
+
+def _replace_dask_worker(client, worker: str) -> str:
+    """Restart a Dask worker that does not stop its trial (through its nanny), or, without a
+    nanny, remove it from the cluster; returns what was done, for the failure report."""
+    try:
+        client.restart_workers([worker], timeout=3 * KILL_GRACE)
+        return f"its Dask worker {worker} did not stop it and was restarted"
+    except Exception:  # no nanny (an in-process or --no-nanny worker), or the restart failed
+        with contextlib.suppress(Exception):
+            client.run_on_scheduler(_remove_worker, worker)
+        return f"its Dask worker {worker} did not stop it and was removed from the cluster"
+
+
+async def _remove_worker(worker: str, dask_scheduler=None) -> None:
+    """On the scheduler: drop ``worker`` at once (its other tasks are rescheduled), without
+    waiting for an answer it may never give."""
+    await dask_scheduler.remove_worker(address=worker, stimulus_id="stl-cbf-trial-overrun")
 
 
 def _one_line(exc: BaseException, limit: int = 160) -> str:

@@ -149,6 +149,32 @@ def timeout_outcome(task: TrialTask, limit: float, elapsed: float, how: str) -> 
     )
 
 
+#: Dask event topic on which a worker announces that a trial got its turn (see announce_start).
+TRIAL_START_TOPIC = "stl-cbf-trial-start"
+
+
+def announce_start(task: TrialTask) -> None:
+    """On a Dask worker, tell the scheduler that this trial starts running now (an event on
+    ``TRIAL_START_TOPIC`` with the task's key, the trial index and the worker's address).
+
+    The runner's client reads these events to find trials past their ``task.timeout`` that the
+    worker does not stop itself (the process stopped, one long C call) and restarts that
+    worker. Outside a Dask worker this does nothing.
+    """
+    if "distributed" not in sys.modules:
+        return
+    from distributed import get_worker
+
+    try:
+        worker = get_worker()
+    except ValueError:  # not in a Dask worker
+        return
+    key = worker.get_current_task()
+    worker.log_event(
+        TRIAL_START_TOPIC, {"key": str(key), "index": task.index, "worker": worker.address}
+    )
+
+
 def execute_trial(task: TrialTask) -> TrialOutcome:
     """Run one real trial (``stl_cbf.maze.trial.run_trial``) headless in the shim.
 
@@ -184,6 +210,7 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
         ):
             warnings.simplefilter("always")
             started = time.perf_counter()
+            announce_start(task)
             with deadline(task.timeout):
                 record = run_trial(params, bindings)
         with tempfile.TemporaryDirectory(prefix="stl-cbf-trial-") as tmp:

@@ -261,6 +261,50 @@ def test_a_stopped_worker_is_killed_at_the_timeout_and_the_others_finish(referen
 
 
 @pytest.mark.slow
+@pytest.mark.skipif(not hasattr(signal, "SIGSTOP"), reason="POSIX signals")
+@pytest.mark.parametrize("how", ["sigstop", "c-call"])
+def test_a_dask_worker_that_cannot_stop_its_trial_is_restarted_and_the_trial_failed(how, tmp_path):
+    # Trial 1 hangs on a Dask worker (with a nanny) where the worker's own deadline cannot stop
+    # it: the process SIGSTOPped, or one long C call. The runner sees the trial's start event,
+    # and KILL_GRACE (10 s) past the 3-s timeout records it as timed out, cancels it and
+    # restarts the worker; the other three trials finish on the restarted worker.
+    distributed = pytest.importorskip("distributed")
+    from experiments.runner import KILL_GRACE, Campaign, _run_dask
+    from tests.experiments.helpers import HangOnceOnDask
+
+    tasks = Campaign(quick_config("campaign.trial_timeout=3"), tmp_path).tasks()
+    marker = tmp_path / "hung"
+    with (
+        distributed.LocalCluster(
+            n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        first = set(client.nthreads())
+        start = time.monotonic()
+        outcomes = {
+            o.index: o
+            for o in _run_dask(
+                tasks, client, cluster.scheduler_address, function=HangOnceOnDask(marker, how)
+            )
+        }
+        took = time.monotonic() - start
+        now = set(client.nthreads())
+    hung_pid = int(marker.read_text())
+    assert took < 120
+    assert sorted(outcomes) == list(range(TRIALS))
+    error = outcomes[1].error
+    assert error["type"] == "TrialTimeoutError"
+    assert "longer than its wall-clock limit of 3 s ([campaign] trial_timeout)" in error["message"]
+    (worker,) = first
+    assert f"its Dask worker {worker} did not stop it and was restarted" in error["message"]
+    assert 3 + KILL_GRACE <= outcomes[1].wall_time < 3 + KILL_GRACE + 5
+    assert all(outcomes[k].ok for k in (0, 2, 3)), {k: o.error for k, o in outcomes.items()}
+    assert not _alive(hung_pid)  # the nanny killed the hung process
+    assert now and now != first  # a fresh worker took its place
+
+
+@pytest.mark.slow
 def test_a_trial_that_kills_its_worker_twice_is_failed_not_fatal(tmp_path):
     from experiments.runner import WORKER_DEATHS_PER_TRIAL, Campaign, _run_processes
     from tests.experiments.helpers import AlwaysDieOn
