@@ -221,8 +221,11 @@ def plot_campaign(
 
     Raises:
         FileNotFoundError: If the campaign has no finished trial record.
+        HardwareRecordError: If ``hardware`` is not a folder of sound records (the file named).
     """
     import matplotlib
+
+    from experiments.hardware_records import load_hardware_records
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -234,7 +237,8 @@ def plot_campaign(
             f"{campaign_dir}: no finished trial records (trials/trial_*.npz); run "
             "`python -m experiments run CONFIG --out DIR` first"
         )
-    hw = load_records(hardware) if hardware is not None else []
+    # every hardware file content-checked first: a bad one is named (HardwareRecordError)
+    hw = load_hardware_records(hardware) if hardware is not None else []
     name = campaign_dir.name
     from experiments.layout import CampaignLayout
 

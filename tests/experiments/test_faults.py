@@ -664,3 +664,105 @@ def test_table_and_plot_refuse_a_folder_that_is_not_a_campaign(tmp_path, capsys)
         err = capsys.readouterr().err
         assert "not a campaign folder" in err and len(err.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+def _hardware_cases(record) -> dict:
+    """name -> (writer of a bad .npy, words its one-line message must hold)."""
+    import numpy as np
+    from numpy.lib import recfunctions
+
+    good = record.to_structured()
+
+    def changed(**fields):
+        def write(path):
+            arr = good.copy()
+            for name, edit in fields.items():
+                edit(arr[name])
+            np.save(path, arr)
+
+        return write
+
+    def retyped(path):  # poses stored as float32
+        dtype = [
+            (n, "f4" if n == "poses" else good.dtype[n].base, good.dtype[n].shape)
+            for n in good.dtype.names
+        ]
+        arr = np.zeros(good.shape, dtype=dtype)
+        for name in good.dtype.names:
+            arr[name] = good[name]
+        np.save(path, arr)
+
+    def truncated(path):
+        np.save(path, good)
+        path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+
+    return {
+        "not_npy": (lambda p: p.write_text("x,y\n1,2\n"), "not a NumPy .npy file"),
+        "truncated": (truncated, "unreadable .npy"),
+        "pickled": (
+            lambda p: np.save(p, np.array([{"t": 0}], dtype=object), allow_pickle=True),
+            "holds Python objects",
+        ),
+        "plain": (lambda p: np.save(p, np.zeros((10, 3))), "holds a plain float64 array"),
+        "no_commands": (
+            lambda p: np.save(p, recfunctions.drop_fields(good, ["commands"], usemask=False)),
+            "fields ['commands'] missing",
+        ),
+        "poses_f4": (retyped, "field 'poses' is <f4 (3, 5) per step; main.py writes <f8 (3, 5)"),
+        "empty": (lambda p: np.save(p, good[:0]), "has shape (0,); a record is (K,) with K >= 1"),
+        "nan_t": (
+            changed(t=lambda t: t.__setitem__(4, np.nan)),
+            "t has 1 non-finite values (first: step 4)",
+        ),
+        "t_backwards": (
+            changed(t=lambda t: t.__setitem__(6, 0.0)),
+            "t is not >= 0 and strictly increasing (step 6",
+        ),
+        "nan_pose": (
+            changed(poses=lambda q: q.__setitem__((3, 0, 1), np.nan)),
+            "poses has non-finite values (first: step 3, robot 1)",
+        ),
+        "centimetres": (
+            changed(poses=lambda q: q.__setitem__((slice(None), slice(0, 2)), q[:, :2] * 100)),
+            "outside the arena",
+        ),
+        "degrees": (
+            changed(poses=lambda q: q.__setitem__((2, 2, 0), 90.0)),
+            "robot 0 at step 2 has heading 90, outside [-pi, pi] rad",
+        ),
+        "bad_metadata": (
+            changed(metadata_json=lambda m: m.__setitem__(0, b"\xff{not json")),
+            "metadata_json is not UTF-8 JSON",
+        ),
+    }
+
+
+def test_bad_hardware_files_are_named_in_one_line_and_nothing_is_drawn(reference, tmp_path, capsys):
+    # Every bad file main.py could not have written (catalogue above) given to plot --hardware:
+    # exit status 2, one line naming the file and what is wrong, no traceback, no figure. A
+    # sound record beside it (written first by file name) is never the one blamed.
+    from experiments.plotting import campaign_records
+
+    record = campaign_records(reference)[0]
+    stem = tmp_path / "fig"
+    for name, (write, words) in _hardware_cases(record).items():
+        folder = tmp_path / name
+        folder.mkdir()
+        record.save_npy(folder / "a_sound.npy")
+        bad = folder / "b_returned.npy"
+        write(bad)
+        before = _snapshot(reference)
+        status = main(["plot", str(reference), "--hardware", str(folder), "--out", str(stem)])
+        err = capsys.readouterr().err
+        assert status == 2, (name, err)
+        assert err.count("\n") == 1 and "Traceback" not in err, (name, err)
+        assert err.startswith(f"error: --hardware file {bad}: "), (name, err)
+        assert words in err, (name, err)
+        assert not list(tmp_path.glob("fig.*")), name
+        assert _snapshot(reference) == before
+    no_records = tmp_path / "no_records"
+    no_records.mkdir()
+    assert main(["plot", str(reference), "--hardware", str(no_records)]) == 2
+    assert "no .npy records in it" in capsys.readouterr().err
+    assert main(["plot", str(reference), "--hardware", str(tmp_path / "nope")]) == 2
+    assert "no such folder" in capsys.readouterr().err
