@@ -19,12 +19,14 @@ Usage:
 Flags (defaults: ``TrialParameters``):
     --headless        show_figure=False and sim_in_real_time=False
     --seed N          environment seed E(N), an integer >= 0 (default 0)
-    --duration S      time limit [s] after the initialization phase, in (0, 900] (default 60)
+    --duration S      time limit [s] after the initialization phase, in (0, 900] (default 60;
+                      900 s: the Robotarium's longest experiment, stl_cbf.maze.parameters)
     --backend NAME    CBF filter backend: closed_form (default) or cvxopt (both on the server);
                       cvxpy only locally
     --mode NAME       filter mode: project (paper, default) or qp
     --basing NAME     basing schedule: on_goal (default), at_time, never
-    --basing-time S   time [s] >= 0 at which B turns true for --basing at_time (default 30)
+    --basing-time S   time [s] in [0, 900] at which B turns true; only with --basing at_time
+                      (default 30)
     --skip-init       skip rps 2.1.0's initialization phase (debugging only)
     --out PATH        where to save the record, in an existing writable folder
                       (default maze_trial.npy in the working directory)
@@ -70,12 +72,17 @@ import rps.utilities.misc as misc
 import rps.utilities.transformations as transformations
 
 from stl_cbf.maze.controller import MazeController
-from stl_cbf.maze.parameters import BASING_SCHEDULES, FILTER_BACKENDS, FILTER_MODES, TrialParameters
+from stl_cbf.maze.parameters import (
+    BASING_SCHEDULES,
+    FILTER_BACKENDS,
+    FILTER_MODES,
+    MAX_DURATION,
+    TrialParameters,
+)
 from stl_cbf.maze.rps_adapter import RobotariumBindings, report
 
 DEFAULT_OUT = "maze_trial.npy"
 DEFAULTS = TrialParameters()  # every flag's default is the TrialParameters field's
-MAX_DURATION = 900.0  # [s] the Robotarium's longest experiment (15 minutes, Robotarium guide)
 TRACEBACK_ENV = "STL_CBF_TRACEBACK"
 
 
@@ -105,9 +112,9 @@ def _duration(text: str) -> float:
 
 def _basing_time(text: str) -> float:
     value = _number(text)
-    if not (math.isfinite(value) and value >= 0.0):
+    if not (math.isfinite(value) and 0.0 <= value <= MAX_DURATION):
         raise argparse.ArgumentTypeError(
-            f"{text} s: give a finite time >= 0 s, e.g. --basing-time 30"
+            f"{text} s: give a finite time >= 0 s and <= {MAX_DURATION:g} s, e.g. --basing-time 30"
         )
     return value
 
@@ -150,11 +157,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--backend", default=DEFAULTS.filter_backend, choices=FILTER_BACKENDS)
     parser.add_argument("--mode", default=DEFAULTS.filter_mode, choices=FILTER_MODES)
     parser.add_argument("--basing", default=DEFAULTS.basing, choices=BASING_SCHEDULES)
-    parser.add_argument("--basing-time", type=_basing_time, default=DEFAULTS.basing_time)
+    parser.add_argument("--basing-time", type=_basing_time, default=None, help="[s] at_time")
     parser.add_argument("--skip-init", action="store_true", help="skip the initialization phase")
     parser.add_argument("--out", type=_out, default=DEFAULT_OUT, help="record path (.npy)")
     parser.add_argument("--traceback", action="store_true", help="full traceback on errors")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.basing_time is None:
+        args.basing_time = DEFAULTS.basing_time
+    elif args.basing != "at_time":  # it would be ignored: say so rather than run without it
+        parser.error(
+            f"argument --basing-time: {args.basing_time:g} s is used only with --basing at_time "
+            f"(got --basing {args.basing}); add --basing at_time or drop --basing-time"
+        )
+    return args
 
 
 def main(argv: list[str] | None = None) -> int:

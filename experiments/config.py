@@ -41,6 +41,8 @@ if sys.version_info >= (3, 11):
 else:  # Python 3.10: tomli is the same parser (requirements.txt installs it there)
     import tomli as tomllib
 
+from stl_cbf.maze.parameters import MAX_DURATION
+
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 
 #: TrialParameters fields the runner sets itself, with the reason shown when a config sets them.
@@ -53,12 +55,9 @@ RUNNER_OWNED_TRIAL_FIELDS: dict[str, str] = {
 
 #: Upper bounds on [trial] keys: ``key -> (largest value, why)``. TrialParameters checks the rest.
 TRIAL_LIMITS: dict[str, tuple[float, str]] = {
-    "duration": (
-        3600.0,
-        "one hour of simulated time (the Robotarium runs an experiment for at most 15 minutes)",
-    ),
+    "duration": (MAX_DURATION, "the Robotarium's longest experiment, 15 minutes"),
     "horizon": (60.0, "the expert plans at most 60 s ahead (the paper: 10 s)"),
-    "basing_time": (3600.0, "the longest duration"),
+    "basing_time": (MAX_DURATION, "the longest duration"),
     "expert_period": (60.0, "at most one expert query per 60 s (the paper: 0.25 s)"),
     "tube_window": (60.0, "the longest horizon"),
     "draw_every": (1_000_000, "a million steps"),

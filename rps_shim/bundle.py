@@ -368,11 +368,18 @@ def _prepare_out(out: Path, will_write: set[str]) -> None:
 
 
 MAX_ROBOTS = 20  # the testbed runs "as few as one robot or as many as 20 robots"
-MAX_DURATION = 900.0  # [s] "each experiment may take up to 15 minutes (900 seconds)"
 
 
 class BundleUsageError(BundleError):
     """A bad command-line argument of ``bundle`` (exit status 2)."""
+
+
+def max_duration() -> float:
+    """The Robotarium's experiment length limit [s] (one constant, with its source, in
+    stl_cbf.maze.parameters)."""
+    from stl_cbf.maze.parameters import MAX_DURATION
+
+    return MAX_DURATION
 
 
 def check_arguments(
@@ -393,10 +400,11 @@ def check_arguments(
     if duration is not None:
         if isinstance(duration, bool) or not isinstance(duration, int | float):
             raise BundleUsageError(f"--duration {duration!r}: must be a number of seconds")
-        if not (0 < duration <= MAX_DURATION):  # also refuses NaN
+        limit = max_duration()
+        if not (0 < duration <= limit):  # also refuses NaN
             raise BundleUsageError(
-                f"--duration {duration!r}: must be a number of seconds in (0, {MAX_DURATION:g}] "
-                "(an experiment may take up to 15 minutes)"
+                f"--duration {duration!r}: must be a number of seconds in (0, {limit:g}] "
+                "(a Robotarium experiment may take up to 15 minutes)"
             )
     for extra in include:
         if not Path(extra).is_file():

@@ -50,7 +50,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rps_shim._deploy_imports import ImportRef, RelativeImportError, package_of, scan_imports
-from rps_shim.bundle import MANIFEST_NAME, read_bundle_modules, read_manifest
+from rps_shim.bundle import MANIFEST_NAME, max_duration, read_bundle_modules, read_manifest
 from rps_shim.runner import split_script_args
 from rps_shim.server_packages import (
     ALLOWED_EXTENSIONS,
@@ -58,18 +58,17 @@ from rps_shim.server_packages import (
     MAX_ROBOTS_HARDWARE,
     MISSING_HINTS,
     RPS_MODULES,
+    SERVER_PACKAGES,
     SERVER_PYTHON,
     SERVER_SUPPLIED,
     TIME_STEP,
     added_after_3_10,
-    describe_server_packages,
     server_import_names,
     stdlib_modules,
 )
 
 BUDGET_MS = TIME_STEP * 1000.0  # one Robotarium iteration [ms]
 BLOCK_ALWAYS = ("cvxpy", "clarabel")
-MAX_DURATION_S = 900.0  # "each experiment may take up to 15 minutes" (guide §2.7.10)
 RETURNED_TYPES = (".npy", ".txt", ".mat")  # outputs seen returned (robotarium.md §8, Results)
 _PY = f"{SERVER_PYTHON[0]}.{SERVER_PYTHON[1]}"
 
@@ -284,11 +283,13 @@ def _resolve(ref: ImportRef, table: dict, stdlib, server) -> tuple[bool, str]:
             f"{', '.join(RPS_MODULES)})"
         )
     hint = MISSING_HINTS.get(top)
+    uploaded = ", ".join(sorted(t + ".py" for t in table)) or "none"
     return False, (
-        f"{ref.where()} imports {ref.module}, which the Robotarium server does not have "
-        f"(server packages: {describe_server_packages()}; plus Python {_PY}'s standard library "
-        f"and the uploaded files {', '.join(sorted(t + '.py' for t in table)) or '(none)'})"
+        f"{ref.where()} imports {ref.module}, which the Robotarium server does not have (not "
+        f"among its {len(SERVER_PACKAGES)} packages, Python {_PY}'s standard library or the "
+        f"upload's modules: {uploaded}"
         + (f"; {hint}" if hint else "")
+        + "; `python -m rps_shim verify --server-packages` lists the packages)"
     )
 
 
@@ -913,12 +914,12 @@ def verify(
         )
     elif not (isinstance(robots, int) and robots >= 1) or not duration > 0:
         report.add("error", "declared", f"bad declaration: robots={robots}, duration={duration}")
-    elif duration > MAX_DURATION_S:
+    elif duration > max_duration():
         report.add(
             "warning",
             "declared",
             f"declared {duration:g} s: the Robotarium schedules experiments of up to "
-            f"{MAX_DURATION_S:g} s (guide §2.7.10)",
+            f"{max_duration():g} s (Robotarium user guide, §2.7.10)",
         )
     files = check_files(folder, main, report)
     folders = {p.name for p in folder.iterdir() if p.is_dir()}
@@ -1047,7 +1048,14 @@ def _parser() -> argparse.ArgumentParser:
         description="Check a Robotarium upload folder as the server would; exit 1 if it would "
         "be rejected. Arguments after -- go to the main file.",
     )
-    p.add_argument("folder", type=Path, help="upload folder (from python -m rps_shim bundle)")
+    p.add_argument(
+        "folder", type=Path, nargs="?", help="upload folder (from python -m rps_shim bundle)"
+    )
+    p.add_argument(
+        "--server-packages",
+        action="store_true",
+        help="print the Robotarium server's packages (name version, one a line) and exit",
+    )
     p.add_argument("--robots", type=int, default=None, help="robot count declared in the form")
     p.add_argument("--duration", type=float, default=None, help="duration [s] declared")
     p.add_argument("--main", default=None, help="main file (default: manifest's, else main.py)")
@@ -1078,10 +1086,47 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def argument_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with verify's command line, in one line (None: nothing), checked before
+    anything runs: the declared robots and duration in the Robotarium's ranges, a seed >= 0, a
+    repeat count >= 1, a positive finite timeout, an existing folder and an rps checkout."""
+    if args.folder is None:
+        return "give the upload folder (python -m rps_shim bundle main.py --out upload/)"
+    if not args.folder.is_dir():
+        return f"{args.folder}: no such folder; give the upload folder (python -m rps_shim bundle)"
+    if args.robots is not None and not 1 <= args.robots <= 20:
+        return f"--robots {args.robots}: the Robotarium runs 1 to 20 robots"
+    limit = max_duration()
+    if args.duration is not None and not 0 < args.duration <= limit:  # also refuses NaN
+        return f"--duration {args.duration:g}: must be a number of seconds in (0, {limit:g}]"
+    if args.seed is not None and args.seed < 0:
+        return f"--seed {args.seed}: must be an integer >= 0"
+    if args.repeat < 1:
+        return f"--repeat {args.repeat}: must be an integer >= 1"
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        return f"--timeout {args.timeout:g}: must be a number of seconds > 0"
+    if args.rps is not None:
+        problem = check_rps_checkout(args.rps)
+        if problem is not None:
+            return problem
+        if args.static_only:
+            return "--rps needs a run: drop --static-only"
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``python -m rps_shim verify``; returns 0 if the upload passes, else 1."""
+    """Entry point of ``python -m rps_shim verify``; returns 0 if the upload passes, 1 if not,
+    2 for a bad argument (one line, before anything runs)."""
     argv, script_args = split_script_args(argv)
     args = _parser().parse_args(argv)
+    if args.server_packages:
+        print(f"The Robotarium server's {len(SERVER_PACKAGES)} packages (Python {_PY}):")
+        print("\n".join(f"  {dist} {version}" for dist, version in SERVER_PACKAGES.items()))
+        return 0
+    problem = argument_problem(args)
+    if problem is not None:
+        print(f"verify: error: {problem}", file=sys.stderr)
+        return 2
     report = verify(
         args.folder,
         robots=args.robots,

@@ -27,6 +27,10 @@ from stl_cbf.maze.robot import MAX_LINEAR_VELOCITY, OMEGA_MAX, V_MAX
 BASING_SCHEDULES = ("never", "at_time", "on_goal")
 FILTER_BACKENDS = ("closed_form", "cvxopt", "cvxpy")
 FILTER_MODES = ("project", "qp")
+#: [s] The longest experiment the Robotarium runs, "each experiment may take up to 15 minutes
+#: (900 seconds)" (Robotarium user guide, §2.7.10): the upper limit of every duration a user
+#: gives (main.py --duration, a campaign's [trial] duration and basing_time, bundle/verify).
+MAX_DURATION = 900.0
 
 #: Our additions to the paper's method: switch name -> where it is implemented. Off, the trial
 #: is the paper's pipeline: expert -> tube -> tracker -> CBF filter (``project``) -> box U, and

@@ -144,7 +144,7 @@ def test_without_campaign_json_records_of_another_experiment_are_refused(
 def test_duration_and_timeout_have_upper_bounds_naming_the_limit(tmp_path, capsys):
     out = tmp_path / "c"
     for setting, fragment in (
-        ("trial.duration=10000", "duration = 10000: larger than its limit 3600"),
+        ("trial.duration=10000", "duration = 10000: larger than its limit 900"),
         ("trial.horizon=1000", "horizon = 1000: larger than its limit 60"),
         ("campaign.trial_timeout=1e9", "trial_timeout = 1000000000.0: must be 0 or a number in"),
         ("campaign.trial_timeout=nan", "trial_timeout = nan: must be 0 or a number in"),

@@ -89,19 +89,30 @@ def test_module_missing_from_the_upload_fails(tmp_path: Path) -> None:
     report = verify(_upload(tmp_path, "folder_import"), robots=1, duration=30, run=False)
     (message,) = _errors(report, "imports")
     assert message.startswith(
-        "main.py:3 imports helpers.util, which the Robotarium server does not have (server "
-        "packages: certifi 2026.1.4,"
+        "main.py:3 imports helpers.util, which the Robotarium server does not have (not among "
+        f"its {len(SERVER_PACKAGES)} packages, Python 3.10's standard library or the upload's "
+        "modules: none; `python -m rps_shim verify --server-packages` lists the packages)"
     )
 
 
 def test_cvxpy_import_fails_naming_cvxpy_and_the_server_packages(tmp_path: Path) -> None:
     report = verify(_upload(tmp_path, "cvxpy_import"), robots=1, duration=30, run=False)
     (message,) = _errors(report)
-    assert message.startswith(
-        "main.py:3 imports cvxpy, which the Robotarium server does not have (server packages: "
+    assert message == (
+        "main.py:3 imports cvxpy, which the Robotarium server does not have (not among its "
+        f"{len(SERVER_PACKAGES)} packages, Python 3.10's standard library or the upload's modules: "
+        "none; solve the QP with cvxopt (cvxopt 1.3.2 is there) or scipy.optimize; "
+        "`python -m rps_shim verify --server-packages` lists the packages)"
     )
-    assert "numpy 2.2.6" in message and "cvxopt 1.3.2" in message  # the list, with versions
-    assert message.endswith("solve the QP with cvxopt (cvxopt 1.3.2 is there) or scipy.optimize")
+    assert len(message) < 300  # one readable line, not the package list
+
+
+def test_server_packages_are_listed_one_a_line_on_request(capsys) -> None:
+    assert preflight.main(["--server-packages"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"The Robotarium server's {len(SERVER_PACKAGES)} packages (Python 3.10):"
+    assert "  numpy 2.2.6" in lines and "  cvxopt 1.3.2" in lines
+    assert len(lines) == 1 + len(SERVER_PACKAGES)
 
 
 def test_tomllib_fails_as_not_in_python_3_10(tmp_path: Path) -> None:
@@ -515,14 +526,50 @@ def test_json_report_and_long_declaration(tmp_path: Path) -> None:
     folder = _upload(tmp_path, "cvxpy_import")
     out = tmp_path / "report.json"
     code = preflight.main(
-        [str(folder), "--robots", "1", "--duration", "1200", "--static-only", "--json", str(out)]
+        [str(folder), "--robots", "1", "--duration", "40", "--static-only", "--json", str(out)]
     )
     assert code == 1
     data = json.loads(out.read_text())
     assert data["ok"] is False
     levels = {(f["level"], f["check"]) for f in data["findings"]}
     assert ("error", "imports") in levels
-    assert ("warning", "declared") in levels  # 1200 s > the 900 s experiment limit
+    # a declaration past the 900 s experiment limit (e.g. an old manifest's) is warned about;
+    # on the command line it is refused (test_a_bad_verify_argument_is_refused_before_the_run)
+    report = verify(folder, robots=1, duration=1200, run=False)
+    assert ("warning", "declared") in {(f.level, f.check) for f in report.findings}
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--seed", "-4"], "--seed -4: must be an integer >= 0"),
+        (["--repeat", "0"], "--repeat 0: must be an integer >= 1"),
+        (["--timeout", "nan"], "--timeout nan: must be a number of seconds > 0"),
+        (["--timeout", "-1"], "--timeout -1: must be a number of seconds > 0"),
+        (["--robots", "21"], "--robots 21: the Robotarium runs 1 to 20 robots"),
+        (["--duration", "1200"], "--duration 1200: must be a number of seconds in (0, 900]"),
+        (["--duration", "nan"], "--duration nan: must be a number of seconds in (0, 900]"),
+        (["--rps", "no/such/rps"], "--rps no/such/rps: no rps package there"),
+        (["--rps", ".", "--static-only"], "--rps needs a run: drop --static-only"),
+    ],
+)
+def test_a_bad_verify_argument_is_refused_before_the_run(
+    tmp_path: Path, capsys, monkeypatch, extra, message
+) -> None:
+    folder = _upload(tmp_path, "good")
+    ran = []
+    monkeypatch.setattr(preflight, "verify", lambda *a, **k: ran.append(a))
+    if "." in extra:  # an rps checkout that exists, for the --static-only case
+        (tmp_path / "rps").mkdir()
+        (tmp_path / "rps" / "robotarium.py").write_text("")
+        extra = [str(tmp_path) if e == "." else e for e in extra]
+    code = preflight.main([str(folder), "--robots", "2", "--duration", "40", *extra])
+    captured = capsys.readouterr()
+    assert code == 2 and not ran and captured.out == ""
+    assert captured.err.startswith(f"verify: error: {message}"), captured.err
+    assert captured.err.count("\n") == 1
+    assert preflight.main([str(tmp_path / "missing"), "--robots", "2"]) == 2
+    assert "no such folder" in capsys.readouterr().err
 
 
 def test_user_seeding_of_the_shim_is_ignored(tmp_path: Path) -> None:
