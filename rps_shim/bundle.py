@@ -1,6 +1,6 @@
 """``python -m rps_shim bundle main.py --out upload/``: the flat upload set for the Robotarium.
 
-The Robotarium accepts files only, no folders (``../shared/robotarium.md`` §0 item 7), so a
+The Robotarium accepts files only, no folders (the Robotarium user guide, §1.3), so a
 ``main.py`` that does ``from stl_cbf.maze.trial import run_trial`` cannot be uploaded with the
 ``stl_cbf/`` folder. This command writes, into ``--out``:
 

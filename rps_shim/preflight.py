@@ -1,7 +1,9 @@
 """``python -m rps_shim verify upload/ --robots 5 --duration 60``: check an upload like the server.
 
 Exits non-zero on anything that would get the submission rejected or make it crash there
-(``../shared/robotarium.md`` §0 items 5-8, §5, §8), each with a message that names the problem:
+(the Robotarium user guide's submission rules, the server's ``libraries.txt`` in the rps
+repository github.com/robotarium/robotarium_python_simulator, rps 2.1.0's ``debug()``), each
+with a message that names the problem:
 
 1. **files**: only the accepted file types (``.m .jpg .jpeg .png .gif .tiff .bmp .py .mat .npy
    .mexa64``), no folders, the main file present; if the folder holds a bundle manifest
@@ -959,7 +961,8 @@ def check_rps_checkout(path: Path) -> str | None:
     if not (path / "rps" / "robotarium.py").is_file():
         return (
             f"--rps {path}: no rps package there (expected {path / 'rps' / 'robotarium.py'}); "
-            "pass the folder that holds rps/, e.g. ../shared/reference/rps-2.1.0"
+            "pass the folder that holds rps/, e.g. a clone of "
+            "github.com/robotarium/robotarium_python_simulator at commit b23069e (rps 2.1.0)"
         )
     return None
 

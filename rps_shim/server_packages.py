@@ -3,12 +3,13 @@
 Facts, kept as data (shim-only; not part of the rps surface):
 
 * ``SERVER_PACKAGES``: distribution name -> version, copied from the simulator repository's
-  ``libraries.txt`` ("The current list of libraries supported by the robotarium", 2026-03; a copy is
-  ``../shared/robotarium-libraries.txt``). No cvxpy, no clarabel, no osqp, no pandas, no jax.
+  ``libraries.txt`` ("The current list of libraries supported by the robotarium", 2026-03;
+  github.com/robotarium/robotarium_python_simulator). No cvxpy, no clarabel, no osqp, no
+  pandas, no jax.
 * ``IMPORT_NAMES``: distribution -> the top-level module names it installs (each wheel's
   ``top_level.txt``/RECORD; general knowledge of those packages, not part of ``libraries.txt``).
   A distribution missing here imports under its own name with ``-`` replaced by ``_``.
-* ``SERVER_PYTHON``: (3, 10). Not published; inferred (``../shared/robotarium.md`` §0 item 6:
+* ``SERVER_PYTHON``: (3, 10). Not published; inferred from ``libraries.txt``:
   the pins are the last releases that support 3.10, and the list has the ``tomli`` and
   ``exceptiongroup`` backports that only Python < 3.11 pulls in).
 * ``stdlib_modules()``: the Python 3.10 standard library's top-level names. Computed from
@@ -17,7 +18,8 @@ Facts, kept as data (shim-only; not part of the rps surface):
   ``_REMOVED_AFTER_3_10``). Note: on 3.14+ modules added in 3.14 (e.g. ``annotationlib``,
   ``compression``) are also removed by name below; any other newer addition would slip through
   this list, but vermin (also run by the preflight) still reports it.
-* Upload rules (``../shared/robotarium.md`` §0 item 7, §8): flat files only, these extensions.
+* Upload rules (the Robotarium user guide, §1.3: "upload the associated experiment file(s)";
+  files only, no folders): flat files only, these extensions.
 """
 
 from __future__ import annotations
@@ -134,7 +136,7 @@ IMPORT_NAMES: dict[str, tuple[str, ...]] = {
 #: What the server supplies itself: the simulator package (never upload it, guide §1.3.2 step 3).
 SERVER_SUPPLIED: tuple[str, ...] = ("rps",)
 
-#: Modules of rps 2.1.0 (``../shared/robotarium.md`` §1, S-HEAD).
+#: Modules of rps 2.1.0 (github.com/robotarium/robotarium_python_simulator, commit b23069e).
 RPS_MODULES: tuple[str, ...] = (
     "rps",
     "rps.robotarium",

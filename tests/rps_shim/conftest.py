@@ -33,7 +33,8 @@ def rps_reference() -> tuple[Path | None, str]:
                 return folder, ""
         return None, (
             f"RPS_PATH={env!r} holds no rps/robotarium.py (looked under {Path.cwd()} and {ROOT}); "
-            "point it at the unmodified rps 2.1.0 source, e.g. ../shared/reference/rps-2.1.0"
+            "point it at the unmodified rps 2.1.0 source (a clone of "
+            "github.com/robotarium/robotarium_python_simulator at b23069e)"
         )
     if (BESIDE / "rps" / "robotarium.py").is_file():
         return BESIDE, ""

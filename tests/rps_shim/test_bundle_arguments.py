@@ -1,5 +1,5 @@
 """``python -m rps_shim bundle`` argument checks: a bad value is one line, exit status 2, and
-nothing is written (the limits: 1-20 robots and up to 900 s, ../shared/robotarium.md)."""
+nothing is written (the limits: 1-20 robots and up to 900 s, the Robotarium user guide)."""
 
 from __future__ import annotations
 

@@ -655,5 +655,6 @@ def test_rps_path_without_rps_fails_naming_the_path(tmp_path: Path) -> None:
     report = verify(_upload(tmp_path, "good"), robots=2, duration=40, seed=0, rps=empty)
     assert _errors(report) == [
         f"--rps {empty}: no rps package there (expected {empty / 'rps' / 'robotarium.py'}); "
-        "pass the folder that holds rps/, e.g. ../shared/reference/rps-2.1.0"
+        "pass the folder that holds rps/, e.g. a clone of "
+        "github.com/robotarium/robotarium_python_simulator at commit b23069e (rps 2.1.0)"
     ]
