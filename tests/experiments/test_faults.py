@@ -157,7 +157,7 @@ def test_duration_and_timeout_have_upper_bounds_naming_the_limit(tmp_path, capsy
 
 def test_the_default_trial_timeout_grows_with_the_duration():
     # 300 s + 5 s per simulated second (experiments.config.DEFAULT_TIMEOUT_*)
-    for duration, expected in ((1.0, 305.0), (60.0, 600.0), (3600.0, 18300.0)):
+    for duration, expected in ((1.0, 305.0), (60.0, 600.0), (900.0, 4800.0)):
         config = quick_config(f"trial.duration={duration}")
         assert config.campaign.timeout_for(config.trial) == expected
     config = quick_config("campaign.trial_timeout=42")

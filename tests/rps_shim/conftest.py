@@ -4,7 +4,8 @@ rps 2.1.0 for the cross-checks.
 The reference rps is found at ``$RPS_PATH`` (CI: ``RPS_PATH=../shared/reference/rps-2.1.0``, as
 .ci/run exports it); relative paths are taken from the working directory, then from the
 repository root. Without ``RPS_PATH`` the folder ``../shared/reference/rps-2.1.0`` beside the
-repository is used if it is there; otherwise the cross-checks skip. ``RPS_PATH`` set to a folder
+repository is used if it is there; otherwise the cross-checks skip, except in CI (``CI`` or
+``HYPOTHESIS_PROFILE=ci`` set, as .ci/run sets it), where they fail. ``RPS_PATH`` set to a folder
 without ``rps/robotarium.py`` fails every cross-check (a CI misconfiguration must not pass as a
 skip).
 """
@@ -48,7 +49,10 @@ def rps_root() -> Path:
     if problem:
         pytest.fail(problem)
     if folder is None:
-        pytest.skip("no rps 2.1.0 reference: set RPS_PATH (CI sets it)")
+        message = "no rps 2.1.0 reference: set RPS_PATH (CI sets it)"
+        if os.environ.get("CI") or os.environ.get("HYPOTHESIS_PROFILE") == "ci":
+            pytest.fail(message)  # in CI a missing reference must not pass as a skip
+        pytest.skip(message)
     return folder
 
 
