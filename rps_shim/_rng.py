@@ -78,8 +78,13 @@ def seed(n: int | None) -> np.random.Generator:
     Returns:
         The new generator (also what ``get_rng()`` returns from now on in this scope).
     """
+    return _replace_current(np.random.default_rng(_checked(n, "seed")))
+
+
+def _replace_current(generator):
+    """Make ``generator`` the current thread's scope generator, or the process-wide one outside
+    any ``rng_scope``; returns it."""
     global _GENERATOR
-    generator = np.random.default_rng(_checked(n, "seed"))
     stack = getattr(_SCOPED, "stack", None)
     if stack:
         stack[-1] = generator
@@ -98,17 +103,10 @@ def seed_like_rps(n: int) -> RpsStreams:
     Returns:
         The new streams (also what ``get_rng()`` returns from now on in this scope).
     """
-    global _GENERATOR
     n = _checked(n, "seed_like_rps")
     if n is None:
         raise ValueError("rps_shim.seed_like_rps: seed must be a non-negative int, got None")
-    generator = RpsStreams(n)
-    stack = getattr(_SCOPED, "stack", None)
-    if stack:
-        stack[-1] = generator
-    else:
-        _GENERATOR = generator
-    return generator
+    return _replace_current(RpsStreams(n))
 
 
 @contextlib.contextmanager

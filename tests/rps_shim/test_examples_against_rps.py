@@ -16,9 +16,11 @@ at seed 13 rps boxes robot 0 in with obstacles it inferred from outlier readings
 (the example's own behaviour: its QP turns infeasible, it commands zero, and a robot standing
 still keeps adding phantom obstacles), and so does the shim.
 
-Both runs stop after ``RPS_SHIM_EXAMPLE_STEPS`` experiment steps (default 150; ``0`` runs every
-script to its own end, ~10 min) through ``RPS_SHIM_MAX_STEPS``, which the shim's runner and the
-rps driver honour alike: the verdict then covers the initialization and those steps.
+Both runs stop after ``RPS_SHIM_EXAMPLE_STEPS`` experiment steps through ``RPS_SHIM_MAX_STEPS``,
+which the shim's runner and the rps driver honour alike (the verdict then covers the
+initialization and those steps). ``0`` runs every script to its own end: the default in CI
+(``CI`` or ``HYPOTHESIS_PROFILE=ci`` set; all 19 end at seed 1, ~4 CPU min in all); elsewhere the
+default is 150 steps.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 DRIVER = Path(__file__).with_name("rps_example_driver.py")
-STEPS = int(os.environ.get("RPS_SHIM_EXAMPLE_STEPS", "150"))
+_IN_CI = bool(os.environ.get("CI")) or os.environ.get("HYPOTHESIS_PROFILE") == "ci"
+STEPS = int(os.environ.get("RPS_SHIM_EXAMPLE_STEPS", "0" if _IN_CI else "150"))
 
 # rps 2.1.0's examples/ (robotarium_python_simulator b23069e): every script that builds a
 # Robotarium (uni_ekf.py is the EKF class ekf_experiment.py imports as rps.examples...).

@@ -149,3 +149,22 @@ def test_the_scope_is_thread_local():
         t.join()
         assert rps_shim.get_rng() is mine
     assert seen["rng"] is not mine  # the other thread saw the process-wide generator
+
+
+def test_seed_like_rps_is_rps_streams_and_respects_scopes():
+    # np.random.seed(4) then np.random.rand() / random.seed(4) then random.random(): the same
+    # numbers (legacy MT19937 and stdlib Mersenne Twister seeded alike).
+    import random
+
+    streams = rps_shim.seed_like_rps(4)
+    assert rps_shim.get_rng() is streams
+    assert streams.rand() == np.random.RandomState(4).rand()
+    assert streams.stdlib.random() == random.Random(4).random()
+    outer = rps_shim.get_rng()
+    with rps_shim.rng_scope(1):
+        inner = rps_shim.seed_like_rps(2)
+        assert rps_shim.get_rng() is inner
+    assert rps_shim.get_rng() is outer  # the scope's streams were replaced, not the process's
+    for bad in (-1, None, 1.5):
+        with pytest.raises(ValueError, match="seed_like_rps: seed must be a non-negative int"):
+            rps_shim.seed_like_rps(bad)
