@@ -628,6 +628,7 @@ def _run_dask(
     Raises:
         CampaignRuntimeError: If the scheduler is lost; trials saved before are kept.
     """
+    from distributed import TimeoutError as DaskTimeoutError
     from distributed import wait
 
     if not client.nthreads():
@@ -649,7 +650,7 @@ def _run_dask(
         while pending:
             try:
                 finished = wait(pending, timeout=poll, return_when="FIRST_COMPLETED").done
-            except TimeoutError:
+            except (TimeoutError, DaskTimeoutError):  # (distinct classes on Python 3.10)
                 finished = set()
             for future in finished:
                 pending.discard(future)

@@ -13,7 +13,9 @@ its figure objects (``_fig``, ``_axes_handle``, robot patches), so scripts that 
 draws from ``rps_shim.seed_like_rps(N)`` (rps's two streams, consumed in rps's order), and the
 script's own ``np.random``/``random`` draws are seeded with N too, so the run is repeatable bit for
 bit, and a script that skips the initialization phase and draws nothing itself (the
-distance-sensor example) gets rps's very noise at the same seed.
+distance-sensor example) gets rps's very noise at the same seed. ``--shim-seed N`` seeds the
+shim's own generator instead (``rps_shim.seed(N)``, what main.py's trials and the campaigns draw
+from).
 
 ``RPS_SHIM_MAX_STEPS=K`` (environment) stops the script after K experiment steps of any one
 Robotarium (initialization steps are not counted): the runner then prints that Robotarium's
@@ -35,7 +37,7 @@ import numpy as np
 
 from rps_shim._alias import add_fallback_root, install_rps_alias, rps_folder_of
 from rps_shim._config import HEADLESS_ENV, KEEP_FIGURES, set_headless
-from rps_shim._rng import seed_like_rps
+from rps_shim._rng import seed, seed_like_rps
 from rps_shim.hardware_like import add_arguments as _add_hardware_like_arguments
 from rps_shim.hardware_like import enable as _enable_hardware_like
 from rps_shim.hardware_like import params_from_arguments as _hardware_like_params
@@ -90,11 +92,19 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="no real-time pacing and no rendering (Agg backend; figure objects are kept)",
     )
-    parser.add_argument(
+    seeds = parser.add_mutually_exclusive_group()
+    seeds.add_argument(
         "--seed",
         type=int,
         default=None,
         help="seed rps's streams as np.random.seed(N) and random.seed(N) would",
+    )
+    seeds.add_argument(
+        "--shim-seed",
+        type=int,
+        default=None,
+        metavar="N",
+        help="rps_shim.seed(N) instead: the shim's own generator (as main.py and campaigns)",
     )
     _add_hardware_like_arguments(parser)  # --hardware-like, --hw KEY=VALUE (hardware_like.py)
     parser.epilog = "Arguments after a lone -- are passed to the script as sys.argv[1:]."
@@ -127,6 +137,11 @@ def main(argv: list[str] | None = None) -> int:
         seed_like_rps(args.seed)
         random.seed(args.seed)  # the script's own draws, as in a seeded rps run
         np.random.seed(args.seed)
+    if args.shim_seed is not None:
+        if args.shim_seed < 0:
+            print(f"rps_shim run: --shim-seed must be >= 0, got {args.shim_seed}", file=sys.stderr)
+            return 2
+        seed(args.shim_seed)
     try:
         limit = _max_steps()
         hardware_like = _hardware_like_params(args)

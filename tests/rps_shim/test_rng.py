@@ -168,3 +168,28 @@ def test_seed_like_rps_is_rps_streams_and_respects_scopes():
     for bad in (-1, None, 1.5):
         with pytest.raises(ValueError, match="seed_like_rps: seed must be a non-negative int"):
             rps_shim.seed_like_rps(bad)
+
+
+def test_the_runner_seeds_rps_streams_or_the_shims_own(tmp_path, capsys):
+    # --seed N: rps's streams (and the script's np.random / random seeded with N, as in a seeded
+    # rps run); --shim-seed N: rps_shim.seed(N). A script prints the generator and one draw.
+    from rps_shim import runner
+
+    script = tmp_path / "draw.py"
+    script.write_text(
+        "import random\nimport numpy as np\nimport rps_shim\n"
+        "rng = rps_shim.get_rng()\n"
+        "print(type(rng).__name__, rng.random(), np.random.rand(), random.random())\n"
+    )
+    assert runner.main([str(script), "--seed", "5"]) == 0
+    kind, shim, script_np, script_random = capsys.readouterr().out.split()
+    assert kind == "RpsStreams" and float(shim) == np.random.RandomState(5).random()
+    assert float(script_np) == np.random.RandomState(5).rand()
+    import random
+
+    assert float(script_random) == random.Random(5).random()
+    assert runner.main([str(script), "--shim-seed", "5"]) == 0
+    kind, shim, *_ = capsys.readouterr().out.split()
+    assert kind == "Generator" and float(shim) == np.random.default_rng(5).random()
+    assert runner.main([str(script), "--shim-seed", "-1"]) == 2
+    assert "--shim-seed must be >= 0, got -1" in capsys.readouterr().err
