@@ -51,6 +51,7 @@ import numpy as np
 from stl_cbf.errors import ScenarioError
 from stl_cbf.maze.environment import MazeEnvironment, generate_environment
 from stl_cbf.maze.expert import ExpertPlanner
+from stl_cbf.maze.latency import compensation_for
 from stl_cbf.maze.moving_obstacles import MovingObstacles, ego_static_path
 from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
 from stl_cbf.maze.parameters import TrialParameters
@@ -138,6 +139,7 @@ class MazeController:
         self.record = TrialRecord.empty(self.n_steps, p.number_of_robots)
         self.done = False
         self.artist: Any = None
+        self.compensation = compensation_for(p, self.dt)  # robust margin / latency predictor
         self.counts = dict.fromkeys(
             (
                 "queries",
@@ -227,6 +229,8 @@ class MazeController:
         # 4. ego command: tracker -> CBF filter -> (sampled-data step)
         dxu = np.zeros((2, p.number_of_robots))
         dxu[:, 0] = self._ego_command(ego, t)
+        if self.compensation is not None:  # the predictor's command history (latency.py)
+            self.compensation.sent(dxu[0, 0], dxu[1, 0])
 
         # 5. moving obstacles: rule 4, rps si-to-uni and certificate, our rules
         dxu[:, 1:] = self.obstacles.commands(poses)
@@ -331,6 +335,9 @@ class MazeController:
             rec.filter_status[k] = HELD
             return 0.0, 0.0
         tau = t - self._t_reset
+        measured = ego, tau
+        if self.compensation is not None:  # the state at which the command acts (latency.py)
+            ego, tau = self.compensation.state(ego, tau)
         s, s_dot = tube.reference(tau)
         v_nom, w_nom = self.tracker.command(ego, s, s_dot)
         h, dh_dx, dh_dt = tube.evaluate_floats(ego, tau)
@@ -338,11 +345,15 @@ class MazeController:
         v, w = float(res.u[0]), float(res.u[1])
         if p.sampled_data:
             s_next = tube.reference(tau + self.dt)[0]
-            v, w, code = sampled_data_step(
-                ego, s_next, h, tube.rho, v, w, p.alpha, self.dt, p.v_max
-            )
+            step = sampled_data_step if self.compensation is None else self.compensation.hold_step
+            v, w, code = step(ego, s_next, h, tube.rho, v, w, p.alpha, self.dt, p.v_max)
             self.counts["sampled_data"] += code > 0
             self.counts["sampled_data_infeasible"] += code > 1
+        elif self.compensation is not None:
+            v, w = self.compensation.unlag(v, w)
+        if self.compensation is not None and measured[0] is not ego:  # record the measured state
+            ego, tau = measured
+            h, s = tube.value(ego, tau), tube.reference(tau)[0]
         rec.u_nominal[k] = (v_nom, w_nom)
         rec.h[k] = h
         rec.filter_status[k] = int(res.status)

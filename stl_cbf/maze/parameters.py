@@ -7,9 +7,11 @@ Two kinds of fields:
   ``project`` mode, and the scenario's choices where the paper is silent (obstacle speed, goal
   tolerance, basing schedule);
 * the switches of our additions, listed in :data:`ADDITIONS`: all on by default (the
-  ``paper_fig3`` config); all off is the paper's method as it states it
-  (:meth:`TrialParameters.paper_literal`, the ``paper_literal`` config). Each switch names the
-  function that implements it, whose docstring says what it does, why, and its derivation.
+  ``paper_fig3`` config) except ``robust_margin`` and ``latency_predictor`` (for the
+  hardware-like mode, docs/hardware_like.md: they need bounds and an actuation model); all off is
+  the paper's method as it states it (:meth:`TrialParameters.paper_literal`, the
+  ``paper_literal`` config). Each switch names the function that implements it, whose docstring
+  says what it does, why, and its derivation.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from stl_cbf.errors import ScenarioError
+from stl_cbf.maze.latency import check_parameters as check_hold_compensation
 from stl_cbf.maze.robot import MAX_LINEAR_VELOCITY, OMEGA_MAX, V_MAX
 
 BASING_SCHEDULES = ("never", "at_time", "on_goal")
@@ -43,6 +46,8 @@ ADDITIONS: dict[str, str] = {
     "obstacle_give_way": "stl_cbf.maze.moving_obstacles.give_way",
     "obstacle_no_approach": "stl_cbf.maze.moving_obstacles.no_approach",
     "obstacle_wheel_scale": "stl_cbf.maze.moving_obstacles.wheel_scale",
+    "robust_margin": "stl_cbf.maze.robust_margin.robust_sampled_data_step",  # off by default
+    "latency_predictor": "stl_cbf.maze.latency.LatencyPredictor",  # off by default
 }
 
 
@@ -109,6 +114,14 @@ class TrialParameters:
             ego inside 0.21 m (nor towards an obstacle so stopped inside 0.25 m).
         obstacle_wheel_scale: the obstacles' commands share one scale factor that keeps every
             wheel under the cap (no actuator event).
+        robust_margin: (off by default) the sampled-data step on a ball shrunk by the
+            disturbance of one hold, from the bounds below (robust_margin.py).
+        latency_predictor: (off by default) filter for the pose at which the command will act,
+            predicted from the command history by the actuation model below (latency.py).
+        pose_error_bound: bound on the position measurement error [m] (robust_margin).
+        heading_error_bound: bound on the heading measurement error [rad] (robust_margin).
+        actuation_latency: whole steps between sending a command and its acting.
+        actuation_time_constant: first-order lag of the applied speeds [s] (0: none).
     """
 
     env_seed: int = 0
@@ -143,6 +156,12 @@ class TrialParameters:
     obstacle_give_way: bool = True
     obstacle_no_approach: bool = True
     obstacle_wheel_scale: bool = True
+    robust_margin: bool = False
+    latency_predictor: bool = False
+    pose_error_bound: float = 0.0  # [m]
+    heading_error_bound: float = 0.0  # [rad]
+    actuation_latency: int = 0  # [steps]
+    actuation_time_constant: float = 0.0  # [s]
     number_of_robots: int = 5
     show_figure: bool = False
     sim_in_real_time: bool = False
@@ -220,6 +239,7 @@ class TrialParameters:
             raise ScenarioError(f"draw_every must be an int >= 1, got {self.draw_every!r}")
         if self.draw_every < 1:
             raise ScenarioError(f"draw_every must be >= 1, got {self.draw_every}")
+        check_hold_compensation(self)  # robust_margin, latency_predictor (latency.py)
 
     @classmethod
     def paper_literal(cls, **changes: Any) -> TrialParameters:
