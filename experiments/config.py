@@ -14,6 +14,9 @@ A config has four sections (``[trial]`` is the only one that changes results bes
     [plot]                # Figure 3 drawing options
     [animation]           # animate options
 
+    [hardware_like]       # optional: run every trial under the shim's hardware-like mode
+    latency_steps = 1     # any parameter of rps_shim.hardware_like.HardwareLikeParams
+
 Unknown sections or keys, wrong types and impossible values raise :class:`ConfigError` naming the
 key and the allowed values. ``--set section.key=value`` overrides (``value`` is parsed as TOML, so
 ``--set trial.duration=5`` is a float-compatible integer and ``--set plot.formats='["png"]'`` a
@@ -232,6 +235,8 @@ class ExperimentConfig:
         animation: ``[animation]``.
         source: The file it was read from.
         overrides: The ``--set`` strings applied, in order.
+        hardware_like: ``[hardware_like]``: every parameter of the shim's hardware-like mode
+            (defaults filled in), sorted by name; None: no such section, the ideal shim.
     """
 
     campaign: CampaignConfig
@@ -240,10 +245,11 @@ class ExperimentConfig:
     animation: AnimationConfig = AnimationConfig()
     source: str = "<string>"
     overrides: tuple[str, ...] = ()
+    hardware_like: tuple[tuple[str, Any], ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict of the resolved config (trial section with all defaults)."""
-        return {
+        out = {
             "campaign": dataclasses.asdict(self.campaign),
             "trial": self.trial.resolved(),
             "trial_overrides": {k: _plain(v) for k, v in self.trial.overrides},
@@ -252,6 +258,7 @@ class ExperimentConfig:
             "source": self.source,
             "overrides": list(self.overrides),
         }
+        return _with_hardware_like(out, self.hardware_like)
 
     def results_key(self) -> dict[str, Any]:
         """What determines every trial's result: the campaign seed and the resolved trial section.
@@ -259,7 +266,8 @@ class ExperimentConfig:
         Two configs with the same key produce identical trial k for every k, so a campaign may be
         resumed or grown (more ``trials``) under a config with the same key.
         """
-        return {"seed": self.campaign.seed, "trial": self.trial.resolved()}
+        key = {"seed": self.campaign.seed, "trial": self.trial.resolved()}
+        return _with_hardware_like(key, self.hardware_like)
 
 
 _SECTIONS: dict[str, type] = {
@@ -267,7 +275,39 @@ _SECTIONS: dict[str, type] = {
     "plot": PlotConfig,
     "animation": AnimationConfig,
 }
-_ALL_SECTIONS = ("campaign", "trial", "plot", "animation")
+_ALL_SECTIONS = ("campaign", "trial", "plot", "animation", "hardware_like")
+
+
+def _with_hardware_like(out: dict[str, Any], section: tuple | None) -> dict[str, Any]:
+    """``out`` plus ``"hardware_like": {...}`` when the section is there (absent: unchanged, so
+    configs without it keep their results key and config.json)."""
+    if section is not None:
+        out["hardware_like"] = dict(section)
+    return out
+
+
+def _validate_hardware_like(raw: Mapping[str, Any], where: str) -> tuple[tuple[str, Any], ...]:
+    """``[hardware_like]``: every parameter of ``rps_shim.hardware_like.HardwareLikeParams``
+    (defaults filled in), sorted by name; its validation re-raised naming the key.
+
+    Raises:
+        ConfigError: for an unknown key, a wrong type or an impossible value.
+    """
+    from rps_shim.hardware_like import HardwareLikeParams
+
+    names = [f.name for f in dataclasses.fields(HardwareLikeParams)]
+    for key in raw:
+        if key not in names:
+            raise ConfigError(
+                f"{where}: unknown key {key!r}; allowed keys (parameters of the hardware-like "
+                f"mode, docs/hardware_like.md): {', '.join(names)}"
+            )
+    try:
+        params = HardwareLikeParams.from_mapping(raw)
+    except (TypeError, ValueError) as exc:
+        given = ", ".join(f"{k} = {v!r}" for k, v in sorted(raw.items()))
+        raise ConfigError(f"{where} ({given}): {exc}") from exc
+    return tuple(sorted(params.as_dict().items()))
 
 
 def _plain(value: Any) -> Any:
@@ -512,7 +552,16 @@ def config_from_dict(
         for name, cls in _SECTIONS.items()
     }
     trial = _validate_trial(doc.get("trial", {}), f"{source}: [trial]")
-    return ExperimentConfig(trial=trial, source=source, overrides=tuple(overrides), **sections)
+    hardware_like = None
+    if "hardware_like" in doc:
+        hardware_like = _validate_hardware_like(doc["hardware_like"], f"{source}: [hardware_like]")
+    return ExperimentConfig(
+        trial=trial,
+        source=source,
+        overrides=tuple(overrides),
+        hardware_like=hardware_like,
+        **sections,
+    )
 
 
 def resolve_config_path(name_or_path: str | Path) -> Path:
@@ -574,4 +623,9 @@ def describe_keys() -> str:
             lines.append(f"  {key}: {_type_name(hint)} (default {default!r})")
     except ImportError as exc:  # pragma: no cover - only before the trial module exists
         lines.append(f"  (TrialParameters not importable: {exc})")
+    from rps_shim.hardware_like import HardwareLikeParams
+
+    lines.append("[hardware_like] (optional; absent: the ideal shim; docs/hardware_like.md)")
+    for f in dataclasses.fields(HardwareLikeParams):
+        lines.append(f"  {f.name}: default {f.default!r}")
     return "\n".join(lines)

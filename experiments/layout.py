@@ -76,11 +76,13 @@ class Expectation:
 
     seed: int
     trial: Mapping[str, Any]
+    hardware_like: Mapping[str, Any] | None = None  # [hardware_like] (None: the ideal shim)
 
     @classmethod
     def from_results_key(cls, key: Mapping[str, Any]) -> Expectation:
         """From ``ExperimentConfig.results_key()`` (or the one saved in ``campaign.json``)."""
-        return cls(seed=int(key["seed"]), trial=json.loads(json.dumps(key["trial"])))
+        hardware = json.loads(json.dumps(key.get("hardware_like")))
+        return cls(int(key["seed"]), json.loads(json.dumps(key["trial"])), hardware)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -264,6 +266,9 @@ class CampaignLayout:
         differences = _differences(params, dict(expect.trial))
         if differences:
             return "made with other trial parameters (" + "; ".join(differences[:3]) + ")"
+        hardware = _differences(meta.get("hardware_like"), expect.hardware_like)
+        if hardware:
+            return "made with another [hardware_like] section (" + "; ".join(hardware[:3]) + ")"
         return None
 
     def check_failure(self, index: int, expect: Expectation | None = None) -> str | None:

@@ -179,7 +179,13 @@ class Campaign:
         overrides = self.config.trial.overrides
         timeout = self.config.campaign.timeout_for(self.config.trial)
         return [
-            TrialTask(k, *trial_seeds(seed, k), overrides=overrides, timeout=timeout)
+            TrialTask(
+                k,
+                *trial_seeds(seed, k),
+                overrides=overrides,
+                timeout=timeout,
+                hardware_like=self.config.hardware_like,
+            )
             for k in range(self.config.campaign.trials)
         ]
 
@@ -220,9 +226,10 @@ class Campaign:
             if existing.get("results_key") != json.loads(json.dumps(key)):
                 differences = _differences(existing.get("results_key", {}), key)
                 raise CampaignError(
-                    f"{self.path} holds a campaign made with a different seed or [trial] section "
-                    f"({'; '.join(differences[:5])}); resuming would mix two experiments. Use "
-                    "another --out directory, or delete this one to start over."
+                    f"{self.path} holds a campaign made with a different seed, [trial] or "
+                    f"[hardware_like] section ({'; '.join(differences[:5])}); resuming would mix "
+                    "two experiments. Use another --out directory, or delete this one to start "
+                    "over."
                 )
         else:
             self._refuse_foreign_records(expect)

@@ -34,6 +34,9 @@ class TrialTask:
         sim_seed: Seed of the trial's own shim generator (:func:`trial_rng`).
         overrides: ``(field, value)`` TrialParameters overrides from the config's ``[trial]``.
         timeout: Wall-clock limit of the trial [s] (:func:`deadline`); None: none.
+        hardware_like: ``(parameter, value)`` pairs of the config's ``[hardware_like]``: the
+            trial runs under the shim's hardware-like mode (:func:`hardware_like_mode`); None:
+            no such section.
     """
 
     index: int
@@ -41,6 +44,7 @@ class TrialTask:
     sim_seed: int
     overrides: tuple[tuple[str, Any], ...] = ()
     timeout: float | None = None
+    hardware_like: tuple[tuple[str, Any], ...] | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -184,8 +188,10 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
         ):
             warnings.simplefilter("always")
             started = time.perf_counter()
-            with deadline(task.timeout):
+            with deadline(task.timeout), hardware_like_mode(task.hardware_like) as hardware:
                 record = run_trial(params, bindings)
+            if hardware is not None:
+                record.metadata["hardware_like"] = hardware.as_dict()
         with tempfile.TemporaryDirectory(prefix="stl-cbf-trial-") as tmp:
             path = os.path.join(tmp, f"trial_{task.index}.npz")
             record.save_npz(path)
@@ -223,6 +229,26 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
             warnings=_warning_texts(caught),
             pid=os.getpid(),
         )
+
+
+@contextlib.contextmanager
+def hardware_like_mode(section: tuple[tuple[str, Any], ...] | None) -> Iterator[Any]:
+    """The shim's hardware-like mode for one trial (``[hardware_like]``; this thread only).
+
+    None: nothing changes (whatever the process or environment sets applies). The per-trial
+    noise then follows from the trial's ``sim_seed`` (the model's generator is a child of the
+    shim generator of :func:`trial_rng`) unless the section sets ``seed``.
+
+    Yields:
+        The ``HardwareLikeParams`` in force, or None.
+    """
+    if section is None:
+        yield None
+        return
+    from rps_shim import hardware_like
+
+    with hardware_like.active(hardware_like.HardwareLikeParams.from_mapping(dict(section))) as hw:
+        yield hw
 
 
 def _warning_texts(caught: list[warnings.WarningMessage]) -> tuple[str, ...]:

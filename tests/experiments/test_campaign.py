@@ -117,7 +117,7 @@ def test_rerun_skips_finished_trials_and_a_grown_campaign_matches(reference, tmp
 
 
 def test_a_directory_of_another_experiment_is_refused(reference):
-    with pytest.raises(CampaignError, match="different seed or \\[trial\\]"):
+    with pytest.raises(CampaignError, match="different seed, \\[trial\\]"):
         run_campaign(_config("trial.duration=0.5"), out=reference, workers=1, progress=False)
 
 
