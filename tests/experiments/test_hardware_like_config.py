@@ -101,6 +101,7 @@ def test_section_changes_the_trial_and_is_reproducible(tmp_path):
 
     assert np.array_equal(poses(tmp_path / "a"), poses(tmp_path / "b"))  # seeded by sim_seed
     assert not np.array_equal(poses(tmp_path / "a"), poses(tmp_path / "ideal"))
-    assert "hardware_like" not in TrialRecord.load(
-        CampaignLayout(tmp_path / "ideal").record_path(1)
-    ).metadata
+    assert (
+        "hardware_like"
+        not in TrialRecord.load(CampaignLayout(tmp_path / "ideal").record_path(1)).metadata
+    )
