@@ -1,27 +1,29 @@
-"""The sim-to-real gap, measured in the shim: the paper campaign under the hardware-like mode.
+"""The sim-to-real gap, measured in the shim, and what the compensations close of it.
 
-``python -m experiments.hardware_like_sweep --trials 30 --out campaigns/hardware_like_sweep``
-runs the trials of the ``paper_fig3`` campaign (campaign seed 0, trial k's seeds from
-``experiments.runner.trial_seeds(0, k)``, ``duration = 60``, ``skip_initialization = true``) through
-``experiments.worker.execute_trial`` once ideal and once per level of a grid over pose noise and
-latency, the other hardware-like parameters at their defaults (``docs/hardware_like.md``). The
-mode is switched on around the trial with ``rps_shim.hardware_like.active`` (the hook a campaign's
-``[hardware_like]`` section needs), so each trial's noise comes from its own ``sim_seed``.
+``python -m experiments.hardware_like_sweep --trials 40 --workers 2 --out campaigns/hw_sweep``
+runs trials of the paper campaign (``paper_fig3``'s ``[trial]`` section: ``duration = 60``,
+``skip_initialization = true``; trial k's seeds ``experiments.runner.trial_seeds(seed, k)``,
+campaign seed ``--seed``, default 12: never used for development) through the campaign's own
+``experiments.worker.execute_trial``: once in the ideal shim and, for every level of a grid over
+pose noise and latency (the other hardware-like parameters at their documented defaults, e.g.
+the first-order lag τ = 0.1 s), once per compensation variant of
+``experiments.robust_margin.VARIANTS``: ``plain`` (the controller as in paper_fig3), ``margin``
+(``TrialParameters.robust_margin``), ``predictor`` (``latency_predictor``) and ``both``. Each trial
+carries its level as a ``[hardware_like]`` section would (``TrialTask.hardware_like``), so its
+noise comes from its own ``sim_seed``, and the variant as ``[trial]`` overrides
+(``compensation_overrides``: the level's latency and lag as the actuation model, the noise's
+99.7 % bounds as the margin's bounds).
 
-For each level: the fraction of trials with h ≥ 0 at every step, OA > 0 at every step, no
+For each run: the fraction of trials with h ≥ 0 at every step, OA > 0 at every step, no
 Robotarium event and the goal reached (``experiments.summary.trial_metrics``), with the exact
-one-sided 95 % Clopper–Pearson lower bound on each success probability (1 − the upper bound on the
-failure probability, ``experiments.stats``); drawn as one figure. h and OA are what the controller
-computed from the measured poses; the Robotarium events are judged on the true poses.
+one-sided 95 % Clopper–Pearson lower bound on each success probability; the lowest h; the held
+steps at which the (robust) sampled-data step found no admissible command. Drawn as one figure.
+h and OA are what the controller computed from the measured poses; the Robotarium events are
+judged on the true poses.
 
-``--margin W [W ...]`` [m] adds, per level, runs with the robust maze step of
-``experiments.robust_margin`` (the one-hold ball shrunk by L w̄, docs/hardware_like.md Eq. (3));
-the figure then has w̄ on its x axis. That step is swapped in for the trial by
-``robust_maze_step``, a stand-in for a ``TrialParameters`` switch that does not exist yet.
-
-Written to ``--out``: ``records/<level>/trial_XXXX.npz`` (kept: a rerun skips finished trials; each
-folder is a source for ``python -m experiments compare-runs``), ``sweep.json`` (the table),
-``sweep.md`` and ``hardware_like_sweep.{png,pdf}``. No parameter was tuned on these seeds.
+Written to ``--out``: ``records/<run>/trial_XXXX.npz`` (a rerun reuses a record only if it was
+made with the same parameters and section; each folder is a source for ``python -m experiments
+compare-runs``), ``sweep.json`` (the table), ``sweep.md`` and ``hardware_like_sweep.{png,pdf}``.
 """
 
 from __future__ import annotations
@@ -35,9 +37,9 @@ from pathlib import Path
 from typing import Any
 
 #: Pose noise levels: σ of x and y [m]; the heading's σ is 10 rad/m times it (1 mm ↔ 0.01 rad).
-NOISE_LEVELS = (0.0, 0.001, 0.003, 0.01)
+NOISE_LEVELS = (0.0, 0.001, 0.003)
 #: Latency levels [whole 0.033 s steps].
-LATENCY_LEVELS = (0, 1, 2, 4)
+LATENCY_LEVELS = (0, 1, 2)
 #: (summary criterion, panel title) drawn.
 PANELS = (
     ("h_ok", "h ≥ 0 at every step"),
@@ -46,47 +48,88 @@ PANELS = (
     ("goal_reached", "goal reached"),
 )
 TRIAL_OVERRIDES = (("duration", 60.0), ("skip_initialization", True))  # as paper_fig3
-CAMPAIGN_SEED = 0  # paper_fig3's
+REPORT_SEED = 12  # campaign seed of the reported sweep: never used for development
+DEVELOPMENT_SEED = 1  # campaign seed the compensations were developed and checked on
 
 
 def levels(
-    noise=NOISE_LEVELS,
-    latency=LATENCY_LEVELS,
-    fixed: dict[str, Any] | None = None,
-    margins=(0.0,),
-) -> list[tuple[str, dict[str, Any] | None, float]]:
-    """``(name, hardware-like overrides or None for the ideal shim, robust margin [m])`` of every
-    level; ``fixed``: overrides of the other parameters, the same at every level (e.g.
-    ``time_constant``); ``margins``: robust margins w̄ of the maze step (experiments.robust_margin;
-    0: the maze step as it is)."""
-    out: list[tuple[str, dict[str, Any] | None, float]] = [("ideal", None, 0.0)]
+    noise=NOISE_LEVELS, latency=LATENCY_LEVELS, fixed: dict[str, Any] | None = None
+) -> list[tuple[str, dict[str, Any] | None]]:
+    """``(name, hardware-like overrides or None for the ideal shim)`` of every level; ``fixed``:
+    overrides of the other parameters, the same at every level (e.g. ``time_constant``)."""
+    out: list[tuple[str, dict[str, Any] | None]] = [("ideal", None)]
     for sigma in noise:
         for steps in latency:
-            for margin in margins:
-                name = f"noise{sigma * 1000:g}mm_latency{steps}"
-                if margin > 0:
-                    name += f"_margin{margin * 1000:g}mm"
-                level = {
-                    "position_noise": sigma,
-                    "heading_noise": 10.0 * sigma,
-                    "latency_steps": steps,
-                }
-                out.append((name, {**level, **(fixed or {})}, float(margin)))
+            level = {"position_noise": sigma, "heading_noise": 10.0 * sigma, "latency_steps": steps}
+            out.append((f"noise{sigma * 1000:g}mm_latency{steps}", {**level, **(fixed or {})}))
     return out
 
 
-def _run_one(level: dict[str, Any] | None, index: int, margin: float = 0.0):
-    """One trial of the campaign at one level (in a worker process: ``margin`` swaps the maze
-    step process-wide for the trial, experiments.robust_margin.robust_maze_step)."""
-    from experiments.robust_margin import robust_maze_step
-    from experiments.runner import trial_seeds
-    from experiments.worker import TrialTask, execute_trial
-    from rps_shim import hardware_like
+def runs(
+    noise=NOISE_LEVELS,
+    latency=LATENCY_LEVELS,
+    fixed: dict[str, Any] | None = None,
+    variants=None,
+) -> list[dict[str, Any]]:
+    """Every run of the sweep: ``{"name", "level", "variant", "hardware_like", "overrides"}``
+    (the ideal shim once, with the plain controller; then every level × variant).
 
-    env_seed, sim_seed = trial_seeds(CAMPAIGN_SEED, index)
-    params = None if level is None else hardware_like.HardwareLikeParams.from_mapping(level)
-    with hardware_like.active(params), robust_maze_step(margin):
-        return execute_trial(TrialTask(index, env_seed, sim_seed, TRIAL_OVERRIDES))
+    Raises:
+        ValueError: for an unknown variant or a bad hardware-like value (naming it).
+    """
+    from experiments.robust_margin import VARIANTS, compensation_overrides
+    from rps_shim.hardware_like import HardwareLikeParams
+
+    variants = tuple(VARIANTS) if variants is None else tuple(variants)
+    for variant in variants:
+        if variant not in VARIANTS:
+            raise ValueError(f"--variants {variant!r}: must be among {', '.join(VARIANTS)}")
+    out = []
+    for name, level in levels(noise, latency, fixed):
+        params = None if level is None else HardwareLikeParams.from_mapping(level)
+        for variant in ("plain",) if level is None else variants:
+            out.append(
+                {
+                    "name": name if level is None else f"{name}_{variant}",
+                    "level": name,
+                    "variant": variant,
+                    "hardware_like": None if params is None else params.as_dict(),
+                    "overrides": compensation_overrides(params, variant),
+                }
+            )
+    return out
+
+
+def task(run: dict[str, Any], seed: int, index: int):
+    """The ``TrialTask`` of trial ``index`` of one run (campaign seed ``seed``)."""
+    from experiments.runner import trial_seeds
+    from experiments.worker import TrialTask
+
+    env_seed, sim_seed = trial_seeds(seed, index)
+    hw = run["hardware_like"]
+    return TrialTask(
+        index,
+        env_seed,
+        sim_seed,
+        tuple(sorted({**dict(TRIAL_OVERRIDES), **run["overrides"]}.items())),
+        hardware_like=None if hw is None else tuple(sorted(hw.items())),
+    )
+
+
+def _run_one(run_task):
+    from experiments.worker import execute_trial
+
+    return execute_trial(run_task)
+
+
+def _matches(record, run_task) -> bool:
+    """Whether a saved record was made by this task (parameters, section, seeds)."""
+    from experiments.config import TrialConfig
+
+    want = TrialConfig(run_task.overrides).parameters(env_seed=run_task.env_seed).to_dict()
+    meta = record.metadata
+    hw = None if run_task.hardware_like is None else dict(run_task.hardware_like)
+    return meta.get("params") == want and meta.get("hardware_like") == hw
 
 
 def run_sweep(
@@ -96,12 +139,14 @@ def run_sweep(
     noise=NOISE_LEVELS,
     latency=LATENCY_LEVELS,
     fixed: dict[str, Any] | None = None,
-    margins=(0.0,),
+    variants=None,
+    seed: int = REPORT_SEED,
 ) -> dict[str, Any]:
-    """Run (or finish) every level's trials and write the table and the figure.
+    """Run (or finish) every run's trials and write the table and the figure.
 
     Returns:
-        ``{"trials", "levels": [{"name", "hardware_like", "rows": {criterion: {...}}}]}``.
+        ``{"trials", "campaign_seed", "runs": [{"name", "level", "variant", "hardware_like",
+        "overrides", "rows": {criterion: {...}}, "min_h", "infeasible_steps"}]}``.
     """
     from experiments.storage import atomic_write_bytes, atomic_write_json, atomic_write_text
     from experiments.summary import TrialMetrics, summarize, trial_metrics
@@ -109,25 +154,22 @@ def run_sweep(
 
     if not (isinstance(trials, int) and trials >= 1):
         raise ValueError(f"--trials {trials!r}: must be an int >= 1")
-    from rps_shim.hardware_like import HardwareLikeParams
-
-    for margin in margins:
-        if not (math.isfinite(margin) and margin >= 0):
-            raise ValueError(f"--margin {margin!r}: each margin must be finite and >= 0 [m]")
-    for _, level, _ in levels(noise, latency, fixed, margins):
-        if level is not None:
-            HardwareLikeParams.from_mapping(level)  # a bad level fails here, naming the value
+    if not (isinstance(seed, int) and seed >= 0):
+        raise ValueError(f"--seed {seed!r}: must be an int >= 0")
+    plan = runs(noise, latency, fixed, variants)
     out = Path(out)
     todo = []
-    for name, level, margin in levels(noise, latency, fixed, margins):
-        folder = out / "records" / name
+    for run in plan:
+        folder = out / "records" / run["name"]
         folder.mkdir(parents=True, exist_ok=True)
-        todo += [(name, level, margin, k) for k in range(trials) if not _path(folder, k).exists()]
+        for k in range(trials):
+            t = task(run, seed, k)
+            path = _path(folder, k)
+            if not (path.exists() and _matches(TrialRecord.load(path), t)):
+                todo.append((run["name"], t))
     failures: dict[tuple[str, int], str] = {}
     with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {
-            pool.submit(_run_one, level, k, margin): (name, k) for name, level, margin, k in todo
-        }
+        futures = {pool.submit(_run_one, t): (name, t.index) for name, t in todo}
         for done, future in enumerate(concurrent.futures.as_completed(futures), 1):
             name, k = futures[future]
             outcome = future.result()
@@ -135,25 +177,29 @@ def run_sweep(
                 atomic_write_bytes(_path(out / "records" / name, k), outcome.npz)
             else:
                 failures[(name, k)] = f"{outcome.error['type']}: {outcome.error['message']}"
-            if done % 50 == 0 or done == len(todo):
+            if done % 100 == 0 or done == len(todo):
                 print(f"  {done}/{len(todo)} trials", file=sys.stderr)
-    table: dict[str, Any] = {"trials": trials, "campaign_seed": CAMPAIGN_SEED, "levels": []}
-    for name, level, margin in levels(noise, latency, fixed, margins):
-        metrics = []
+    table: dict[str, Any] = {"trials": trials, "campaign_seed": seed, "runs": []}
+    for run in plan:
+        metrics, min_h, infeasible = [], math.inf, 0
         for k in range(trials):
-            if (name, k) in failures:
-                metrics.append(TrialMetrics(index=k, ran=False, error=failures[(name, k)]))
-            else:
-                metrics.append(trial_metrics(TrialRecord.load(_path(out / "records" / name, k)), k))
+            if (run["name"], k) in failures:
+                metrics.append(TrialMetrics(index=k, ran=False, error=failures[(run["name"], k)]))
+                continue
+            record = TrialRecord.load(_path(out / "records" / run["name"], k))
+            metrics.append(trial_metrics(record, k))
+            h = record.h[~_nan(record.h)]
+            min_h = min(min_h, float(h.min())) if h.size else min_h
+            infeasible += int(record.metadata["counts"].get("sampled_data_infeasible", 0))
         summary = summarize(metrics)
         rows = {row["key"]: row for row in summary.rows}
-        table["levels"].append(
+        table["runs"].append(
             {
-                "name": name,
-                "hardware_like": level,
-                "margin": margin,
+                **run,
                 "errored": summary.errored,
                 "rows": {key: rows[key] for key, _ in PANELS},
+                "min_h": min_h if math.isfinite(min_h) else None,
+                "infeasible_steps": infeasible,
             }
         )
     atomic_write_json(out / "sweep.json", table)
@@ -162,9 +208,10 @@ def run_sweep(
     return table
 
 
-def grid_params(table: dict[str, Any]) -> dict[str, Any] | None:
-    """The hardware-like overrides of the first non-ideal level (None if there is none)."""
-    return next((lv["hardware_like"] for lv in table["levels"] if lv["hardware_like"]), None)
+def _nan(values):
+    import numpy as np
+
+    return np.isnan(values)
 
 
 def _path(folder: Path, k: int) -> Path:
@@ -177,70 +224,70 @@ def _lower(row: dict[str, Any]) -> float:
 
 
 def markdown(table: dict[str, Any]) -> str:
-    """The table: per level, per criterion satisfied/N (fraction; 95 % lower bound)."""
+    """The table: per run, per criterion satisfied/N (fraction; 95 % lower bound), lowest h and
+    the held steps without an admissible command."""
     lines = [
-        f"{table['trials']} trials per level (paper_fig3 seeds, campaign seed "
-        f"{table['campaign_seed']}); each cell: satisfied/N (fraction; one-sided 95% "
-        "Clopper–Pearson lower bound on the success probability).",
+        f"{table['trials']} trials per run (paper_fig3's [trial], campaign seed "
+        f"{table['campaign_seed']}); each cell: satisfied/N (95% Clopper–Pearson lower bound on "
+        "the success probability); min h over all steps; steps where the (robust) sampled-data "
+        "step had no admissible command.",
         "",
-        "| level | " + " | ".join(title for _, title in PANELS) + " |",
-        "|---|" + "---:|" * len(PANELS),
+        "| run | " + " | ".join(title for _, title in PANELS) + " | min h | no command |",
+        "|---|" + "---:|" * (len(PANELS) + 2),
     ]
-    for level in table["levels"]:
+    for run in table["runs"]:
         cells = []
         for key, _ in PANELS:
-            row = level["rows"][key]
-            cells.append(
-                f"{row['satisfied']}/{row['trials']} ({row['fraction']:.2f}; ≥ {_lower(row):.2f})"
-            )
-        lines.append(f"| {level['name']} | " + " | ".join(cells) + " |")
+            row = run["rows"][key]
+            cells.append(f"{row['satisfied']}/{row['trials']} (≥ {_lower(row):.2f})")
+        min_h = "–" if run["min_h"] is None else f"{run['min_h']:.1e}"
+        cells += [min_h, str(run["infeasible_steps"])]
+        lines.append(f"| {run['name']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def figure(table: dict[str, Any], stem: Path) -> list[Path]:
-    """One figure, one panel per criterion: fraction vs latency, a line per noise level, the
-    95 % lower bounds as error bars, the ideal shim dashed."""
+    """One figure, one panel per criterion: the fraction per level (x: noise σ / latency), a
+    line per compensation variant, the 95 % lower bounds as error bars, the ideal shim dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    by_name = {level["name"]: level for level in table["levels"]}
-    by_margin = len({lv["margin"] for lv in table["levels"] if lv["hardware_like"]}) > 1
-    grid: dict[tuple, list[tuple[float, dict]]] = {}
-    for level in table["levels"]:
-        hw = level["hardware_like"]
-        if hw is None:
-            continue
-        if by_margin:  # x: the robust margin, a line per (noise, latency)
-            line = (hw["position_noise"], hw["latency_steps"])
-            grid.setdefault(line, []).append((1000 * level["margin"], level))
-        else:  # x: latency, a line per noise level
-            grid.setdefault((hw["position_noise"],), []).append((hw["latency_steps"], level))
-    fig, axes = plt.subplots(1, len(PANELS), figsize=(4.0 * len(PANELS), 3.4), sharey=True)
+    ideal = next(r for r in table["runs"] if r["hardware_like"] is None)
+    level_names = list(dict.fromkeys(r["level"] for r in table["runs"] if r["hardware_like"]))
+    variants = list(dict.fromkeys(r["variant"] for r in table["runs"] if r["hardware_like"]))
+    by = {(r["level"], r["variant"]): r for r in table["runs"]}
+    labels = []
+    for name in level_names:
+        hw = next(r["hardware_like"] for r in table["runs"] if r["level"] == name)
+        labels.append(f"{hw['position_noise'] * 1000:g} mm\n{hw['latency_steps']} st")
+    fig, axes = plt.subplots(1, len(PANELS), figsize=(4.2 * len(PANELS), 3.6), sharey=True)
     for ax, (key, title) in zip(axes, PANELS, strict=True):
-        ideal = by_name["ideal"]["rows"][key]
-        ax.axhline(ideal["fraction"], color="k", ls="--", lw=1, label="ideal shim")
-        for i, (line, points) in enumerate(sorted(grid.items())):
-            points.sort(key=lambda p: p[0])
-            spread = 0.07 * (max(p[0] for p in points) - min(p[0] for p in points) or 1.0) / 4
-            x = [p[0] + spread * (i - (len(grid) - 1) / 2) for p in points]  # side by side
-            y = [p[1]["rows"][key]["fraction"] for p in points]
-            low = [max(0.0, f - _lower(p[1]["rows"][key])) for f, p in zip(y, points, strict=True)]
-            label = f"σ = {line[0] * 1000:g} mm, {10 * line[0]:g} rad"
-            if by_margin:
-                label += f", latency {line[1]}"
-            ax.errorbar(x, y, yerr=[low, [0.0] * len(y)], marker="o", capsize=3, label=label)
+        ax.axhline(ideal["rows"][key]["fraction"], color="k", ls="--", lw=1, label="ideal shim")
+        for i, variant in enumerate(variants):
+            xs, ys, lows = [], [], []
+            for j, name in enumerate(level_names):
+                row = by[(name, variant)]["rows"][key]
+                xs.append(j + 0.12 * (i - (len(variants) - 1) / 2))  # side by side
+                ys.append(row["fraction"])
+                lows.append(max(0.0, row["fraction"] - _lower(row)))
+            ax.errorbar(xs, ys, yerr=[lows, [0.0] * len(ys)], marker="o", ms=4, capsize=2,
+                        lw=1, label=variant)  # fmt: skip
         ax.set_title(title)
-        ax.set_xlabel("robust margin w̄ [mm]" if by_margin else "latency [steps of 0.033 s]")
+        ax.set_xticks(range(len(level_names)), labels, fontsize=7)
+        ax.set_xlabel("pose noise σ / latency [steps]", fontsize=8)
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel(f"fraction of {table['trials']} trials")
-    axes[-1].legend(fontsize=7, loc="lower left")
-    others = {k: v for k, v in (grid_params(table) or {}).items()
-              if k not in ("position_noise", "heading_noise", "latency_steps")}  # fmt: skip
-    fig.suptitle("paper_fig3 trials under the shim's hardware-like mode (other parameters: "
-                 f"{others or 'defaults'}; error bars: 95% lower bounds)", fontsize=9)  # fmt: skip
+    axes[0].legend(fontsize=7, loc="lower left")
+    hw0 = next(r["hardware_like"] for r in table["runs"] if r["hardware_like"])
+    fig.suptitle(
+        f"paper_fig3's trials (campaign seed {table['campaign_seed']}) under the hardware-like "
+        f"mode (lag τ = {hw0['time_constant']:g} s, other parameters at their defaults; "
+        "error bars: 95% lower bounds)",
+        fontsize=9,
+    )
     fig.tight_layout()
     written = []
     for fmt in ("png", "pdf"):
@@ -253,17 +300,25 @@ def figure(table: dict[str, Any], stem: Path) -> list[Path]:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line (module docstring)."""
+    from experiments.robust_margin import VARIANTS
+
     parser = argparse.ArgumentParser(prog="python -m experiments.hardware_like_sweep")
-    parser.add_argument("--trials", type=int, default=30, help="trials per level (default 30)")
+    parser.add_argument("--trials", type=int, default=40, help="trials per run (default 40)")
     parser.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--seed", type=int, default=REPORT_SEED,
+                        help=f"campaign seed (default {REPORT_SEED}; development: "
+                        f"{DEVELOPMENT_SEED})")  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("campaigns/hardware_like_sweep"))
     parser.add_argument("--noise", type=float, nargs="+", default=list(NOISE_LEVELS),
                         help="position-noise levels σ [m]")  # fmt: skip
     parser.add_argument("--latency", type=int, nargs="+", default=list(LATENCY_LEVELS),
                         help="latency levels [steps]")  # fmt: skip
-    parser.add_argument("--margin", type=float, nargs="+", default=[0.0],
-                        help="robust margins w_bar [m] of the maze step (experiments."
-                        "robust_margin; default 0: the maze step as it is)")  # fmt: skip
+    parser.add_argument(
+        "--variants",
+        nargs="+",
+        default=list(VARIANTS),
+        help=f"compensation variants (default all: {' '.join(VARIANTS)})",
+    )
     parser.add_argument("--hw", action="append", default=[], metavar="KEY=VALUE",
                         help="another hardware-like parameter, the same at every level "
                         "(e.g. --hw time_constant=0)")  # fmt: skip
@@ -279,12 +334,13 @@ def main(argv: list[str] | None = None) -> int:
     try:
         fixed = dict(parse_assignment(a) for a in args.hw)
         table = run_sweep(args.out, args.trials, args.workers, tuple(args.noise),
-                          tuple(args.latency), fixed, tuple(args.margin))  # fmt: skip
+                          tuple(args.latency), fixed, tuple(args.variants),
+                          args.seed)  # fmt: skip
     except (TypeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     print(markdown(table), end="")
-    print(json.dumps({"out": str(args.out), "levels": len(table["levels"])}))
+    print(json.dumps({"out": str(args.out), "runs": len(table["runs"])}))
     return 0
 
 

@@ -144,9 +144,10 @@ class HoldCompensation:
 
     def unlag(self, v: float, omega: float) -> tuple[float, float]:
         """The command, inside U, whose blend with w_{k+d-1} is nearest the applied speed
-        (v, omega) wanted over the hold (exactly it when inside U)."""
+        (v, omega) wanted over the hold (exactly it when inside U). Without a lag: (v, omega),
+        the filter's command, unchanged (it is in U already)."""
         if self.predictor is None or self.predictor.beta == 1.0:
-            return self._clip(v, omega)
+            return v, omega
         b, (wv, ww) = self.predictor.beta, self._speed
         return self._clip((v - (1.0 - b) * wv) / b, (omega - (1.0 - b) * ww) / b)
 

@@ -1,9 +1,11 @@
-"""experiments.hardware_like_sweep: the paper campaign's trials, ideal and under the mode.
+"""experiments.hardware_like_sweep: the paper campaign's trials, ideal, under the mode, and with
+the compensation switches.
 
-Two trials per level keep it short; what is checked: the ideal level is the campaign's own trial
-(bit-identical to experiments.worker.execute_trial with paper_fig3's seeds), a hardware-like level
-is not, the table counts are those of experiments.summary over the saved records, and a rerun
-skips the finished trials and rewrites the same table.
+Two trials per run keep it short; what is checked: the ideal run is the campaign's own trial
+(bit-identical to experiments.worker.execute_trial with the same seeds), a hardware-like run is
+the same trial with the ``[hardware_like]`` section's task field, a compensated run carries its
+switches as trial parameters, the table counts are those of experiments.summary over the saved
+records, and a rerun skips the finished trials and rewrites the same table.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from experiments.compare import result_digest
 from experiments.runner import trial_seeds
 from experiments.summary import summarize, trial_metrics
 from experiments.worker import TrialTask, execute_trial
+from rps_shim.hardware_like import HardwareLikeParams
 
 
 def _load(path: Path):
@@ -27,34 +30,40 @@ def _load(path: Path):
 
 
 @pytest.mark.slow
-def test_sweep_levels_records_and_table(tmp_path: Path) -> None:
-    table = sweep.run_sweep(tmp_path, trials=2, workers=1, noise=(0.002,), latency=(1,))
-    names = [level["name"] for level in table["levels"]]
-    assert names == ["ideal", "noise2mm_latency1"]
+def test_sweep_runs_records_and_table(tmp_path: Path) -> None:
+    kwargs = {"noise": (0.002,), "latency": (1,), "variants": ("plain", "both"), "seed": 3}
+    table = sweep.run_sweep(tmp_path, trials=2, workers=1, **kwargs)
+    names = [run["name"] for run in table["runs"]]
+    assert names == ["ideal", "noise2mm_latency1_plain", "noise2mm_latency1_both"]
     records = {n: [_load(tmp_path / "records" / n / f"trial_{k:04d}.npz") for k in range(2)]
                for n in names}  # fmt: skip
+    level = {"position_noise": 0.002, "heading_noise": 0.02, "latency_steps": 1}
+    section = tuple(sorted(HardwareLikeParams(**level).as_dict().items()))
     for k in range(2):
-        env_seed, sim_seed = trial_seeds(0, k)  # paper_fig3's campaign seed 0
-        direct = execute_trial(TrialTask(k, env_seed, sim_seed, sweep.TRIAL_OVERRIDES))
-        path = tmp_path / f"direct_{k}.npz"
-        path.write_bytes(direct.npz)
-        assert result_digest(records["ideal"][k]) == result_digest(_load(path))
-        assert result_digest(records["noise2mm_latency1"][k]) != result_digest(_load(path))
-    for level in table["levels"]:
-        expected = summarize([trial_metrics(r, k) for k, r in enumerate(records[level["name"]])])
+        env_seed, sim_seed = trial_seeds(3, k)
+        for name, hw in (("ideal", None), ("noise2mm_latency1_plain", section)):
+            direct = execute_trial(
+                TrialTask(k, env_seed, sim_seed, sweep.TRIAL_OVERRIDES, hardware_like=hw)
+            )
+            path = tmp_path / f"direct_{k}.npz"
+            path.write_bytes(direct.npz)
+            assert result_digest(records[name][k]) == result_digest(_load(path))
+        both = records["noise2mm_latency1_both"][k].metadata
+        assert both["params"]["latency_predictor"] and both["params"]["robust_margin"]
+        assert both["params"]["actuation_latency"] == 1
+        assert both["hardware_like"] == dict(section)
+    for run in table["runs"]:
+        expected = summarize([trial_metrics(r, k) for k, r in enumerate(records[run["name"]])])
         rows = {row["key"]: row for row in expected.rows}
         for key, _ in sweep.PANELS:
-            assert level["rows"][key] == rows[key]
-    assert level["hardware_like"] == {
-        "position_noise": 0.002, "heading_noise": 0.02, "latency_steps": 1
-    }  # fmt: skip
+            assert run["rows"][key] == rows[key]
     saved = json.loads((tmp_path / "sweep.json").read_text())
     mtimes = {p: p.stat().st_mtime_ns for p in (tmp_path / "records").rglob("*.npz")}
-    again = sweep.run_sweep(tmp_path, trials=2, workers=1, noise=(0.002,), latency=(1,))
+    again = sweep.run_sweep(tmp_path, trials=2, workers=1, **kwargs)
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes  # nothing rerun
     assert json.loads(json.dumps(again)) == saved
     assert (tmp_path / "hardware_like_sweep.png").stat().st_size > 0
-    assert "| noise2mm_latency1 |" in (tmp_path / "sweep.md").read_text()
+    assert "| noise2mm_latency1_both |" in (tmp_path / "sweep.md").read_text()
 
 
 def test_bad_arguments(capsys) -> None:
@@ -68,10 +77,12 @@ def test_bad_arguments(capsys) -> None:
     assert "latency_steps = 40: must be in [0, 30]" in capsys.readouterr().err
     assert sweep.main(["--hw", "lag=1", "--out", "/nonexistent/never"]) == 2
     assert "unknown hardware-like parameter(s) ['lag']" in capsys.readouterr().err
+    assert sweep.main(["--variants", "all", "--out", "/nonexistent/never"]) == 2
+    assert "--variants 'all'" in capsys.readouterr().err
 
 
 def test_fixed_parameters_join_every_level() -> None:
-    names = [(n, lv) for n, lv, _ in sweep.levels((0.0, 0.001), (0, 1), {"time_constant": 0.0})]
+    names = sweep.levels((0.0, 0.001), (0, 1), {"time_constant": 0.0})
     assert names[0] == ("ideal", None)
     assert [n for n, _ in names[1:]] == [
         "noise0mm_latency0", "noise0mm_latency1", "noise1mm_latency0", "noise1mm_latency1"
@@ -81,9 +92,20 @@ def test_fixed_parameters_join_every_level() -> None:
     }  # fmt: skip
 
 
-def test_margin_levels_are_named_and_carried() -> None:
-    out = sweep.levels((0.001,), (1,), None, (0.0, 0.002))
-    assert [(n, m) for n, _, m in out] == [
-        ("ideal", 0.0), ("noise1mm_latency1", 0.0), ("noise1mm_latency1_margin2mm", 0.002)
-    ]  # fmt: skip
-    assert out[1][1] == out[2][1]  # the same hardware-like parameters
+def test_runs_are_the_ideal_shim_then_every_level_times_every_variant() -> None:
+    out = sweep.runs((0.001,), (0, 2), None, ("plain", "predictor"))
+    assert [(r["name"], r["variant"]) for r in out] == [
+        ("ideal", "plain"),
+        ("noise1mm_latency0_plain", "plain"),
+        ("noise1mm_latency0_predictor", "predictor"),
+        ("noise1mm_latency2_plain", "plain"),
+        ("noise1mm_latency2_predictor", "predictor"),
+    ]
+    assert out[0]["hardware_like"] is None and out[0]["overrides"] == {}
+    assert out[4]["overrides"] == {
+        "actuation_latency": 2, "actuation_time_constant": 0.1, "latency_predictor": True
+    }  # fmt: skip
+    assert (
+        out[4]["hardware_like"]
+        == HardwareLikeParams(position_noise=0.001, heading_noise=0.01, latency_steps=2).as_dict()
+    )

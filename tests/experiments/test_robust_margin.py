@@ -15,12 +15,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from experiments.robust_margin import (
+    compensation_overrides,
     disturbance_bound,
     min_query_radius,
-    robust_maze_step,
+    noise_bounds,
     robust_sampled_data_step,
 )
 from rps_shim.hardware_like import HardwareLikeParams
+from stl_cbf.errors import ScenarioError
 
 DT, ALPHA = 0.033, 2.0
 
@@ -86,8 +88,10 @@ def test_the_numbers_of_the_docs() -> None:
     assert bound.position == pytest.approx(0.001 * math.sqrt(-2 * math.log(0.003)))
     assert bound.position == pytest.approx(0.0034, abs=5e-5)
     assert DT * 0.2 * bound.heading == pytest.approx(0.0002, abs=1e-5)  # 0.2 mm
-    assert bound.per_hold == pytest.approx(0.0036, abs=1e-4)
-    assert min_query_radius(bound.per_hold) == pytest.approx(0.014, abs=5e-4)  # rho >= 14 mm
+    # predicted (one step of latency): w_bar = nu_bar + (d + 1) dt v_max phi_bar = 3.8 mm
+    assert bound.per_hold == pytest.approx(bound.position + 2 * DT * 0.2 * bound.heading)
+    assert bound.per_hold == pytest.approx(0.0038, abs=1e-4)
+    assert min_query_radius(bound.per_hold) == pytest.approx(0.0148, abs=5e-4)  # rho >= 15 mm
     assert math.sqrt(ALPHA * DT) == pytest.approx(0.257, abs=5e-4)
     # one uncompensated step of latency: dt (v_max + |s_dot|) = 0.033 * 0.4 = 13.2 mm
     lagless = HardwareLikeParams(position_noise=0, heading_noise=0, time_constant=0)
@@ -100,21 +104,23 @@ def test_the_numbers_of_the_docs() -> None:
     )
     with pytest.raises(ValueError, match=r"coverage = 1\.0"):
         disturbance_bound(HardwareLikeParams(), rho=0.03, coverage=1.0)
-    with pytest.raises(ValueError, match=r"margin = -0\.001"):
+    with pytest.raises(ScenarioError, match=r"margin = -0\.001"):
         robust_sampled_data_step([0, 0, 0], [0, 0], 0.0, 0.03, 0.1, 0, ALPHA, DT, -0.001)
 
 
-def test_robust_maze_step_swaps_the_step_for_one_block_only() -> None:
-    import stl_cbf.maze.controller as trial
+def test_compensation_overrides_of_each_variant() -> None:
+    params = HardwareLikeParams(latency_steps=2, time_constant=0.05)
+    nu, phi = noise_bounds(params)
+    assert compensation_overrides(params, "plain") == {}
+    assert compensation_overrides(None, "both") == {}  # the ideal shim
+    model = {"actuation_latency": 2, "actuation_time_constant": 0.05}
+    assert compensation_overrides(params, "predictor") == {**model, "latency_predictor": True}
+    margin = {"robust_margin": True, "pose_error_bound": nu, "heading_error_bound": phi}
+    assert compensation_overrides(params, "margin") == {**model, **margin}
+    both = compensation_overrides(params, "both")
+    assert both == {**model, **margin, "latency_predictor": True}
+    from stl_cbf.maze.parameters import TrialParameters
 
-    original = trial.sampled_data_step
-    with robust_maze_step(0.0):
-        assert trial.sampled_data_step is original  # 0: the maze step as it is
-    with robust_maze_step(0.002):
-        swapped = trial.sampled_data_step
-        assert swapped is not original
-        args = ([0.01, -0.005, 0.3], [0.0, 0.0], 0.0004, 0.03, 0.2, 0.5, ALPHA, DT)
-        assert swapped(*args) == robust_sampled_data_step(*args, 0.002, step=original)
-    assert trial.sampled_data_step is original
-    with pytest.raises(ValueError, match="margin = nan"), robust_maze_step(math.nan):
-        pass
+    TrialParameters(**both)  # valid trial parameters
+    with pytest.raises(ValueError, match="variant 'all'"):
+        compensation_overrides(params, "all")
