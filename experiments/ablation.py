@@ -49,10 +49,11 @@ COUNTED = (
 
 def variants() -> list[tuple[str, str, list[str]]]:
     """(name, config, --set overrides) of every variant, in table order."""
-    from stl_cbf.maze.parameters import ADDITIONS
+    from stl_cbf.maze.parameters import ADDITIONS, OFF_BY_DEFAULT
 
     out = [("paper_literal", "paper_literal", []), ("ours", "paper_fig3", [])]
-    out += [(f"ours - {name}", "paper_fig3", [f"trial.{name}=false"]) for name in ADDITIONS]
+    on = [name for name in ADDITIONS if name not in OFF_BY_DEFAULT]  # "ours" runs without them
+    out += [(f"ours - {name}", "paper_fig3", [f"trial.{name}=false"]) for name in on]
     return out
 
 

@@ -49,6 +49,9 @@ ADDITIONS: dict[str, str] = {
     "robust_margin": "stl_cbf.maze.robust_margin.robust_sampled_data_step",  # off by default
     "latency_predictor": "stl_cbf.maze.latency.LatencyPredictor",  # off by default
 }
+#: The additions that are off by default (for the hardware-like mode; they need bounds and an
+#: actuation model): "ours" (paper_fig3) runs without them.
+OFF_BY_DEFAULT = frozenset({"robust_margin", "latency_predictor"})
 
 
 @dataclass(frozen=True)

@@ -10,11 +10,11 @@ from experiments import ablation
 
 
 def test_every_addition_has_its_own_variant():
-    from stl_cbf.maze.parameters import ADDITIONS
+    from stl_cbf.maze.parameters import ADDITIONS, OFF_BY_DEFAULT
 
     names = [name for name, _, _ in ablation.variants()]
     assert names[:2] == ["paper_literal", "ours"]
-    assert names[2:] == [f"ours - {a}" for a in ADDITIONS]
+    assert names[2:] == [f"ours - {a}" for a in ADDITIONS if a not in OFF_BY_DEFAULT]
     for name, config, overrides in ablation.variants()[2:]:
         assert config == "paper_fig3" and overrides == [f"trial.{name[7:]}=false"]
 
@@ -28,7 +28,11 @@ def test_paper_literal_config_is_every_addition_off():
     assert literal == TrialParameters.paper_literal(
         env_seed=5, skip_initialization=True, show_figure=False, sim_in_real_time=False
     )
-    assert all(ours.additions().values()) and not any(literal.additions().values())
+    from stl_cbf.maze.parameters import OFF_BY_DEFAULT
+
+    on = {name: value for name, value in ours.additions().items() if name not in OFF_BY_DEFAULT}
+    assert all(on.values()) and not any(literal.additions().values())
+    assert not any(ours.additions()[name] for name in OFF_BY_DEFAULT)
 
 
 def test_the_report_seed_is_not_a_development_seed():
