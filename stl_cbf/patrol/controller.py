@@ -1,0 +1,260 @@
+"""PatrolController: what one control step does for N robots (patrol.py's loop calls it).
+
+At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()``:
+
+1. At k = 0: one demonstration per robot from the poses (``planner.plan_all``) and its tube
+   h_i(x, t) = rho_i^2 - ||x - s_i(t)||^2_Q, Q = diag(1, 1, 0), L = 1 (``ExpertTube.from_spec``,
+   Eq. (eq:barrier_function)). Otherwise: h_i of the tube in force at x_k is logged (the verdict
+   of the state after the previous step).
+2. Each robot's nominal command tracks its s_i (Lyapunov law: d = ds/dt - lambda (p - s),
+   v = heading . d, omega = k_theta wrap(atan2 d - theta), fading to the reference's heading when
+   d is small, so a robot turns in place while its demonstration rests).
+3. **One QP per robot** (``SafetyFilter``, mode ``"qp"``, backend ``"numpy"``): its tube
+   (``TubeBarrier``, alpha = 2, radius ``tube_shrink`` * rho: a margin for the held step) and
+   each other robot as a disc of radius ``robot_distance`` at its current position
+   (``DiscBarrier``, alpha = ``robot_alpha``): robot i keeps 2 e_ij . p_i_dot >= -alpha h_ij, so
+   the pair's sum gives h_ij_dot >= -2 alpha h_ij, the pairwise distance barrier shared in
+   halves. U = [-0.19, 0.19] x [-omega_max, omega_max] & the wheel limit |v +- 0.055 omega| <= 0.196
+   (``BoxInputSet & WheelSpeedLimit``, 2 % inside rps's limits so that rounding never crosses them): every command is one the Robotarium executes unchanged.
+   Why per robot and not one joint QP: each problem has 2 variables and N rows, which the exact
+   numpy backend solves (no cvxopt on the loop's path, the same answer everywhere); a joint QP has
+   2N variables (the numpy backend's limit is 12: N <= 6) and couples robots the testbed runs
+   side by side anyway.
+4. **Re-planning**: if a robot's QP cannot keep every row (status ``RELAXED``) and ``replan`` is
+   on, its demonstration is re-planned from its current pose (``planner.plan_robot`` with the
+   executed samples as the past and the other robots' demonstrations to keep apart from), at most
+   once per ``replan_period``; the new tube is centred on the robot now (h = rho^2), and the
+   command is filtered again against it. A failed re-plan keeps the old tube.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from stl_cbf import (
+    BoxInputSet,
+    DiscBarrier,
+    ExpertTube,
+    FilterStatus,
+    SafetyFilter,
+    Signal,
+    TubeBarrier,
+    Unicycle,
+    WheelSpeedLimit,
+)
+from stl_cbf.patrol.instance import PatrolInstance
+from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
+from stl_cbf.patrol.planner import Demonstration, plan_all, plan_robot
+from stl_cbf.patrol.record import PatrolRecord
+
+Q = np.array([1.0, 1.0, 0.0])  # the tube weights the position only (the paper's Q)
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def track(x: np.ndarray, s: np.ndarray, s_dot: np.ndarray, gain: float, k_theta: float):
+    """The nominal (v, omega) of step 2 (module docstring), unbounded.
+
+    Args:
+        x: (3,) pose.
+        s: (3,) reference s(t) (position and heading).
+        s_dot: (3,) its derivative (position part used).
+        gain: lambda [1/s].
+        k_theta: turn rate per radian of heading error [1/s].
+    """
+    dx = s_dot[0] - gain * (x[0] - s[0])
+    dy = s_dot[1] - gain * (x[1] - s[1])
+    c, sn = math.cos(x[2]), math.sin(x[2])
+    speed = math.hypot(dx, dy)
+    fade = min(1.0, speed / 0.02)
+    turn = _wrap(math.atan2(dy, dx) - x[2]) if speed > 0 else 0.0
+    omega = k_theta * (fade * turn + (1.0 - fade) * _wrap(s[2] - x[2]))
+    return c * dx + sn * dy, omega
+
+
+class PatrolController:
+    """The control law of the patrol experiment (module docstring).
+
+    Args:
+        instance: The instance (tasks, discs).
+        params: Parameters (planner, filter, re-planning).
+        attempt: Which draw of the instance seed this is (recorded).
+    """
+
+    def __init__(self, instance: PatrolInstance, params: PatrolParameters, attempt: int = 0):
+        self.instance = instance
+        self.params = params
+        self.attempt = attempt
+        self.specs = instance.specs()
+        self.N = instance.n_robots
+        self.dt = TIME_STEP
+        self.n_steps = max(spec.horizon_samples(self.dt) for spec in self.specs)
+        box = BoxInputSet([-0.19, -params.omega_max], [0.19, params.omega_max])
+        # 2 % below rps's 12.5 rad/s: a command on the limit's face must not round over it
+        self.input_set = box & WheelSpeedLimit(max_wheel_speed=0.98 * 12.5)
+        self.record = PatrolRecord.empty(self.n_steps, self.N)
+        self.demos: list[Demonstration] = []
+        self.tubes: list[ExpertTube] = []
+        self.filters: list[SafetyFilter] = []
+        self._tube_barriers: list[TubeBarrier] = []
+        self._robot_barriers: list[list[DiscBarrier]] = []
+        self._last_replan = np.full(self.N, -math.inf)
+        self.rho_history: list[list[float]] = []
+        self.replans_failed = 0
+        self._start = time.perf_counter()
+
+    def initial_poses(self) -> np.ndarray:
+        """(3, N) the instance's start poses (the Robotarium's ``initial_conditions``)."""
+        return self.instance.initial_poses()
+
+    # --- tubes ---------------------------------------------------------------------------------
+    def _set_demo(self, i: int, demo: Demonstration) -> None:
+        tube = ExpertTube.from_spec(self.specs[i], demo.signal, Q)
+        shrunk = ExpertTube(
+            demo.values, dt=demo.dt, rho=self.params.tube_shrink * tube.rho, lipschitz=1.0, Q=Q
+        )
+        if i < len(self.demos):
+            self.demos[i], self.tubes[i] = demo, tube
+            self._tube_barriers[i].reset(shrunk, 0.0)
+            self.rho_history[i].append(demo.rho)
+            return
+        self.demos.append(demo)
+        self.tubes.append(tube)
+        self.rho_history.append([demo.rho])
+        barrier = TubeBarrier(shrunk, alpha=self.params.tube_alpha, name="tube")
+        others = [
+            DiscBarrier(
+                [0.0, 0.0],
+                self.params.robot_distance,
+                alpha=self.params.robot_alpha,
+                name=f"robot{j}",
+            )  # fmt: skip
+            for j in range(self.N)
+            if j != i
+        ]
+        self._tube_barriers.append(barrier)
+        self._robot_barriers.append(others)
+        self.filters.append(
+            SafetyFilter(
+                Unicycle(),
+                [barrier, *others],
+                input_set=self.input_set,
+                mode="qp",
+                backend="numpy",
+            )  # fmt: skip
+        )
+
+    def _replan(self, i: int, x: np.ndarray, k: int) -> bool:
+        prefix = self.record.poses[:k, :, i].copy()
+        others = [self.demos[j].values[k:] for j in range(self.N) if j != i]
+        demo = plan_robot(
+            i, self.instance, self.params, self.specs[i], x[:, i], others, k_now=k,
+            prefix=prefix, min_rho=1e-3,
+        )  # fmt: skip
+        self._last_replan[i] = k * self.dt
+        if demo is None:
+            self.replans_failed += 1
+            return False
+        self._set_demo(i, demo)
+        return True
+
+    # --- the step --------------------------------------------------------------------------------
+    def step(self, x: np.ndarray, t: float) -> np.ndarray:
+        """The (2, N) commands [v; omega] for poses x (3, N) at time t = k * dt (module docstring)."""
+        started = time.perf_counter()
+        x = np.asarray(x, dtype=float)
+        k = int(round(t / self.dt))
+        rec = self.record
+        rec.t[k] = k * self.dt
+        rec.poses[k] = x
+        if k == 0:
+            for i, demo in enumerate(plan_all(self.instance, self.params, self.specs, x)):
+                self._set_demo(i, demo)
+        rec.h[k] = [self.tubes[i].value(x[:, i], k * self.dt) for i in range(self.N)]
+        commands = np.zeros((2, self.N))
+        for i in range(self.N):
+            for barrier, j in zip(self._robot_barriers[i], [j for j in range(self.N) if j != i]):
+                barrier.move(x[:2, j], t=k * self.dt)
+            u_nom = self._nominal(i, x[:, i], k)
+            res = self.filters[i].filter(x[:, i], k * self.dt, u_nom)
+            if (
+                res.status is FilterStatus.RELAXED
+                and self.params.replan
+                and k * self.dt - self._last_replan[i] >= self.params.replan_period
+            ):
+                rec.h_outgoing[k, i] = rec.h[k, i]
+                if self._replan(i, x, k):
+                    rec.replan[k, i] = True
+                    u_nom = self._nominal(i, x[:, i], k)
+                    res = self.filters[i].filter(x[:, i], k * self.dt, u_nom)
+            commands[:, i] = res.u
+            rec.u_nominal[k, :, i] = u_nom
+            rec.status[k, i] = int(res.status.value)
+        rec.commands[k] = commands
+        if self.N > 1:
+            gaps = np.hypot(*(x[:2, :, None] - x[:2, None, :]))
+            rec.min_distance[k] = float(np.min(gaps[np.triu_indices(self.N, 1)]))
+        rec.compute_time[k] = time.perf_counter() - started
+        return commands
+
+    def _nominal(self, i: int, pose: np.ndarray, k: int) -> np.ndarray:
+        values = self.demos[i].values
+        s = values[min(k, len(values) - 1)]
+        s_next = values[min(k + 1, len(values) - 1)]
+        s_dot = (s_next - s) / self.dt
+        v, omega = track(pose, s, s_dot, self.params.tracking_gain, self.params.heading_gain)
+        return np.array([v, omega])
+
+    def finish(self, x: np.ndarray, r: Any = None, rps: str = "rps") -> PatrolRecord:
+        """Judge the final state x (3, N), read the Robotarium's counts, return the record."""
+        x = np.asarray(x, dtype=float)
+        rec = self.record
+        t_end = self.n_steps * self.dt
+        final_h = [self.tubes[i].value(x[:, i], t_end) for i in range(self.N)] if self.tubes else []
+        executed = np.concatenate([rec.poses, x[None]], axis=0)  # (K + 1, 3, N)
+        rho = [
+            float(self.specs[i].robustness(Signal(executed[:, :, i], dt=self.dt), 0))
+            for i in range(self.N)
+        ]
+        rec.metadata.update(
+            {
+                "params": self.params.to_dict(),
+                "instance": self.instance.to_dict(),
+                "attempt": self.attempt,
+                "specs": [str(spec) for spec in self.specs],
+                "rho_demonstrations": self.rho_history,
+                "replans": int(rec.replan.sum()),
+                "replans_failed": self.replans_failed,
+                "executed_rho": rho,
+                "final_pose": x.tolist(),
+                "final_h": final_h,
+                "robotarium": robotarium_error_counts(r),
+                "iterations": int(getattr(r, "_iteration", -1)),
+                "rps": rps,
+                "wall_time": time.perf_counter() - self._start,
+            }
+        )
+        return rec
+
+
+def robotarium_error_counts(r: Any) -> dict[str, int]:
+    """Collision, boundary and actuator counts of a Robotarium after the run (-1: unknown).
+
+    rps 2.1.0 has no public accessor (``debug()`` only prints them): its ``_errors`` dict holds
+    ``robots_too_close``, ``robots_outside_boundaries``, ``exceeded_actuator_limits`` once counted.
+    """
+    errors = getattr(r, "_errors", None)
+    keys = {
+        "collisions": "robots_too_close",
+        "boundary": "robots_outside_boundaries",
+        "actuator": "exceeded_actuator_limits",
+    }
+    if not isinstance(errors, dict):
+        return dict.fromkeys(keys, -1)
+    return {name: int(errors.get(key, 0)) for name, key in keys.items()}

@@ -1,0 +1,142 @@
+"""PatrolParameters: every number of a patrol trial, validated when built.
+
+Units: metres, seconds, radians. The arena is the Robotarium's, x in [-1.6, 1.6], y in [-1, 1]
+(rps 2.1.0 ``ARobotarium.BOUNDARIES``); one control step is its ``TIME_STEP`` = 0.033 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from stl_cbf.errors import ScenarioError
+
+ARENA = (-1.6, 1.6, -1.0, 1.0)  # [m] x_min, x_max, y_min, y_max (rps BOUNDARIES)
+TIME_STEP = 0.033  # [s] rps ARobotarium.TIME_STEP
+MAX_ROBOTS = 10
+
+
+@dataclasses.dataclass(frozen=True)
+class PatrolParameters:
+    """The parameters of one patrol trial (generator, planner, controller, Robotarium).
+
+    Attributes:
+        instance_seed: Seed of the random instance (starts, regions, discs); >= 0.
+        n_robots: Controlled robots N, in [1, 10].
+        window_a: [a, b] s: visit A_i at some time in it.
+        window_b: [c, d] s: then visit B_i at some time in it; d is the spec's horizon.
+        n_discs: Keep-out discs of a generated instance.
+        disc_radius: [min, max] radius of a generated disc [m].
+        region_radius: Radius of the regions A_i, B_i [m].
+        arena_margin: The spec's ``arena`` box is the arena shrunk by this [m].
+        clearance: The planner keeps its paths this far from discs and from the ``arena`` box,
+            and aims at the region centres, so a demonstration's rho is about
+            min(clearance, region_radius) [m].
+        grid: Cell size of the planner's grid [m].
+        plan_speed: Speed of a demonstration along its path [m/s] (U allows 0.2).
+        turn_rate: The demonstration waits |heading change| / turn_rate at every corner [rad/s].
+        separation: Demonstrations of two robots keep their centres this far apart at every
+            sample [m] (the planner delays robots until they do).
+        robot_distance: The inter-robot barrier keeps centres this far apart [m] (rps counts a
+            collision at 0.135 m between points 0.025 m ahead of the centres: >= 0.185 m
+            between centres is safe).
+        max_delay: Longest start or dwell delay the planner tries [s].
+        tube_alpha: Class-K gain of the tube CBF (the paper: 2).
+        robot_alpha: Class-K gain of each robot's half of a pairwise barrier.
+        tube_shrink: The filter uses a tube of radius tube_shrink * rho (in (0, 1]); the
+            verdicts use the full rho. Margin for the held 0.033 s step.
+        tracking_gain: Lyapunov decay rate of the tracker [1/s] (the paper: 2).
+        heading_gain: Turn rate per radian of heading error [1/s].
+        omega_max: |omega| bound of the input box [rad/s] (and the wheel limit).
+        replan: Re-plan a robot's demonstration when its filter cannot keep every row.
+        replan_period: At most one re-plan per robot in this time [s].
+        show_figure: Draw the arena figure (patrol.py).
+        sim_in_real_time: Robotarium ``sim_in_real_time``.
+        skip_initialization: Robotarium ``skip_initialization`` (debugging, campaigns).
+    """
+
+    instance_seed: int = 0
+    n_robots: int = 4
+    window_a: tuple[float, float] = (0.0, 20.0)
+    window_b: tuple[float, float] = (20.0, 40.0)
+    n_discs: int = 3
+    disc_radius: tuple[float, float] = (0.12, 0.2)
+    region_radius: float = 0.12
+    arena_margin: float = 0.12
+    clearance: float = 0.12
+    grid: float = 0.04
+    plan_speed: float = 0.15
+    turn_rate: float = 1.0
+    separation: float = 0.3
+    robot_distance: float = 0.2
+    max_delay: float = 10.0
+    tube_alpha: float = 2.0
+    robot_alpha: float = 1.0
+    tube_shrink: float = 0.85
+    tracking_gain: float = 2.0
+    heading_gain: float = 4.0
+    omega_max: float = 2.0
+    replan: bool = True
+    replan_period: float = 1.0
+    show_figure: bool = False
+    sim_in_real_time: bool = False
+    skip_initialization: bool = False
+
+    def __post_init__(self) -> None:
+        def bad(name: str, want: str) -> ScenarioError:
+            return ScenarioError(
+                f"PatrolParameters {name} = {getattr(self, name)!r}: must be {want}"
+            )
+
+        for name in ("instance_seed", "n_robots", "n_discs"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise bad(name, "an integer >= 0")
+        if not 1 <= self.n_robots <= MAX_ROBOTS:
+            raise bad("n_robots", f"in [1, {MAX_ROBOTS}] (the arena holds about 10)")
+        for name in ("window_a", "window_b", "disc_radius"):
+            pair = getattr(self, name)
+            if not (
+                isinstance(pair, tuple | list)
+                and len(pair) == 2
+                and all(_real(v) and v >= 0 for v in pair)
+                and pair[0] <= pair[1]
+            ):
+                raise bad(name, "a pair [low, high] of finite numbers with 0 <= low <= high")
+            object.__setattr__(self, name, (float(pair[0]), float(pair[1])))
+        if self.window_b[1] > 600.0:
+            raise bad("window_b", "within 600 s")
+        positive = (
+            "region_radius", "arena_margin", "clearance", "grid", "plan_speed", "turn_rate",
+            "separation", "robot_distance", "tube_alpha", "robot_alpha", "tube_shrink",
+            "tracking_gain", "heading_gain", "omega_max", "replan_period",
+        )  # fmt: skip
+        for name in positive:
+            if not (_real(getattr(self, name)) and getattr(self, name) > 0):
+                raise bad(name, "a finite number > 0")
+        if not _real(self.max_delay) or self.max_delay < 0:
+            raise bad("max_delay", "a finite number >= 0")
+        if self.tube_shrink > 1:
+            raise bad("tube_shrink", "in (0, 1]")
+        if self.plan_speed > 0.2:
+            raise bad("plan_speed", "<= 0.2 m/s (the Robotarium's MAX_LINEAR_VELOCITY)")
+        if self.grid > 0.2:
+            raise bad("grid", "<= 0.2 m")
+        for name in ("replan", "show_figure", "sim_in_real_time", "skip_initialization"):
+            if not isinstance(getattr(self, name), bool):
+                raise bad(name, "true or false")
+
+    @property
+    def duration(self) -> float:
+        """[s] the spec's horizon d: the experiment's length."""
+        return self.window_b[1]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able dict of every field (pairs as lists)."""
+        out = dataclasses.asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in out.items()}
+
+
+def _real(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)

@@ -1,0 +1,378 @@
+"""One demonstration per robot: grid paths, timing, and delays that keep the robots apart.
+
+A demonstration s is a (T, 3) signal (p_x, p_y, heading) sampled every dt = 0.033 s (the
+Robotarium's step, so the executed trajectory is judged on the same grid), built in three steps:
+
+1. **Path** (:class:`GridPlanner`): A* on an 8-connected grid of ``grid`` m cells, free where a
+   cell centre is at least ``clearance`` outside every keep-out disc and inside the ``arena``
+   box, then shortened: a waypoint is dropped whenever the straight segment that replaces it
+   keeps the clearance (exact point-to-segment distance). Start -> centre of A_i -> centre of
+   B_i, so rho(s, 0) is about min(region radius, clearance).
+2. **Timing** (:func:`timed_signal`): constant speed ``plan_speed`` on each segment; before each
+   segment the demonstration waits |heading change| / ``turn_rate`` (the unicycle turns in place
+   while s rests, its heading column already the next segment's); it waits at A_i's centre until
+   ``a`` (the window's start; plus a delay of step 3) and at B_i's centre for ever (the tube holds its last sample).
+3. **Delays** (:func:`plan_all`): robots are planned in index order; robot j gets the first
+   (start delay, dwell at A) pair, by total delay, whose demonstration has rho(s, 0) >=
+   ``min_rho`` and keeps ``separation`` m from every demonstration planned before it at every
+   sample. If none does, the positions where the earlier robots rest (starts and B centres) are
+   added as obstacles and the delays tried again.
+
+Re-planning (:func:`replan`) keeps the executed samples as the new demonstration's past and plans
+the future from the robot's current position, so the new tube is centred on the robot now.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import heapq
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from stl_cbf import Formula, ScenarioError, Signal
+from stl_cbf.patrol.instance import Disc, PatrolInstance
+from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
+
+
+class PlanningError(ScenarioError):
+    """No demonstration satisfies a robot's spec (with rho >= min_rho) and keeps the others apart."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Demonstration:
+    """A robot's expert signal.
+
+    Attributes:
+        values: (T, 3) samples p_x, p_y, heading at times k * dt.
+        dt: Sample period [s].
+        rho: rho(s, 0) of the robot's spec [m].
+        delays: (start delay, dwell at A) [s] the planner chose.
+    """
+
+    values: np.ndarray
+    dt: float
+    rho: float
+    delays: tuple[float, float]
+
+    @property
+    def signal(self) -> Signal:
+        """The values as a ``stl_cbf.Signal``."""
+        return Signal(self.values, dt=self.dt)
+
+
+class GridPlanner:
+    """Shortest grid paths around inflated discs (module docstring, step 1).
+
+    Args:
+        instance: Keep-out discs and arena box.
+        params: ``grid`` and ``clearance``.
+        extra: More discs to avoid (resting robots), with the same clearance.
+    """
+
+    def __init__(
+        self, instance: PatrolInstance, params: PatrolParameters, extra: Sequence[Disc] = ()
+    ) -> None:
+        self.clearance = params.clearance
+        x0, x1, y0, y1 = instance.arena_box()
+        c = self.clearance
+        self.lo = np.array([x0 + c, y0 + c])
+        self.hi = np.array([x1 - c, y1 - c])
+        self.g = params.grid
+        self.discs = tuple(instance.keep_out) + tuple(extra)
+        self.shape = tuple(int(n) for n in np.floor((self.hi - self.lo) / self.g) + 1)
+        xs = self.lo[0] + self.g * np.arange(self.shape[0])
+        ys = self.lo[1] + self.g * np.arange(self.shape[1])
+        gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        free = np.ones(self.shape, dtype=bool)
+        for d in self.discs:
+            free &= np.hypot(gx - d.x, gy - d.y) >= d.radius + c
+        self.free = free
+        self.xs, self.ys = xs, ys
+
+    def segment_clear(self, p: np.ndarray, q: np.ndarray, slack: float = 1e-9) -> bool:
+        """Whether the segment p-q keeps the clearance from every disc and stays in the box."""
+        for point in (p, q):
+            if np.any(point < self.lo - slack) or np.any(point > self.hi + slack):
+                return False
+        d = q - p
+        dd = float(d @ d)
+        for disc in self.discs:
+            w = disc.center - p
+            s = 0.0 if dd == 0 else min(1.0, max(0.0, float(w @ d) / dd))
+            if np.hypot(*(p + s * d - disc.center)) < disc.radius + self.clearance - slack:
+                return False
+        return True
+
+    def _cell(self, p: np.ndarray) -> tuple[int, int]:
+        """The nearest free cell to p (ScenarioError if the grid has none)."""
+        idx = np.argwhere(self.free)
+        if idx.size == 0:
+            raise PlanningError("the planner's grid has no free cell: fewer or smaller discs")
+        centres = np.c_[self.xs[idx[:, 0]], self.ys[idx[:, 1]]]
+        k = int(np.argmin(np.hypot(*(centres - p).T)))
+        return int(idx[k, 0]), int(idx[k, 1])
+
+    def path(self, p: np.ndarray, q: np.ndarray) -> list[np.ndarray]:
+        """Waypoints from p to q (both included), shortened (module docstring).
+
+        Raises:
+            PlanningError: If q cannot be reached on the grid.
+        """
+        p, q = np.asarray(p, float), np.asarray(q, float)
+        if self.segment_clear(p, q):
+            return [p, q]
+        start, goal = self._cell(p), self._cell(q)
+        cells = self._astar(start, goal)
+        if cells is None:
+            raise PlanningError(
+                f"no path from ({p[0]:.2f}, {p[1]:.2f}) to ({q[0]:.2f}, {q[1]:.2f}) keeps "
+                f"{self.clearance} m from the discs and the arena box"
+            )
+        points = [p] + [np.array([self.xs[i], self.ys[j]]) for i, j in cells] + [q]
+        out = [points[0]]
+        k = 0
+        while k < len(points) - 1:  # greedy shortcut: the farthest point still in sight
+            j = len(points) - 1
+            while j > k + 1 and not self.segment_clear(points[k], points[j]):
+                j -= 1
+            out.append(points[j])
+            k = j
+        return out
+
+    def _astar(self, start: tuple[int, int], goal: tuple[int, int]) -> list | None:
+        nx, ny = self.shape
+        free = self.free
+        steps = [(dx, dy, math.hypot(dx, dy)) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy]
+        best = {start: 0.0}
+        parent: dict[tuple[int, int], tuple[int, int]] = {}
+        heap = [(0.0, start)]
+        while heap:
+            _, cell = heapq.heappop(heap)
+            if cell == goal:
+                out = [cell]
+                while cell in parent:
+                    cell = parent[cell]
+                    out.append(cell)
+                return out[::-1]
+            i, j = cell
+            g0 = best[cell]
+            for dx, dy, cost in steps:
+                a, b = i + dx, j + dy
+                if 0 <= a < nx and 0 <= b < ny and free[a, b]:
+                    g1 = g0 + cost
+                    if g1 < best.get((a, b), math.inf):
+                        best[(a, b)] = g1
+                        parent[(a, b)] = cell
+                        h = math.hypot(a - goal[0], b - goal[1])
+                        heapq.heappush(heap, (g1 + h, (a, b)))
+        return None
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def timed_signal(
+    legs: Sequence[tuple[list[np.ndarray], float, float]],
+    t0: float,
+    heading0: float,
+    n_samples: int,
+    params: PatrolParameters,
+    dt: float = TIME_STEP,
+) -> np.ndarray:
+    """Samples k * dt, k >= round(t0 / dt), of a demonstration along ``legs`` (step 2).
+
+    Args:
+        legs: ``(waypoints, rest_until, extra)`` per leg: follow the waypoints, then rest at the
+            last one until max(arrival, ``rest_until``) + ``extra`` [s] (``rest_until``: the
+            window start of its region; ``extra``: a delay of the planner).
+        t0: Time of the first waypoint [s] (a multiple of dt).
+        heading0: The robot's heading at t0 [rad].
+        n_samples: Samples of the whole signal (the tail rests at the last waypoint).
+        params: plan_speed, turn_rate.
+        dt: Sample period [s].
+
+    Returns:
+        (n_samples - k0, 3) values for samples k0 .. n_samples - 1.
+    """
+    times = [t0]
+    points = [np.asarray(legs[0][0][0], float)]
+    headings = []  # heading of the interval ending at times[i + 1]
+    heading = heading0
+    for waypoints, rest_until, extra in legs:
+        for q in waypoints[1:]:
+            p = points[-1]
+            d = np.asarray(q, float) - p
+            length = float(np.hypot(*d))
+            if length < 1e-9:
+                continue
+            new = math.atan2(d[1], d[0])
+            turn = abs(_wrap(new - heading)) / params.turn_rate
+            times.append(times[-1] + turn)  # rest while turning: heading already the new one
+            points.append(p)
+            headings.append(new)
+            times.append(times[-1] + length / params.plan_speed)
+            points.append(np.asarray(q, float))
+            headings.append(new)
+            heading = new
+        until = max(rest_until, times[-1]) + extra
+        if until > times[-1]:
+            times.append(until)
+            points.append(points[-1])
+            headings.append(heading)
+    k0 = int(round(t0 / dt))
+    t = dt * np.arange(k0, n_samples)
+    tk = np.array(times)
+    pts = np.array(points)
+    out = np.empty((t.size, 3))
+    out[:, 0] = np.interp(t, tk, pts[:, 0])
+    out[:, 1] = np.interp(t, tk, pts[:, 1])
+    if headings:
+        idx = np.clip(np.searchsorted(tk, t, side="right") - 1, 0, len(headings) - 1)
+        out[:, 2] = np.array(headings)[idx]
+        out[t >= tk[-1], 2] = headings[-1]
+    else:
+        out[:, 2] = heading0
+    return out
+
+
+def _delays(params: PatrolParameters) -> list[tuple[float, float]]:
+    """(start delay, dwell at A) pairs by total delay, 1 s apart, up to max_delay each."""
+    steps = np.arange(0.0, params.max_delay + 1e-9, 1.0)
+    pairs = [(float(a), float(b)) for a in steps for b in steps]
+    return sorted(pairs, key=lambda p: (p[0] + p[1], p[1]))
+
+
+def separated(values: np.ndarray, others: Sequence[np.ndarray], distance: float) -> bool:
+    """Whether a (T, 3) demonstration keeps ``distance`` m from each (T, 3) other at every sample."""
+    for other in others:
+        if np.min(np.hypot(*(values[:, :2] - other[:, :2]).T)) < distance:
+            return False
+    return True
+
+
+def _candidates(
+    i: int,
+    instance: PatrolInstance,
+    params: PatrolParameters,
+    spec: Formula,
+    pose: np.ndarray,
+    k_now: int,
+    prefix: np.ndarray | None,
+    visit_a: bool,
+    planner: GridPlanner,
+    n_samples: int,
+):
+    """Demonstrations for each delay pair, in order (module docstring, step 3)."""
+    task = instance.robots[i]
+    here = np.asarray(pose[:2], float)
+    a_centre, b_centre = task.region_a.center, task.region_b.center
+    first = planner.path(here, a_centre if visit_a else b_centre)
+    second = planner.path(a_centre, b_centre) if visit_a else None
+    dt = TIME_STEP
+    t_now = k_now * dt
+    for start_delay, dwell in _delays(params):
+        wait = [here, here]
+        if visit_a:
+            legs = [
+                (wait, t_now, start_delay),
+                (first, task.window_a[0], dwell),
+                (second, task.window_b[0], 0.0),
+            ]
+        else:
+            legs = [(wait, t_now, start_delay + dwell), (first, task.window_b[0], 0.0)]
+        future = timed_signal(legs, t_now, float(pose[2]), n_samples, params)
+        values = future if prefix is None else np.vstack([prefix[:k_now], future])
+        rho = float(spec.robustness(Signal(values, dt=dt), 0))
+        yield values, rho, (start_delay, dwell)
+
+
+def plan_robot(
+    i: int,
+    instance: PatrolInstance,
+    params: PatrolParameters,
+    spec: Formula,
+    pose: np.ndarray,
+    others: Sequence[np.ndarray],
+    k_now: int = 0,
+    prefix: np.ndarray | None = None,
+    min_rho: float = 0.02,
+    rests: Sequence[Disc] = (),
+) -> Demonstration | None:
+    """The first demonstration of robot i (by total delay) that passes both checks, or None.
+
+    Args:
+        i: Robot index.
+        instance: The instance.
+        params: Planner parameters.
+        spec: Robot i's parsed spec.
+        pose: (3,) its pose at sample k_now.
+        others: (T, 3) demonstrations it must keep ``separation`` from.
+        k_now: The sample the new demonstration starts planning at (re-planning: now).
+        prefix: (>= k_now, 3) the executed samples before k_now (re-planning), or None.
+        min_rho: Smallest acceptable rho(s, 0) [m].
+        rests: Discs (resting robots) the path must avoid too.
+    """
+    n_samples = spec.horizon_samples(TIME_STEP) + 1
+    planner = GridPlanner(instance, params, rests)
+    best = None
+    for visit_a in (True, False) if prefix is not None else (True,):
+        try:
+            found = _candidates(
+                i, instance, params, spec, pose, k_now, prefix, visit_a, planner, n_samples
+            )
+            for values, rho, delays in found:
+                if rho >= min_rho and separated(values[k_now:], others, params.separation):
+                    if best is None or rho > best.rho:
+                        best = Demonstration(values, TIME_STEP, rho, delays)
+                    break
+        except PlanningError:
+            continue
+    return best
+
+
+def plan_all(
+    instance: PatrolInstance,
+    params: PatrolParameters,
+    specs: Sequence[Formula],
+    poses: np.ndarray,
+    min_rho: float = 0.02,
+) -> list[Demonstration]:
+    """One demonstration per robot, in index order (module docstring, step 3).
+
+    Args:
+        instance: The instance.
+        params: Planner parameters.
+        specs: Each robot's parsed spec.
+        poses: (3, N) poses at t = 0 (after the Robotarium's initialization).
+        min_rho: Smallest acceptable rho(s, 0) [m].
+
+    Raises:
+        PlanningError: A robot has no demonstration with rho >= min_rho that keeps
+            ``separation`` from the robots planned before it (the message names it).
+    """
+    demos: list[Demonstration] = []
+    for i in range(instance.n_robots):
+        others = [d.values for d in demos]
+        demo = plan_robot(i, instance, params, specs[i], poses[:, i], others, min_rho=min_rho)
+        if demo is None:  # avoid where the other robots rest, then retry
+            rests = [_rest(poses[:, j], params) for j in range(instance.n_robots) if j != i]
+            rests += [_rest(d.values[-1], params) for d in demos]
+            demo = plan_robot(
+                i, instance, params, specs[i], poses[:, i], others, min_rho=min_rho, rests=rests
+            )
+        if demo is None:
+            raise PlanningError(
+                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m that keeps "
+                f"{params.separation} m from robots 0..{i - 1} (delays up to {params.max_delay} s "
+                f"tried); move its regions or widen its windows"
+            )
+        demos.append(demo)
+    return demos
+
+
+def _rest(pose: np.ndarray, params: PatrolParameters) -> Disc:
+    """A resting robot as a disc the planner inflates by its clearance to ``separation``."""
+    return Disc(float(pose[0]), float(pose[1]), max(1e-3, params.separation - params.clearance))
