@@ -2,7 +2,8 @@
 
 At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()``:
 
-1. At k = 0: one demonstration per robot from the poses (``planner.plan_all``) and its tube
+1. At k = 0: one demonstration per robot from the poses (``planner.plan_all``, falling back to
+   the demonstration that comes closest to ``separation`` when none keeps it) and its tube
    h_i(x, t) = rho_i^2 - ||x - s_i(t)||^2_Q, Q = diag(1, 1, 0), L = 1 (``ExpertTube.from_spec``,
    Eq. (eq:barrier_function)). Otherwise: h_i of the tube in force at x_k is logged (the verdict
    of the state after the previous step).
@@ -10,17 +11,21 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
    v = heading . d, omega = k_theta wrap(atan2 d - theta), fading to the reference's heading when
    d is small, so a robot turns in place while its demonstration rests).
 3. **One QP per robot** (``SafetyFilter``, mode ``"qp"``, backend ``"numpy"``): its tube
-   (``TubeBarrier``, alpha = 2, radius ``tube_shrink`` * rho: a margin for the held step) and
-   each other robot as a disc of radius ``robot_distance`` at its current position
+   (``TubeBarrier``, alpha = 2, radius ``tube_shrink`` * rho: a margin for the held step; a
+   soft row of penalty 1e4, so that it gives way to the hard rows only), the four arena walls
+   0.05 m inside the boundary (``HalfspaceBarrier``) and each other robot as a disc of radius
+   ``robot_distance`` at its current position
    (``DiscBarrier``, alpha = ``robot_alpha``): robot i keeps 2 e_ij . p_i_dot >= -alpha h_ij, so
    the pair's sum gives h_ij_dot >= -2 alpha h_ij, the pairwise distance barrier shared in
    halves. U = [-0.19, 0.19] x [-omega_max, omega_max] & the wheel limit |v +- 0.055 omega| <= 0.196
-   (``BoxInputSet & WheelSpeedLimit``, 2 % inside rps's limits so that rounding never crosses them): every command is one the Robotarium executes unchanged.
+   (``BoxInputSet & WheelSpeedLimit``, 2 % inside rps's limits so that rounding never crosses
+   them): every command is one the Robotarium executes unchanged.
    Why per robot and not one joint QP: each problem has 2 variables and N rows, which the exact
    numpy backend solves (no cvxopt on the loop's path, the same answer everywhere); a joint QP has
    2N variables (the numpy backend's limit is 12: N <= 6) and couples robots the testbed runs
    side by side anyway.
-4. **Re-planning**: if a robot's QP cannot keep every row (status ``RELAXED``) and ``replan`` is
+4. **Re-planning**: if a robot's QP cannot keep every row (status ``RELAXED``, or ``SOFTENED``:
+   the tube gave way) and ``replan`` is
    on, its demonstration is re-planned from its current pose (``planner.plan_robot`` with the
    executed samples as the past and the other robots' demonstrations to keep apart from), at most
    once per ``replan_period``; the new tube is centred on the robot now (h = rho^2), and the
@@ -40,18 +45,23 @@ from stl_cbf import (
     DiscBarrier,
     ExpertTube,
     FilterStatus,
+    HalfspaceBarrier,
     SafetyFilter,
     Signal,
+    STLCBFError,
     TubeBarrier,
     Unicycle,
     WheelSpeedLimit,
 )
 from stl_cbf.patrol.instance import PatrolInstance
-from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
+from stl_cbf.patrol.parameters import ARENA, TIME_STEP, PatrolParameters
 from stl_cbf.patrol.planner import Demonstration, plan_all, plan_robot
 from stl_cbf.patrol.record import PatrolRecord
 
 Q = np.array([1.0, 1.0, 0.0])  # the tube weights the position only (the paper's Q)
+TUBE_PENALTY = 1e4  # cost of the tube row's slack: it gives way only to a robot or a wall
+WALL_MARGIN = 0.05  # [m] the wall rows keep the centres this far inside the arena
+REPLAN_STATUSES = (FilterStatus.RELAXED, FilterStatus.SOFTENED)
 
 
 def _wrap(angle: float) -> float:
@@ -107,6 +117,7 @@ class PatrolController:
         self._last_replan = np.full(self.N, -math.inf)
         self.rho_history: list[list[float]] = []
         self.replans_failed = 0
+        self.solver_failures: list[str] = []
         self._start = time.perf_counter()
 
     def initial_poses(self) -> np.ndarray:
@@ -127,27 +138,36 @@ class PatrolController:
         self.demos.append(demo)
         self.tubes.append(tube)
         self.rho_history.append([demo.rho])
-        barrier = TubeBarrier(shrunk, alpha=self.params.tube_alpha, name="tube")
+        barrier = TubeBarrier(
+            shrunk, alpha=self.params.tube_alpha, soft=True, penalty=TUBE_PENALTY, name="tube"
+        )
         others = [
             DiscBarrier(
                 [0.0, 0.0],
                 self.params.robot_distance,
                 alpha=self.params.robot_alpha,
                 name=f"robot{j}",
-            )  # fmt: skip
+            )
             for j in range(self.N)
             if j != i
+        ]
+        x0, x1, y0, y1 = (v - WALL_MARGIN * np.sign(v) for v in ARENA)
+        walls = [
+            HalfspaceBarrier([1.0, 0.0], x0, name="wall x-"),
+            HalfspaceBarrier([-1.0, 0.0], -x1, name="wall x+"),
+            HalfspaceBarrier([0.0, 1.0], y0, name="wall y-"),
+            HalfspaceBarrier([0.0, -1.0], -y1, name="wall y+"),
         ]
         self._tube_barriers.append(barrier)
         self._robot_barriers.append(others)
         self.filters.append(
             SafetyFilter(
                 Unicycle(),
-                [barrier, *others],
+                [barrier, *others, *walls],
                 input_set=self.input_set,
                 mode="qp",
                 backend="numpy",
-            )  # fmt: skip
+            )
         )
 
     def _replan(self, i: int, x: np.ndarray, k: int) -> bool:
@@ -166,25 +186,27 @@ class PatrolController:
 
     # --- the step --------------------------------------------------------------------------------
     def step(self, x: np.ndarray, t: float) -> np.ndarray:
-        """The (2, N) commands [v; omega] for poses x (3, N) at time t = k * dt (module docstring)."""
+        """The (2, N) commands [v; omega] for poses x (3, N) at t = k * dt (module docstring)."""
         started = time.perf_counter()
         x = np.asarray(x, dtype=float)
-        k = int(round(t / self.dt))
+        k = round(t / self.dt)
         rec = self.record
         rec.t[k] = k * self.dt
         rec.poses[k] = x
         if k == 0:
-            for i, demo in enumerate(plan_all(self.instance, self.params, self.specs, x)):
+            demos = plan_all(self.instance, self.params, self.specs, x, strict=False)
+            for i, demo in enumerate(demos):
                 self._set_demo(i, demo)
         rec.h[k] = [self.tubes[i].value(x[:, i], k * self.dt) for i in range(self.N)]
         commands = np.zeros((2, self.N))
         for i in range(self.N):
-            for barrier, j in zip(self._robot_barriers[i], [j for j in range(self.N) if j != i]):
+            others = [j for j in range(self.N) if j != i]
+            for barrier, j in zip(self._robot_barriers[i], others, strict=True):
                 barrier.move(x[:2, j], t=k * self.dt)
             u_nom = self._nominal(i, x[:, i], k)
-            res = self.filters[i].filter(x[:, i], k * self.dt, u_nom)
+            res = self._filter(i, x[:, i], k, u_nom)
             if (
-                res.status is FilterStatus.RELAXED
+                res.status in REPLAN_STATUSES
                 and self.params.replan
                 and k * self.dt - self._last_replan[i] >= self.params.replan_period
             ):
@@ -192,7 +214,7 @@ class PatrolController:
                 if self._replan(i, x, k):
                     rec.replan[k, i] = True
                     u_nom = self._nominal(i, x[:, i], k)
-                    res = self.filters[i].filter(x[:, i], k * self.dt, u_nom)
+                    res = self._filter(i, x[:, i], k, u_nom)
             commands[:, i] = res.u
             rec.u_nominal[k, :, i] = u_nom
             rec.status[k, i] = int(res.status.value)
@@ -202,6 +224,14 @@ class PatrolController:
             rec.min_distance[k] = float(np.min(gaps[np.triu_indices(self.N, 1)]))
         rec.compute_time[k] = time.perf_counter() - started
         return commands
+
+    def _filter(self, i: int, pose: np.ndarray, k: int, u_nom: np.ndarray):
+        """Robot i's QP; a solver failure stops the robot (u = 0 is in U) and is counted."""
+        try:
+            return self.filters[i].filter(pose, k * self.dt, u_nom)
+        except (RuntimeError, STLCBFError) as exc:
+            self.solver_failures.append(f"step {k}, robot {i}: {type(exc).__name__}: {exc}")
+            return _Stopped()
 
     def _nominal(self, i: int, pose: np.ndarray, k: int) -> np.ndarray:
         values = self.demos[i].values
@@ -231,6 +261,8 @@ class PatrolController:
                 "rho_demonstrations": self.rho_history,
                 "replans": int(rec.replan.sum()),
                 "replans_failed": self.replans_failed,
+                "solver_failures": self.solver_failures[:20],
+                "solver_failure_count": len(self.solver_failures),
                 "executed_rho": rho,
                 "final_pose": x.tolist(),
                 "final_h": final_h,
@@ -241,6 +273,13 @@ class PatrolController:
             }
         )
         return rec
+
+
+class _Stopped:
+    """The result used when a QP solve fails: u = 0, status RELAXED."""
+
+    u = np.zeros(2)
+    status = FilterStatus.RELAXED
 
 
 def robotarium_error_counts(r: Any) -> dict[str, int]:

@@ -222,11 +222,12 @@ def default_spec(window_a: tuple[float, float], window_b: tuple[float, float], d
 def generate(params: PatrolParameters, attempt: int = 0) -> PatrolInstance:
     """A random instance of ``params.n_robots`` robots and ``params.n_discs`` discs.
 
-    Points are drawn uniformly from the arena shrunk by ``arena_margin + clearance + 0.05`` m and
+    Points are drawn uniformly from the arena shrunk by ``arena_margin + clearance`` m and
     rejected until every start, region centre and disc keeps its distance: discs apart by their
-    radii + 2 clearance + 0.1 m, points from discs by radius + region radius + clearance, starts
-    and regions of different robots 0.4 m apart, and A_i, B_i of one robot at least 0.6 m
-    apart. Headings are uniform in [-pi, pi).
+    radii + 2 clearance + 0.1 m, points from discs by radius + region radius + clearance; starts
+    and B centres (where robots rest) of different robots ``separation`` + 0.05 m apart, other
+    points of different robots 0.2 m, the start, A_i and B_i of one robot 0.6 m. Headings are
+    uniform in [-pi, pi).
 
     Args:
         params: n_robots, n_discs, disc_radius, region_radius, arena_margin, clearance, windows.
@@ -237,7 +238,7 @@ def generate(params: PatrolParameters, attempt: int = 0) -> PatrolInstance:
         ScenarioError: If 2000 draws cannot place everything (too many robots or discs).
     """
     rng = np.random.default_rng([params.instance_seed, attempt])
-    inner = params.arena_margin + params.clearance + 0.05
+    inner = params.arena_margin + params.clearance
     lo = np.array([ARENA[0] + inner, ARENA[2] + inner])
     hi = np.array([ARENA[1] - inner, ARENA[3] - inner])
     discs: list[Disc] = []
@@ -250,17 +251,19 @@ def generate(params: PatrolParameters, attempt: int = 0) -> PatrolInstance:
         if all(math.hypot(*(c - d.center)) > r + d.radius + gap for d in discs):
             discs.append(Disc(float(c[0]), float(c[1]), r))
     points: list[tuple[int, np.ndarray]] = []  # (robot, point): 3 per robot, start, A, B
+    rest = params.separation + 0.05  # starts and B's: two robots may rest on them at once
     for _ in range(20000):
         if len(points) == 3 * params.n_robots:
             break
         p = rng.uniform(lo, hi)
-        robot = len(points) // 3
+        robot, kind = divmod(len(points), 3)  # kind 0: start, 1: A, 2: B
         clear = params.region_radius + params.clearance
         if any(d.distance(p) < clear for d in discs):
             continue
         ok = True
-        for other, q in points:
-            need = 0.6 if other == robot else 0.4
+        for k, (other, q) in enumerate(points):
+            resting = kind != 1 and k % 3 != 1
+            need = 0.6 if other == robot else (rest if resting else 0.2)
             if math.hypot(*(p - q)) < need:
                 ok = False
                 break

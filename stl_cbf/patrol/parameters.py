@@ -42,6 +42,10 @@ class PatrolParameters:
             collision at 0.135 m between points 0.025 m ahead of the centres: >= 0.185 m
             between centres is safe).
         max_delay: Longest start or dwell delay the planner tries [s].
+        strict_separation: The generator keeps only draws whose demonstrations keep
+            ``separation`` (False: every robot has a demonstration with rho > 0; at run time the
+            barriers and re-planning keep the robots apart). The controller's own plan always
+            falls back to the demonstration that comes closest.
         tube_alpha: Class-K gain of the tube CBF (the paper: 2).
         robot_alpha: Class-K gain of each robot's half of a pairwise barrier.
         tube_shrink: The filter uses a tube of radius tube_shrink * rho (in (0, 1]); the
@@ -71,6 +75,7 @@ class PatrolParameters:
     separation: float = 0.3
     robot_distance: float = 0.2
     max_delay: float = 10.0
+    strict_separation: bool = True
     tube_alpha: float = 2.0
     robot_alpha: float = 1.0
     tube_shrink: float = 0.85
@@ -123,7 +128,8 @@ class PatrolParameters:
             raise bad("plan_speed", "<= 0.2 m/s (the Robotarium's MAX_LINEAR_VELOCITY)")
         if self.grid > 0.2:
             raise bad("grid", "<= 0.2 m")
-        for name in ("replan", "show_figure", "sim_in_real_time", "skip_initialization"):
+        flags = ("replan", "strict_separation", "show_figure", "sim_in_real_time")
+        for name in (*flags, "skip_initialization"):
             if not isinstance(getattr(self, name), bool):
                 raise bad(name, "true or false")
 

@@ -11,12 +11,14 @@ Robotarium's step, so the executed trajectory is judged on the same grid), built
 2. **Timing** (:func:`timed_signal`): constant speed ``plan_speed`` on each segment; before each
    segment the demonstration waits |heading change| / ``turn_rate`` (the unicycle turns in place
    while s rests, its heading column already the next segment's); it waits at A_i's centre until
-   ``a`` (the window's start; plus a delay of step 3) and at B_i's centre for ever (the tube holds its last sample).
+   ``a`` (the window's start; plus a delay of step 3) and at B_i's centre for ever (the tube
+   holds its last sample).
 3. **Delays** (:func:`plan_all`): robots are planned in index order; robot j gets the first
    (start delay, dwell at A) pair, by total delay, whose demonstration has rho(s, 0) >=
    ``min_rho`` and keeps ``separation`` m from every demonstration planned before it at every
    sample. If none does, the positions where the earlier robots rest (starts and B centres) are
-   added as obstacles and the delays tried again.
+   added as obstacles and the delays tried again; if none does then either, ``strict=False``
+   takes the demonstration that comes closest (the barriers and re-planning act at run time).
 
 Re-planning (:func:`replan`) keeps the executed samples as the new demonstration's past and plans
 the future from the robot's current position, so the new tube is centred on the robot now.
@@ -37,7 +39,7 @@ from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
 
 
 class PlanningError(ScenarioError):
-    """No demonstration satisfies a robot's spec (with rho >= min_rho) and keeps the others apart."""
+    """No demonstration satisfies a robot's spec (rho >= min_rho) and keeps the others apart."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,12 +51,14 @@ class Demonstration:
         dt: Sample period [s].
         rho: rho(s, 0) of the robot's spec [m].
         delays: (start delay, dwell at A) [s] the planner chose.
+        gap: Smallest distance to the demonstrations it was planned against [m] (inf: none).
     """
 
     values: np.ndarray
     dt: float
     rho: float
     delays: tuple[float, float]
+    gap: float = math.inf
 
     @property
     def signal(self) -> Signal:
@@ -222,7 +226,7 @@ def timed_signal(
             times.append(until)
             points.append(points[-1])
             headings.append(heading)
-    k0 = int(round(t0 / dt))
+    k0 = round(t0 / dt)
     t = dt * np.arange(k0, n_samples)
     tk = np.array(times)
     pts = np.array(points)
@@ -245,12 +249,10 @@ def _delays(params: PatrolParameters) -> list[tuple[float, float]]:
     return sorted(pairs, key=lambda p: (p[0] + p[1], p[1]))
 
 
-def separated(values: np.ndarray, others: Sequence[np.ndarray], distance: float) -> bool:
-    """Whether a (T, 3) demonstration keeps ``distance`` m from each (T, 3) other at every sample."""
-    for other in others:
-        if np.min(np.hypot(*(values[:, :2] - other[:, :2]).T)) < distance:
-            return False
-    return True
+def gap(values: np.ndarray, others: Sequence[np.ndarray]) -> float:
+    """Smallest distance [m] between a (T, 3) demonstration and the (T, 3) others, same samples."""
+    gaps = [np.min(np.hypot(*(values[:, :2] - o[:, :2]).T)) for o in others]
+    return float(min(gaps, default=math.inf))
 
 
 def _candidates(
@@ -300,8 +302,12 @@ def plan_robot(
     prefix: np.ndarray | None = None,
     min_rho: float = 0.02,
     rests: Sequence[Disc] = (),
+    strict: bool = True,
 ) -> Demonstration | None:
     """The first demonstration of robot i (by total delay) that passes both checks, or None.
+
+    With ``strict`` False and no demonstration keeping ``separation``: the one with
+    rho >= min_rho that comes closest to it (largest ``gap``), or None.
 
     Args:
         i: Robot index.
@@ -314,23 +320,30 @@ def plan_robot(
         prefix: (>= k_now, 3) the executed samples before k_now (re-planning), or None.
         min_rho: Smallest acceptable rho(s, 0) [m].
         rests: Discs (resting robots) the path must avoid too.
+        strict: Only demonstrations that keep ``separation`` (see above).
     """
     n_samples = spec.horizon_samples(TIME_STEP) + 1
     planner = GridPlanner(instance, params, rests)
-    best = None
+    best = closest = None
     for visit_a in (True, False) if prefix is not None else (True,):
         try:
             found = _candidates(
                 i, instance, params, spec, pose, k_now, prefix, visit_a, planner, n_samples
             )
             for values, rho, delays in found:
-                if rho >= min_rho and separated(values[k_now:], others, params.separation):
+                if rho < min_rho:
+                    continue
+                g = gap(values[k_now:], others)
+                demo = Demonstration(values, TIME_STEP, rho, delays, g)
+                if g >= params.separation:
                     if best is None or rho > best.rho:
-                        best = Demonstration(values, TIME_STEP, rho, delays)
+                        best = demo
                     break
+                if closest is None or g > closest.gap:
+                    closest = demo
         except PlanningError:
             continue
-    return best
+    return best if best is not None or strict else closest
 
 
 def plan_all(
@@ -339,6 +352,7 @@ def plan_all(
     specs: Sequence[Formula],
     poses: np.ndarray,
     min_rho: float = 0.02,
+    strict: bool = True,
 ) -> list[Demonstration]:
     """One demonstration per robot, in index order (module docstring, step 3).
 
@@ -348,10 +362,13 @@ def plan_all(
         specs: Each robot's parsed spec.
         poses: (3, N) poses at t = 0 (after the Robotarium's initialization).
         min_rho: Smallest acceptable rho(s, 0) [m].
+        strict: False: a robot with no demonstration that keeps ``separation`` gets the one
+            that comes closest (its ``gap``; the robots' barriers and re-planning then keep
+            them apart at run time).
 
     Raises:
-        PlanningError: A robot has no demonstration with rho >= min_rho that keeps
-            ``separation`` from the robots planned before it (the message names it).
+        PlanningError: A robot has no demonstration with rho >= min_rho (strict: that keeps
+            ``separation`` from the robots planned before it; the message names it).
     """
     demos: list[Demonstration] = []
     for i in range(instance.n_robots):
@@ -362,6 +379,10 @@ def plan_all(
             rests += [_rest(d.values[-1], params) for d in demos]
             demo = plan_robot(
                 i, instance, params, specs[i], poses[:, i], others, min_rho=min_rho, rests=rests
+            )
+        if demo is None and not strict:
+            demo = plan_robot(
+                i, instance, params, specs[i], poses[:, i], others, min_rho=min_rho, strict=False
             )
         if demo is None:
             raise PlanningError(

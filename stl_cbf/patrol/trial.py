@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from stl_cbf import ScenarioError
 from stl_cbf.patrol.controller import PatrolController
 from stl_cbf.patrol.instance import PatrolInstance, generate
 from stl_cbf.patrol.parameters import PatrolParameters
@@ -29,10 +30,11 @@ def feasible_instance(params: PatrolParameters) -> tuple[PatrolInstance, int]:
     """
     last = None
     for attempt in range(MAX_ATTEMPTS):
-        instance = generate(params, attempt)
         try:
-            plan_all(instance, params, instance.specs(), instance.initial_poses())
-        except PlanningError as exc:
+            instance = generate(params, attempt)
+            poses = instance.initial_poses()
+            plan_all(instance, params, instance.specs(), poses, strict=params.strict_separation)
+        except ScenarioError as exc:  # no room for every point, or no demonstration
             last = exc
             continue
         return instance, attempt
