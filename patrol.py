@@ -1,0 +1,224 @@
+"""Patrol: N robots on the Robotarium, each with its own text STL task, as a Robotarium script.
+
+Robot i must visit region A_i within [a, b] s, then region B_i within [c, d] s, and always stay
+out of the keep-out discs and inside the arena, written as text and parsed by ``stl_cbf.parse``:
+
+    F[0,20](in_A) & F[20,40](in_B) & G[0,40](!keep_out & arena)
+
+At t = 0 a grid planner makes one demonstration per robot (checked rho(s, 0) > 0, delayed until
+the robots' demonstrations keep 0.3 m apart); each robot's tube CBF h = rho^2 - ||x - s(t)||^2_Q
+(Q = diag(1, 1, 0)), the arena walls and the other robots (discs of 0.2 m, the pairwise barrier
+shared in halves) filter its Lyapunov tracking command in one QP per robot, inside the wheel
+limits; a robot whose QP cannot keep its tube re-plans from where it is. docs/patrol.md has the
+details and the campaign's numbers.
+
+Usage:
+    python patrol.py                        # the testbed configuration: figure, real time,
+                                            # initialization; 4 robots, instance seed 0
+    python patrol.py --headless             # no figure, not real time: a fast local run
+    python patrol.py --headless --robots 6 --seed 3 --out run3.npz
+    python patrol.py --headless --instance experiments/instances/patrol_four.toml
+
+Flags (defaults: ``PatrolParameters``):
+    --headless      show_figure=False and sim_in_real_time=False
+    --seed N        instance seed, an integer >= 0 (default 0)
+    --robots N      robots of a generated instance, in [1, 10] (default 4)
+    --instance F    a TOML instance file (regions, discs, specs) instead of a generated one
+    --no-replan     never re-plan a demonstration
+    --skip-init     skip rps 2.1.0's initialization phase (debugging only)
+    --out PATH      where to save the record (.npz), in an existing folder (default
+                    patrol_trial.npz in the working directory)
+    --traceback     on an error, print the full traceback (also: STL_CBF_TRACEBACK=1)
+
+Errors: a bad argument, a bad instance file, a spec that does not parse or an infeasible
+instance prints one line naming it and exits with status 2 before the Robotarium starts; an
+error during the run prints one line and exits with status 1.
+
+rps or the local shim: if ``rps`` is importable it is used unchanged; otherwise ``rps_shim``
+stands in for it (decided once, below). Everything else comes from ``stl_cbf``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+
+import numpy as np
+
+# ---------------------------------------------------------------------------------------------
+# rps or the shim (decided here, once)
+# ---------------------------------------------------------------------------------------------
+try:
+    import rps.robotarium as robotarium
+
+    shim = None  # the real rps (server, or rps 2.1.0 installed locally)
+except ImportError:  # no rps installed: the local stand-in
+    import rps_shim as shim
+
+    shim.install_rps_alias()
+    import rps.robotarium as robotarium
+
+from stl_cbf import STLCBFError
+from stl_cbf.patrol.controller import PatrolController
+from stl_cbf.patrol.drawing import draw_instance
+from stl_cbf.patrol.instance import PatrolInstance
+from stl_cbf.patrol.parameters import MAX_ROBOTS, PatrolParameters
+from stl_cbf.patrol.planner import plan_all
+from stl_cbf.patrol.trial import feasible_instance
+
+DEFAULT_OUT = "patrol_trial.npz"
+TRACEBACK_ENV = "STL_CBF_TRACEBACK"
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line (validated before anything runs)
+# ---------------------------------------------------------------------------------------------
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit status 2
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _int_in(low: int, high: int, example: str):
+    def check(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = low - 1
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: give an integer in [{low}, {high}], {example}"
+            )
+        return value
+
+    return check
+
+
+def _out(text: str) -> str:
+    folder = os.path.dirname(os.path.abspath(text))
+    if os.path.isdir(text) or not os.path.isdir(folder):
+        raise argparse.ArgumentTypeError(f"{text}: give a file name in an existing folder")
+    return text
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    """The command line (module docstring); a bad value exits with status 2."""
+    parser = _Parser(prog="patrol.py", description="Patrol: N robots, one STL task each.")
+    parser.add_argument("--headless", action="store_true", help="no figure, not real time")
+    parser.add_argument("--seed", type=_int_in(0, 2**31 - 1, "e.g. --seed 3"), default=0)
+    parser.add_argument("--robots", type=_int_in(1, MAX_ROBOTS, "e.g. --robots 4"), default=4)
+    parser.add_argument("--instance", default=None, help="TOML instance file")
+    parser.add_argument("--no-replan", action="store_true", help="never re-plan")
+    parser.add_argument("--skip-init", action="store_true", help="skip the initialization phase")
+    parser.add_argument("--out", type=_out, default=DEFAULT_OUT, help="record path (.npz)")
+    parser.add_argument("--traceback", action="store_true", help="full traceback on errors")
+    return parser.parse_args(argv)
+
+
+def load_instance(path: str) -> PatrolInstance:
+    """A TOML instance file (``tomllib``, or ``tomli`` on Python 3.10); errors are one line."""
+    try:
+        import tomllib
+    except ImportError:  # Python 3.10 (the Robotarium server has tomli)
+        import tomli as tomllib
+    try:
+        with open(path, "rb") as handle:
+            raw = tomllib.load(handle)
+    except OSError as exc:
+        raise STLCBFError(f"{path}: cannot read ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise STLCBFError(f"{path}: not valid TOML: {exc}") from None
+    return PatrolInstance.from_dict(raw, where=path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the experiment; returns the exit status (0 ok, 1 the run failed, 2 bad input)."""
+    try:
+        args = parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    stage = "setup"
+    try:
+        params = PatrolParameters(
+            instance_seed=args.seed,
+            n_robots=args.robots,
+            replan=not args.no_replan,
+            show_figure=not args.headless,  # the figure is projected onto the testbed
+            sim_in_real_time=not args.headless,
+            skip_initialization=args.skip_init,
+            strict_separation=args.robots <= 4,  # crowded arenas: barriers and re-planning
+        )
+        if args.instance is not None:
+            instance, attempt = load_instance(args.instance), 0
+            plan_all(instance, params, instance.specs(), instance.initial_poses(), strict=False)
+        else:
+            instance, attempt = feasible_instance(params)
+        stage = "run"
+        return experiment(args, params, instance, attempt)
+    except Exception as exc:  # one line, unless asked for the whole trace
+        if args.traceback or os.environ.get(TRACEBACK_ENV, "") not in ("", "0"):
+            traceback.print_exc()
+        else:
+            print(f"patrol.py: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2 if stage == "setup" and isinstance(exc, STLCBFError) else 1
+
+
+def experiment(
+    args: argparse.Namespace, params: PatrolParameters, instance: PatrolInstance, attempt: int
+) -> int:
+    """Setup, the rps loop and the report, as in the rps examples."""
+    # =========================================================================================
+    # Controller: specs, planner, tubes, one QP per robot (stl_cbf/patrol/controller.py)
+    # =========================================================================================
+    controller = PatrolController(instance, params, attempt)
+    N = instance.n_robots
+
+    # =========================================================================================
+    # Robotarium initialization
+    # =========================================================================================
+    if shim is not None:  # the shim's initialization phase draws from its own generator
+        shim.seed(params.instance_seed)
+    robotarium_kwargs = {"skip_initialization": True} if params.skip_initialization else {}
+    r = robotarium.Robotarium(
+        number_of_robots=N,
+        show_figure=params.show_figure,
+        sim_in_real_time=params.sim_in_real_time,
+        initial_conditions=controller.initial_poses(),
+        **robotarium_kwargs,
+    )
+    if params.show_figure:
+        draw_instance(r._axes_handle, instance)  # regions, discs, arena box on the testbed
+
+    # =========================================================================================
+    # Loop: get_poses -> controller -> set_velocities -> step
+    # =========================================================================================
+    x = r.get_poses()
+    for k in range(controller.n_steps):
+        dxu = controller.step(x, k * r.TIME_STEP)  # (2, N) [v; omega], inside the wheel limits
+        r.set_velocities(np.arange(N), dxu)
+        r.step()
+        x = r.get_poses()
+    record = controller.finish(x, r, rps="rps_shim" if shim is not None else "rps")
+
+    # =========================================================================================
+    # Report
+    # =========================================================================================
+    if hasattr(r, "debug"):
+        r.debug()  # rps 2.x
+    else:
+        r.call_at_scripts_end()  # classic rps
+    path = record.save_npz(args.out)
+    v = record.verdicts()
+    print(
+        f"Patrol seed {params.instance_seed}, {N} robots: spec satisfied by "
+        f"{sum(rho >= 0 for rho in record.metadata['executed_rho'])}/{N} "
+        f"(min rho {v['min_rho']:.3f} m), min h {v['min_h']:.4f}, "
+        f"min distance {v['min_distance']:.3f} m, {v['replans']} re-plans; "
+        f"record saved to {path}"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
