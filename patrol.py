@@ -41,6 +41,7 @@ stands in for it (decided once, below). Everything else comes from ``stl_cbf``.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 import traceback
@@ -118,10 +119,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def load_instance(path: str) -> PatrolInstance:
     """A TOML instance file (``tomllib``, or ``tomli`` on Python 3.10); errors are one line."""
-    try:
-        import tomllib
-    except ImportError:  # Python 3.10 (the Robotarium server has tomli)
-        import tomli as tomllib
+    # tomllib from Python 3.11 on; the Robotarium's Python 3.10 has the tomli package instead
+    tomllib = importlib.import_module("tomllib" if sys.version_info >= (3, 11) else "tomli")
     try:
         with open(path, "rb") as handle:
             raw = tomllib.load(handle)
@@ -187,8 +186,9 @@ def experiment(
         initial_conditions=controller.initial_poses(),
         **robotarium_kwargs,
     )
-    if params.show_figure:
-        draw_instance(r._axes_handle, instance)  # regions, discs, arena box on the testbed
+    axes = getattr(r, "_axes_handle", None)  # rps 2.x's figure axes (absent when headless)
+    if params.show_figure and axes is not None:
+        draw_instance(axes, instance)  # regions, discs and the arena box on the testbed
 
     # =========================================================================================
     # Loop: get_poses -> controller -> set_velocities -> step
