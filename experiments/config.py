@@ -114,6 +114,13 @@ class CampaignConfig:
         lambda v: 0 <= v < 2**63,
     )
     description: str = _field("", "free text")
+    scenario: str = _field(
+        "maze",
+        "what a trial runs: the paper's maze, or the patrol (docs/patrol.md; its [trial] keys "
+        "are the fields of stl_cbf.patrol.parameters.PatrolParameters)",
+        '"maze" or "patrol"',
+        lambda v: v in ("maze", "patrol"),
+    )
     trial_timeout: float = _field(
         0.0,
         "wall-clock limit of one trial [s]: a trial running longer (hung, stopped) is recorded as "
@@ -511,8 +518,17 @@ def config_from_dict(
         name: _validate_section(cls, doc.get(name, {}), f"{source}: [{name}]")
         for name, cls in _SECTIONS.items()
     }
-    trial = _validate_trial(doc.get("trial", {}), f"{source}: [trial]")
+    trial = _scenario_trial(sections["campaign"].scenario, doc.get("trial", {}), source)
     return ExperimentConfig(trial=trial, source=source, overrides=tuple(overrides), **sections)
+
+
+def _scenario_trial(scenario: str, raw: Mapping[str, Any], source: str):
+    """``[trial]`` validated for the campaign's scenario (maze: TrialParameters' fields)."""
+    if scenario == "patrol":
+        from experiments.patrol_campaign import validate_trial
+
+        return validate_trial(dict(raw), f"{source}: [trial]")
+    return _validate_trial(raw, f"{source}: [trial]")
 
 
 def resolve_config_path(name_or_path: str | Path) -> Path:

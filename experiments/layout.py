@@ -244,11 +244,11 @@ class CampaignLayout:
         that the record is trial ``index``'s (env seed) and of the experiment ``expect``
         (parameters; ``env_seed`` excepted).
         """
-        from stl_cbf.maze.record import TrialRecord
+        from experiments.patrol_campaign import load_record  # the maze's or a patrol record
 
         path = self.record_path(index)
         try:
-            record = TrialRecord.load(path)  # reads every array in full: zip CRCs checked
+            record = load_record(path)  # reads every array in full: zip CRCs checked
         except Exception as exc:  # any reader error means the same: not a usable record
             return f"unreadable ({type(exc).__name__}: {str(exc)[:200]})"
         if expect is None:

@@ -331,7 +331,11 @@ def collect_metrics(campaign_dir: Path | str, trials: int | None = None) -> list
 def write_summary(campaign_dir: Path | str, trials: int | None = None) -> CampaignSummary:
     """Compute the summary of a campaign directory and save summary.{json,csv,md} atomically."""
     from experiments.layout import CampaignLayout
+    from experiments.patrol_campaign import is_patrol_campaign
+    from experiments.patrol_campaign import write_summary as patrol_summary
 
+    if is_patrol_campaign(campaign_dir):  # its own criteria (docs/patrol.md)
+        return patrol_summary(campaign_dir, trials)
     layout = CampaignLayout(campaign_dir)
     if trials is None:
         trials = layout.expected_trials()

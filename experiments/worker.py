@@ -169,11 +169,8 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
     caught: list[warnings.WarningMessage] = []
     try:
         import rps_shim
-        from experiments.config import TrialConfig
-        from stl_cbf.maze.trial import run_trial
 
-        params = TrialConfig(task.overrides).parameters(env_seed=task.env_seed)
-        bindings = robotarium_bindings()
+        run = scenario_trial(task)
         # headless for this trial only: an in-process worker must not leave the override set
         with (
             _TRIAL_LOCK,
@@ -185,7 +182,7 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
             warnings.simplefilter("always")
             started = time.perf_counter()
             with deadline(task.timeout):
-                record = run_trial(params, bindings)
+                record = run()
         with tempfile.TemporaryDirectory(prefix="stl-cbf-trial-") as tmp:
             path = os.path.join(tmp, f"trial_{task.index}.npz")
             record.save_npz(path)
@@ -223,6 +220,21 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
             warnings=_warning_texts(caught),
             pid=os.getpid(),
         )
+
+
+def scenario_trial(task: TrialTask) -> Callable[[], Any]:
+    """A callable that runs the task's trial and returns its record: the maze's ``run_trial``,
+    or the patrol's (a task whose overrides say ``scenario = "patrol"``)."""
+    from experiments.patrol_campaign import is_patrol_task, trial_function
+
+    if is_patrol_task(task):
+        return trial_function(task)
+    from experiments.config import TrialConfig
+    from stl_cbf.maze.trial import run_trial
+
+    params = TrialConfig(task.overrides).parameters(env_seed=task.env_seed)
+    bindings = robotarium_bindings()
+    return lambda: run_trial(params, bindings)
 
 
 def _warning_texts(caught: list[warnings.WarningMessage]) -> tuple[str, ...]:

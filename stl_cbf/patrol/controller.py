@@ -216,6 +216,9 @@ class PatrolController:
                     u_nom = self._nominal(i, x[:, i], k)
                     res = self._filter(i, x[:, i], k, u_nom)
             commands[:, i] = res.u
+            values = self.demos[i].values
+            rec.reference[k, :, i] = values[min(k, len(values) - 1)]
+            rec.rho[k, i] = self.demos[i].rho
             rec.u_nominal[k, :, i] = u_nom
             rec.status[k, i] = int(res.status.value)
         rec.commands[k] = commands

@@ -14,6 +14,8 @@ h              (K, N) f8    h_i(x_k, t_k) of the tube in force when x_k was reac
 h_outgoing     (K, N) f8    at a re-plan: the replaced tube's h at x_k; NaN elsewhere
 status         (K, N) i1    ``FilterStatus`` value of each robot's QP
 replan         (K, N) bool  robot i's demonstration was re-planned at step k
+reference      (K, 3, N) f8 s_i(t_k) of the tube in force after step k's re-plans (the centre)
+rho            (K, N) f8    rho_i(s_i, 0) of that tube (its radius) [m]
 min_distance   (K,) f8      smallest distance between two robot centres [m] (NaN if N = 1)
 compute_time   (K,) f8      wall time of the controller at this step [s]
 ============== ============ =======================================================================
@@ -41,8 +43,8 @@ import numpy as np
 from stl_cbf import ScenarioError
 
 FIELDS = (
-    "t", "poses", "commands", "u_nominal", "h", "h_outgoing", "status", "replan",
-    "min_distance", "compute_time",
+    "t", "poses", "commands", "u_nominal", "h", "h_outgoing", "status", "replan", "reference",
+    "rho", "min_distance", "compute_time",
 )  # fmt: skip
 
 
@@ -58,6 +60,8 @@ class PatrolRecord:
     h_outgoing: np.ndarray
     status: np.ndarray
     replan: np.ndarray
+    reference: np.ndarray
+    rho: np.ndarray
     min_distance: np.ndarray
     compute_time: np.ndarray
     metadata: dict[str, Any] = dataclasses.field(default_factory=dict)
@@ -75,6 +79,8 @@ class PatrolRecord:
             h_outgoing=np.full((K, N), np.nan),
             status=np.zeros((K, N), dtype=np.int8),
             replan=np.zeros((K, N), dtype=bool),
+            reference=np.full((K, 3, N), np.nan),
+            rho=np.full((K, N), np.nan),
             min_distance=np.full(K, np.nan),
             compute_time=np.zeros(K),
         )
