@@ -27,7 +27,8 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
 4. **Re-planning**: if a robot's QP cannot keep every row (status ``RELAXED``, or ``SOFTENED``:
    the tube gave way) and ``replan`` is
    on, its demonstration is re-planned from its current pose (``planner.plan_robot`` with the
-   executed samples as the past and the other robots' demonstrations to keep apart from), at most
+   executed samples as the past, the other robots' current positions as obstacles of its path,
+   and the other robots' demonstrations to keep apart from, else the closest), at most
    once per ``replan_period``; the new tube is centred on the robot now (h = rho^2), and the
    command is filtered again against it. A failed re-plan keeps the old tube.
 """
@@ -53,7 +54,7 @@ from stl_cbf import (
     Unicycle,
     WheelSpeedLimit,
 )
-from stl_cbf.patrol.instance import PatrolInstance
+from stl_cbf.patrol.instance import Disc, PatrolInstance
 from stl_cbf.patrol.parameters import ARENA, TIME_STEP, PatrolParameters
 from stl_cbf.patrol.planner import Demonstration, plan_all, plan_robot
 from stl_cbf.patrol.record import PatrolRecord
@@ -173,9 +174,13 @@ class PatrolController:
     def _replan(self, i: int, x: np.ndarray, k: int) -> bool:
         prefix = self.record.poses[:k, :, i].copy()
         others = [self.demos[j].values[k:] for j in range(self.N) if j != i]
+        # the robots around it now are obstacles of the new path (clearance + radius = the
+        # barrier's distance + 5 cm), so that it does not lead into the robot that blocked it
+        radius = max(1e-3, self.params.robot_distance + 0.05 - self.params.clearance)
+        rests = [Disc(float(x[0, j]), float(x[1, j]), radius) for j in range(self.N) if j != i]
         demo = plan_robot(
             i, self.instance, self.params, self.specs[i], x[:, i], others, k_now=k,
-            prefix=prefix, min_rho=1e-3,
+            prefix=prefix, min_rho=1e-3, rests=rests, strict=False,
         )  # fmt: skip
         self._last_replan[i] = k * self.dt
         if demo is None:

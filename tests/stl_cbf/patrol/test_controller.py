@@ -1,0 +1,102 @@
+"""The patrol controller: the tracker by hand, and the pairwise barrier keeping robots apart."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from stl_cbf.patrol.controller import PatrolController, track
+from stl_cbf.patrol.instance import PatrolInstance
+from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
+
+
+def test_tracker_by_hand():
+    # on a resting reference 0.1 m ahead: d = -2 (x - s) = (0.2, 0), v = 0.2, no turn
+    assert track(np.array([0.0, 0.0, 0.0]), np.array([0.1, 0.0, 0.0]), np.zeros(3), 2.0, 4.0) == (
+        pytest.approx(0.2),
+        pytest.approx(0.0),
+    )
+    # on the reference, facing +y, reference heading 0: v = 0, turn at 4 * (-pi/2)
+    v, omega = track(np.array([0.0, 0.0, math.pi / 2]), np.zeros(3), np.zeros(3), 2.0, 4.0)
+    assert v == pytest.approx(0.0) and omega == pytest.approx(-2 * math.pi)
+
+
+def head_on(offset: float) -> PatrolInstance:
+    """Two robots swapping sides on one line (offset: how far the lines are apart in y)."""
+    robot = {"window_A": [0.0, 25.0], "window_B": [25.0, 30.0]}
+    return PatrolInstance.from_dict(
+        {
+            "robots": [
+                {
+                    **robot,
+                    "start": [-0.8, 0.0, 0.0],
+                    "A": [0.8, offset, 0.1],
+                    "B": [0.8, -0.5, 0.1],
+                },
+                {
+                    **robot,
+                    "start": [0.8, offset, math.pi],
+                    "A": [-0.8, 0.0, 0.1],
+                    "B": [-0.8, 0.5, 0.1],
+                },
+            ]
+        }
+    )
+
+
+def simulate(controller: PatrolController, poses: np.ndarray):
+    """rps's step: forward Euler with the heading before the step (commands are inside U)."""
+    x = poses.copy()
+    for k in range(controller.n_steps):
+        u = controller.step(x, k * TIME_STEP)
+        wheels = np.abs(u[0] + np.array([[1.0], [-1.0]]) * 0.055 * u[1]) / 0.016
+        assert np.all(wheels <= 12.5) and np.all(np.abs(u[0]) <= 0.2)
+        x = x + TIME_STEP * np.vstack([u[0] * np.cos(x[2]), u[0] * np.sin(x[2]), u[1]])
+        x[2] = np.arctan2(np.sin(x[2]), np.cos(x[2]))
+    return controller.finish(x)
+
+
+@settings(max_examples=6)
+@given(offset=st.floats(-0.1, 0.1))
+def test_pairwise_barrier_keeps_robots_apart_when_the_demonstrations_collide(offset):
+    # separation 0.01: the planner does not keep the demonstrations apart, so they meet
+    # head-on; the barriers must keep the centres >= robot_distance (0.2 m), up to the held
+    # step's discretization (rps counts a collision below 0.135 m between points 0.025 m ahead)
+    params = PatrolParameters(separation=0.01, max_delay=0.0)
+    instance = head_on(offset)
+    record = simulate(PatrolController(instance, params), instance.initial_poses())
+    assert np.nanmin(record.min_distance) >= params.robot_distance - 0.005
+    assert record.metadata["solver_failure_count"] == 0
+
+
+def test_replanning_happens_when_a_tube_cannot_be_kept():
+    params = PatrolParameters(separation=0.01, max_delay=0.0)
+    record = simulate(PatrolController(head_on(0.0), params), head_on(0.0).initial_poses())
+    assert record.metadata["replans"] >= 1
+    assert record.replan.any() and np.isfinite(record.h_outgoing[record.replan]).all()
+    # after a re-plan the new tube is centred on the robot: h = rho^2 at that state
+    k, i = np.argwhere(record.replan)[0]
+    assert record.reference[k, :2, i] == pytest.approx(record.poses[k, :2, i])
+
+
+def test_crossing_robots_are_delayed_and_keep_every_guarantee():
+    # two paths crossing at (0, 0) at the same time: the planner delays robot 1 until the
+    # demonstrations keep 0.3 m apart; then the tubes, barriers and wheel limits all hold
+    robot = {"window_A": [0.0, 20.0], "window_B": [20.0, 25.0]}
+    instance = PatrolInstance.from_dict(
+        {
+            "robots": [
+                {**robot, "start": [-0.8, -0.5, 0.55], "A": [0.8, 0.5, 0.1], "B": [0.2, 0.75, 0.1]},
+                {**robot, "start": [-0.8, 0.5, -0.55], "A": [0.8, -0.5, 0.1], "B": [0.2, -0.75, 0.1]},
+            ]
+        }
+    )
+    controller = PatrolController(instance, PatrolParameters())
+    record = simulate(controller, instance.initial_poses())
+    assert controller.demos[0].delays == (0.0, 0.0) and controller.demos[1].delays[0] > 0
+    v = record.verdicts()
+    assert v["spec_ok"] and v["h_ok"] and v["replans"] == 0 and v["min_distance"] >= 0.29

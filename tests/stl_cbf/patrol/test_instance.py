@@ -1,0 +1,107 @@
+"""Patrol instances: TOML form, errors, the seeded generator, the predicates' values by hand."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from stl_cbf import ScenarioError, Signal
+from stl_cbf.patrol.instance import PatrolInstance, default_spec, generate
+from stl_cbf.patrol.parameters import ARENA, PatrolParameters
+
+
+def table(**changes):
+    robot = {
+        "start": [-1.0, 0.0, 0.0],
+        "A": [0.0, 0.5, 0.1],
+        "B": [1.0, 0.0, 0.1],
+        "window_A": [0.0, 10.0],
+        "window_B": [10.0, 20.0],
+    }
+    robot.update(changes)
+    return {"arena_margin": 0.1, "keep_out": [[0.0, -0.3, 0.2]], "robots": [robot]}
+
+
+def test_predicates_by_hand():
+    instance = PatrolInstance.from_dict(table())
+    p = instance.predicates(0)
+    # one sample at A's centre: in_A = its radius 0.1; in_B = -(1.118 - 0.1); the disc at
+    # (0, -0.3) r 0.2 is 0.8 - 0.2 = 0.6 outside: keep_out = -0.6; the arena box is
+    # [-1.5, 1.5] x [-0.9, 0.9]: 0.4 from its top face
+    s = Signal(np.array([[0.0, 0.5, 0.0]]), dt=0.1)
+    assert p["in_A"].robustness(s, 0) == pytest.approx(0.1)
+    assert p["in_B"].robustness(s, 0) == pytest.approx(-(math.hypot(1.0, 0.5) - 0.1))
+    assert p["keep_out"].robustness(s, 0) == pytest.approx(-0.6)
+    assert p["arena"].robustness(s, 0) == pytest.approx(0.4)
+    assert instance.arena_box() == pytest.approx((ARENA[0] + 0.1, ARENA[1] - 0.1, -0.9, 0.9))
+
+
+def test_default_spec_text_and_its_parse():
+    text = default_spec((0.0, 20.0), (20.0, 40.0), True)
+    assert text == "F[0,20](in_A) & F[20,40](in_B) & G[0,40](!keep_out & arena)"
+    assert (
+        default_spec((1.5, 2.0), (3.0, 4.0), False)
+        == "F[1.5,2](in_A) & F[3,4](in_B) & G[0,4](arena)"
+    )
+    spec = PatrolInstance.from_dict(table()).spec(0)
+    assert spec.horizon == 20.0
+
+
+def test_toml_round_trip():
+    instance = PatrolInstance.from_dict(table(spec="F[0,10](in_A) & G[0,20](arena)"))
+    assert PatrolInstance.from_dict(instance.to_dict()) == instance
+
+
+@pytest.mark.parametrize(
+    ("raw", "words"),
+    [
+        ({"robots": []}, "1 to 10 [[robots]]"),
+        ({"robots": [], "colour": 1}, "unknown key"),
+        (table(spec="F[0,10](in_C)"), "robot 0: spec"),
+        (table(spec="F[0,10 (in_A)"), "does not parse"),
+        (table(A=[0.0, 0.5]), "give [x, y, radius]"),
+        (table(A=[0.0, 0.5, -0.1]), "radius must be > 0"),
+        (table(start=[5.0, 0.0, 0.0]), "outside the arena"),
+        (table(window_A=[10.0, 5.0]), "0 <= start <= end"),
+        ({**table(), "arena_margin": 2.0}, "arena_margin"),
+        ({**table(), "keep_out": [[0, 0]]}, "keep_out[0]"),
+    ],
+)
+def test_bad_instances_are_one_line_errors(raw, words):
+    with pytest.raises(ScenarioError) as info:
+        PatrolInstance.from_dict(raw, where="file.toml")
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_generator_is_seeded_and_keeps_its_distances():
+    params = PatrolParameters(instance_seed=5)
+    a, b = generate(params), generate(params)
+    assert a == b and generate(params, attempt=1) != a
+    assert generate(PatrolParameters(instance_seed=6)) != a
+    points = [
+        (i, k, np.array(p))
+        for i, t in enumerate(a.robots)
+        for k, p in enumerate(
+            (t.start[:2], (t.region_a.x, t.region_a.y), (t.region_b.x, t.region_b.y))
+        )
+    ]
+    for i, k, p in points:
+        for d in a.keep_out:
+            assert d.distance(p) >= params.region_radius + params.clearance
+        for j, m, q in points:
+            if (i, k) < (j, m):
+                need = 0.6 if i == j else (params.separation + 0.05 if 1 not in (k, m) else 0.2)
+                assert np.hypot(*(p - q)) >= need
+
+
+def test_parameters_reject_bad_values():
+    with pytest.raises(ScenarioError, match="n_robots"):
+        PatrolParameters(n_robots=11)
+    with pytest.raises(ScenarioError, match="window_a"):
+        PatrolParameters(window_a=(5.0, 1.0))
+    with pytest.raises(ScenarioError, match="plan_speed"):
+        PatrolParameters(plan_speed=0.3)
+    with pytest.raises(ScenarioError, match="tube_shrink"):
+        PatrolParameters(tube_shrink=1.5)

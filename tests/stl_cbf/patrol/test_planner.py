@@ -1,0 +1,92 @@
+"""The demonstration planner: timing by hand, clearance geometry, its guarantees as properties."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from stl_cbf.patrol.instance import PatrolInstance, generate
+from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
+from stl_cbf.patrol.planner import GridPlanner, PlanningError, gap, plan_all, timed_signal
+
+PARAMS = PatrolParameters()
+
+
+def test_timing_of_one_leg_by_hand():
+    # from (0, 0) heading pi/2 to (0.3, 0): turn pi/2 at 1 rad/s = 1.5708 s resting, then
+    # 0.3 m at 0.15 m/s = 2 s; then rest until 5 s + 1 s of extra delay, then stay
+    legs = [([np.zeros(2), np.array([0.3, 0.0])], 5.0, 1.0)]
+    values = timed_signal(legs, 0.0, math.pi / 2, 300, PARAMS)
+    t = TIME_STEP * np.arange(300)
+    assert values.shape == (300, 3)
+    assert np.all(values[t <= math.pi / 2, 0] == 0.0)  # still turning
+    moving = (t > math.pi / 2) & (t < math.pi / 2 + 2.0)
+    expected = 0.15 * (t[moving] - math.pi / 2)
+    assert np.allclose(values[moving, 0], expected)
+    assert np.all(values[t >= math.pi / 2 + 2.0, 0] == pytest.approx(0.3))
+    assert np.all(values[:, 2] == 0.0)  # the heading column is the segment's from the start
+
+
+def test_segment_clearance_is_exact():
+    instance = PatrolInstance.from_dict(
+        {
+            "keep_out": [[0.0, 0.0, 0.2]],
+            "robots": [
+                {
+                    "start": [-1, 0, 0],
+                    "A": [0, 0.5, 0.1],
+                    "B": [1, 0, 0.1],
+                    "window_A": [0, 10],
+                    "window_B": [10, 20],
+                }
+            ],
+        }
+    )
+    planner = GridPlanner(instance, PARAMS)  # disc radius 0.2 + clearance 0.12 = 0.32
+    assert planner.segment_clear(np.array([-1.0, 0.33]), np.array([1.0, 0.33]))
+    assert not planner.segment_clear(np.array([-1.0, 0.31]), np.array([1.0, 0.31]))
+    path = planner.path(np.array([-1.0, 0.0]), np.array([1.0, 0.0]))  # around the disc
+    for p, q in itertools.pairwise(path):
+        assert planner.segment_clear(p, q, slack=1e-6)
+    length = sum(np.hypot(*(q - p)) for p, q in itertools.pairwise(path))
+    assert 2.0 < length < 2.6  # around, not through, and not far
+
+
+@settings(max_examples=12)
+@given(seed=st.integers(0, 10_000), n=st.integers(1, 4))
+def test_demonstrations_satisfy_their_specs_and_keep_apart(seed, n):
+    params = PatrolParameters(instance_seed=seed, n_robots=n)
+    try:
+        instance = generate(params)
+        demos = plan_all(instance, params, instance.specs(), instance.initial_poses())
+    except PlanningError:
+        return  # an infeasible draw is reported, never returned as a plan
+    for i, demo in enumerate(demos):
+        rho = instance.spec(i).robustness(demo.signal, 0)
+        assert rho == demo.rho and rho >= 0.02  # the planner's acceptance, recomputed
+        assert np.allclose(demo.values[0, :2], instance.robots[i].start[:2])  # starts at the robot
+        others = [d.values for j, d in enumerate(demos) if j < i]
+        assert gap(demo.values, others) >= params.separation
+
+
+def test_infeasible_instance_is_one_line():
+    raw = {
+        "robots": [
+            {
+                "start": [-1.3, 0, 0],
+                "A": [1.3, 0, 0.1],
+                "B": [1.3, 0.5, 0.1],
+                "window_A": [0, 2],
+                "window_B": [2, 4],
+            }
+        ]
+    }
+    instance = PatrolInstance.from_dict(raw)
+    with pytest.raises(PlanningError) as info:  # 2.6 m in 2 s is 1.3 m/s
+        plan_all(instance, PARAMS, instance.specs(), instance.initial_poses())
+    assert "robot 0: no demonstration" in str(info.value) and "\n" not in str(info.value)
