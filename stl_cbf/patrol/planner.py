@@ -385,10 +385,10 @@ def plan_all(
                 i, instance, params, specs[i], poses[:, i], others, min_rho=min_rho, strict=False
             )
         if demo is None:
+            keeps = f" that keeps {params.separation} m from robots 0..{i - 1}" if i else ""
             raise PlanningError(
-                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m that keeps "
-                f"{params.separation} m from robots 0..{i - 1} (delays up to {params.max_delay} s "
-                f"tried); move its regions or widen its windows"
+                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m{keeps} (delays up to "
+                f"{params.max_delay} s tried); move its regions or widen its windows"
             )
         demos.append(demo)
     return demos

@@ -1,0 +1,67 @@
+"""`python -m experiments run patrol`: the scenario dispatch, patrol records, table and figures."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from experiments.config import ConfigError, config_from_dict, load_config
+from experiments.patrol_campaign import main as patrol_main
+from experiments.runner import run_campaign
+from experiments.summary import write_summary
+
+
+def tiny(**trial):
+    raw = {
+        "campaign": {
+            "name": "p",
+            "scenario": "patrol",
+            "reproduces": "test",
+            "trials": 2,
+            "seed": 1,
+        },
+        "trial": {"window_a": [0.0, 20.0], "window_b": [20.0, 24.0], "n_robots": 2, **trial},
+    }
+    return config_from_dict(raw)
+
+
+def test_shipped_config_is_the_reported_one():
+    config = load_config("patrol")
+    assert config.campaign.scenario == "patrol" and config.campaign.trials >= 200
+    assert config.campaign.seed == 13  # the reported seed; tuning used seed 1 (docs/patrol.md)
+    assert config.results_key()["trial"]["scenario"] == "patrol"
+
+
+def test_maze_configs_keep_their_results_key():
+    key = load_config("quick").results_key()
+    assert "scenario" not in key["trial"] and load_config("quick").campaign.scenario == "maze"
+
+
+@pytest.mark.parametrize(
+    ("trial", "words"),
+    [
+        ({"instance_seed": 3}, "set by the runner"),
+        ({"speed": 1}, "unknown key 'speed'"),
+        ({"n_robots": 12}, "n_robots"),
+    ],
+)
+def test_bad_trial_keys_are_config_errors(trial, words):
+    with pytest.raises(ConfigError, match=words):
+        tiny(**trial)
+
+
+def test_a_patrol_campaign_runs_resumes_and_draws(tmp_path):
+    config = tiny()
+    report = run_campaign(config, out=tmp_path / "c", workers=1, progress=False)
+    assert report.ran == 2 and report.failures == 0
+    summary = write_summary(tmp_path / "c")
+    rows = {row["criterion"].split(":")[0]: row for row in summary.rows()}
+    assert rows["all of the above"]["trials"] == 2
+    assert "spec satisfied" in summary.markdown()
+    saved = json.loads((tmp_path / "c" / "summary.json").read_text("utf-8"))
+    assert len(saved["per_trial"]) == 2
+    again = run_campaign(config, out=tmp_path / "c", workers=1, progress=False)
+    assert again.ran == 0 and again.skipped == 2  # the patrol records pass the runner's check
+    assert patrol_main(["figures", str(tmp_path / "c"), "--trial", "1", "--dpi", "50"]) == 0
+    assert (tmp_path / "c" / "figures" / "patrol_trial_00001.png").stat().st_size > 0
