@@ -41,13 +41,22 @@ def test_run_with_a_bad_option_exits_2_and_creates_nothing(args, fragment, capsy
 
 def test_run_with_a_missing_config_exits_2(capsys):
     assert main(["run", "no_such_config"]) == 2
-    assert "shipped configs: paper_fig3, paper_literal, quick, stress" in capsys.readouterr().err
+    assert (
+        "shipped configs: paper_fig3, paper_literal, patrol, quick, stress"
+        in capsys.readouterr().err
+    )
 
 
 def test_configs_lists_what_each_reproduces(capsys):
     assert main(["configs"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert [line.split()[0] for line in out] == ["paper_fig3", "paper_literal", "quick", "stress"]
+    assert [line.split()[0] for line in out] == [
+        "paper_fig3",
+        "paper_literal",
+        "patrol",
+        "quick",
+        "stress",
+    ]
     assert "145 trials" in out[0] and "Figure 3" in out[0]
 
 
