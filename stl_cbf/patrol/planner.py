@@ -143,6 +143,12 @@ class GridPlanner:
                 j -= 1
             out.append(points[j])
             k = j
+        # a start or goal just outside the free cells (a robot left 2 cm off by the Robotarium's
+        # initialization) is joined to the path directly, not through a detour to its cell
+        if len(out) > 2 and np.hypot(*(out[1] - out[0])) < self.g:
+            del out[1]
+        if len(out) > 2 and np.hypot(*(out[-1] - out[-2])) < self.g:
+            del out[-2]
         return out
 
     def _astar(self, start: tuple[int, int], goal: tuple[int, int]) -> list | None:

@@ -18,7 +18,7 @@ from stl_cbf.patrol.parameters import PatrolParameters
 from stl_cbf.patrol.planner import PlanningError, plan_all
 from stl_cbf.patrol.record import PatrolRecord
 
-MAX_ATTEMPTS = 30
+MAX_ATTEMPTS = 60
 
 
 def feasible_instance(params: PatrolParameters) -> tuple[PatrolInstance, int]:
