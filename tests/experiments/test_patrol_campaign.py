@@ -29,7 +29,7 @@ def tiny(**trial):
 def test_shipped_config_is_the_reported_one():
     config = load_config("patrol")
     assert config.campaign.scenario == "patrol" and config.campaign.trials >= 200
-    assert config.campaign.seed == 14  # the reported seed; 1 and 13 were development (docs/patrol.md)
+    assert config.campaign.seed == 14  # reported; 1 and 13 were development (docs/patrol.md)
     assert config.results_key()["trial"]["scenario"] == "patrol"
 
 
