@@ -248,9 +248,14 @@ def timed_signal(
     return out
 
 
-def _delays(params: PatrolParameters) -> list[tuple[float, float]]:
-    """(start delay, dwell at A) pairs by total delay, 1 s apart, up to max_delay each."""
+def _delays(params: PatrolParameters, replanning: bool = False) -> list[tuple[float, float]]:
+    """(start delay, dwell at A) pairs by total delay, 1 s apart, up to max_delay each.
+
+    Re-planning (inside a control step) tries start delays only: 11 candidates, not 121.
+    """
     steps = np.arange(0.0, params.max_delay + 1e-9, 1.0)
+    if replanning:
+        return [(float(a), 0.0) for a in steps]
     pairs = [(float(a), float(b)) for a in steps for b in steps]
     return sorted(pairs, key=lambda p: (p[0] + p[1], p[1]))
 
@@ -281,7 +286,7 @@ def _candidates(
     second = planner.path(a_centre, b_centre) if visit_a else None
     dt = TIME_STEP
     t_now = k_now * dt
-    for start_delay, dwell in _delays(params):
+    for start_delay, dwell in _delays(params, replanning=prefix is not None):
         wait = [here, here]
         if visit_a:
             legs = [

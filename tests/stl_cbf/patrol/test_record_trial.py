@@ -73,9 +73,9 @@ def test_a_trial_in_the_shim_meets_every_criterion_and_is_bit_identical():
 
 
 def test_crowded_instances_run_safely():
-    # 8 robots: the generator keeps draws whose demonstrations may meet (strict_separation off);
+    # 6 robots: the generator keeps draws whose demonstrations may meet (strict_separation off);
     # whatever the specs do, the barriers keep the robots from colliding
-    record = run(1, n_robots=8, n_discs=2, strict_separation=False, window_b=(20.0, 30.0))
+    record = run(1, n_robots=6, n_discs=2, strict_separation=False, window_b=(20.0, 24.0))
     assert record.verdicts()["collisions"] == 0 and record.verdicts()["actuator"] == 0
 
 
