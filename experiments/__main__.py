@@ -244,7 +244,10 @@ def _cmd_plot(args) -> int:
 
     CampaignLayout(args.campaign).require_sound()
     options = _saved_section(args.campaign, "plot", args.overrides)
-    written = plot_campaign(
+    from experiments.patrol_campaign import is_patrol_campaign, plot_campaign_trials
+
+    patrol = is_patrol_campaign(args.campaign)  # one figure per trial (docs/patrol.md)
+    written = (plot_campaign_trials if patrol else plot_campaign)(
         args.campaign,
         hardware=args.hardware,
         out=args.out,

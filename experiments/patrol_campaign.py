@@ -368,6 +368,30 @@ def plot_trial(record, out: Path | str, dpi: int = 110, tube_every: float = 2.0)
     return out
 
 
+def plot_campaign_trials(
+    campaign: Path | str, out: Path | str | None = None, dpi: int = 110, **_: Any
+) -> list[Path]:
+    """``python -m experiments plot DIR`` on a patrol campaign: one figure per finished trial.
+
+    Args:
+        campaign: The campaign folder.
+        out: Folder of the figures (default ``DIR/figures``).
+        dpi: Resolution.
+        **_: The maze plot's other options (``hardware``, ``zoom``, ``formats``, ...): unused.
+    """
+    from experiments.layout import CampaignLayout
+    from stl_cbf.patrol.record import PatrolRecord
+
+    layout = CampaignLayout(campaign)
+    folder = Path(out) if out is not None else layout.figures_dir
+    written = []
+    for k in layout.finished_indices():
+        if layout.record_path(k).exists():
+            record = PatrolRecord.load(layout.record_path(k))
+            written.append(plot_trial(record, folder / f"patrol_trial_{k:05d}.png", dpi))
+    return written
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m experiments.patrol_campaign figures DIR [--trial K] [--out FOLDER]``."""
     parser = argparse.ArgumentParser(prog="python -m experiments.patrol_campaign")

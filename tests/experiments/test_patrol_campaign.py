@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from experiments.__main__ import main as cli
 from experiments.config import ConfigError, config_from_dict, load_config
 from experiments.patrol_campaign import main as patrol_main
 from experiments.runner import run_campaign
@@ -65,3 +66,8 @@ def test_a_patrol_campaign_runs_resumes_and_draws(tmp_path):
     assert again.ran == 0 and again.skipped == 2  # the patrol records pass the runner's check
     assert patrol_main(["figures", str(tmp_path / "c"), "--trial", "1", "--dpi", "50"]) == 0
     assert (tmp_path / "c" / "figures" / "patrol_trial_00001.png").stat().st_size > 0
+    assert cli(["plot", str(tmp_path / "c"), "--out", str(tmp_path / "f")]) == 0  # the plot command
+    assert sorted(p.name for p in (tmp_path / "f").iterdir()) == [
+        "patrol_trial_00000.png",
+        "patrol_trial_00001.png",
+    ]
