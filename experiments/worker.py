@@ -199,11 +199,8 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
     caught: list[warnings.WarningMessage] = []
     try:
         import rps_shim
-        from experiments.config import TrialConfig
-        from stl_cbf.maze.trial import run_trial
 
-        params = TrialConfig(task.overrides).parameters(env_seed=task.env_seed)
-        bindings = robotarium_bindings()
+        run = scenario_trial(task)
         # headless for this trial only: an in-process worker must not leave the override set
         with (
             _TRIAL_LOCK,
@@ -216,7 +213,7 @@ def execute_trial(task: TrialTask) -> TrialOutcome:
             started = time.perf_counter()
             announce_start(task)
             with deadline(task.timeout), hardware_like_mode(task.hardware_like) as hardware:
-                record = run_trial(params, bindings)
+                record = run()
             if hardware is not None:
                 record.metadata["hardware_like"] = hardware.as_dict()
         with tempfile.TemporaryDirectory(prefix="stl-cbf-trial-") as tmp:
@@ -276,6 +273,21 @@ def hardware_like_mode(section: tuple[tuple[str, Any], ...] | None) -> Iterator[
 
     with hardware_like.active(hardware_like.HardwareLikeParams.from_mapping(dict(section))) as hw:
         yield hw
+
+
+def scenario_trial(task: TrialTask) -> Callable[[], Any]:
+    """A callable that runs the task's trial and returns its record: the maze's ``run_trial``,
+    or the patrol's (a task whose overrides say ``scenario = "patrol"``)."""
+    from experiments.patrol_campaign import is_patrol_task, trial_function
+
+    if is_patrol_task(task):
+        return trial_function(task)
+    from experiments.config import TrialConfig
+    from stl_cbf.maze.trial import run_trial
+
+    params = TrialConfig(task.overrides).parameters(env_seed=task.env_seed)
+    bindings = robotarium_bindings()
+    return lambda: run_trial(params, bindings)
 
 
 def _warning_texts(caught: list[warnings.WarningMessage]) -> tuple[str, ...]:

@@ -26,7 +26,7 @@ def _doc(**sections):
 
 
 @pytest.mark.parametrize(
-    "name", ["quick", "paper_fig3", "paper_literal", "stress", "hardware_like"]
+    "name", ["quick", "paper_fig3", "paper_literal", "stress", "hardware_like", "patrol"]
 )
 def test_shipped_configs_validate_and_say_what_they_reproduce(name):
     config = load_config(name)
@@ -55,6 +55,7 @@ def test_every_shipped_config_file_is_covered():
         "paper_literal",
         "stress",
         "hardware_like",
+        "patrol",
     }
 
 
