@@ -129,6 +129,81 @@ def _solve_small(M: list, b: list) -> list | None:
     return x
 
 
+def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list | None:
+    """:func:`solve_projection_lists` for d = 3 (the planar filter with one slack: its best
+    effort's phase 1), unrolled on plain floats: the same steps and the same floating-point
+    operations in the same order, so the same answer to the bit."""
+    k = len(G)
+    rows3 = [(row[0], row[1], row[2]) for row in G]
+    if norms is None:
+        norms = [math.sqrt(sum([v * v for v in row])) for row in G]
+    inv = [1.0 / nr for nr in norms]
+    tols = [TOL * (1.0 + abs(ri)) * iv for ri, iv in zip(r, inv, strict=True)]
+    y0 = y1 = y2 = 0.0
+    active: list[int] = []
+    lam: list[float] = []
+    gram: list[list[float]] = []  # G_A G_A^T, kept in step with ``active``
+    rows = range(k)
+    for _ in range(max_iter):
+        p, worst = -1, 0.0
+        for i in rows:
+            g0, g1, g2 = rows3[i]
+            s = (r[i] - g0 * y0 - g1 * y1 - g2 * y2) * inv[i] + tols[i]
+            if s < worst:
+                p, worst = i, s
+        if p < 0:
+            return [y0, y1, y2]
+        n0, n1, n2 = rows3[p]
+        npnp = norms[p] * norms[p]
+        lam_p = 0.0
+        rp = r[p]
+        while True:
+            if active:
+                N = [rows3[j] for j in active]
+                rhs = [u0 * n0 + u1 * n1 + u2 * n2 for u0, u1, u2 in N]
+                coeff = _solve_small(gram, rhs)
+                if coeff is None:  # pragma: no cover - the active rows stay independent
+                    raise RuntimeError("active-set solver: dependent active rows")
+                z0, z1, z2 = n0, n1, n2
+                for cj, (u0, u1, u2) in zip(coeff, N, strict=True):
+                    z0 -= cj * u0
+                    z1 -= cj * u1
+                    z2 -= cj * u2
+                zz = z0 * n0 + z1 * n1 + z2 * n2
+            else:
+                coeff = rhs = []
+                z0, z1, z2 = n0, n1, n2
+                zz = npnp
+            t2 = (n0 * y0 + n1 * y1 + n2 * y2 - rp) / zz if zz > TOL * npnp else math.inf
+            t1, drop = math.inf, -1
+            for j, c in enumerate(coeff):
+                if c > 0.0:
+                    ratio = lam[j] / c
+                    if ratio < t1:
+                        t1, drop = ratio, j
+            if t1 == math.inf and t2 == math.inf:
+                return None
+            step = t1 if t1 < t2 else t2
+            if t2 < math.inf:
+                y0, y1, y2 = y0 - step * z0, y1 - step * z1, y2 - step * z2
+            if coeff:
+                lam = [lj - step * cj for lj, cj in zip(lam, coeff, strict=True)]
+            lam_p += step
+            if t2 <= t1:
+                active.append(p)
+                lam.append(lam_p)
+                for row, value in zip(gram, rhs, strict=True):
+                    row.append(value)
+                gram.append([*rhs, npnp])
+                break
+            del active[drop]
+            del lam[drop]
+            del gram[drop]
+            for row in gram:
+                del row[drop]
+    raise RuntimeError(f"active-set solver: no answer after {max_iter} steps")  # pragma: no cover
+
+
 def solve_projection_lists(
     G: list, r: list, norms: list | None = None, max_iter: int = 200
 ) -> list | None:
@@ -142,6 +217,13 @@ def solve_projection_lists(
     Returns:
         y (d floats), or None if the constraints are infeasible.
     """
+    if len(G[0]) == 3:
+        return _projection_3(G, r, norms, max_iter)
+    return _projection_any(G, r, norms, max_iter)
+
+
+def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list | None:
+    """:func:`solve_projection_lists` for any d (generic loops; d = 2 unrolled in the scan)."""
     d = len(G[0])
     if norms is None:
         norms = [math.sqrt(sum([v * v for v in row])) for row in G]

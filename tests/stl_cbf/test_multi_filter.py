@@ -305,6 +305,39 @@ def test_exact_solver_equals_brute_force_enumeration(rows, d, seed):
     assert np.all(np.abs(lam * (G @ y - r)) <= 1e-8 * scale * (1 + np.max(lam)))
 
 
+@given(
+    rows=st.integers(1, 13),
+    seed=st.integers(0, 2**32 - 1),
+    flat=st.booleans(),
+)
+def test_exact_solver_3d_unrolled_equals_generic_loops_to_the_bit(rows, seed, flat):
+    # d = 3 (the planar filter with one slack) has its own unrolled loop; it performs the same
+    # floating-point operations in the same order as the generic loop, so the answers are equal
+    # bit for bit (or both say infeasible); flat: a small third column like the phase-1 slack
+    from stl_cbf.filter_backends.active_set import _projection_3, _projection_any
+
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(rows, 3))
+    if flat:
+        G[:, 2] *= 1e-3
+    r = rng.normal(size=rows)
+
+    def outcome(solver):
+        try:
+            return solver(G.tolist(), r.tolist(), None, 200)
+        except RuntimeError as error:  # the step bound on a near-degenerate random problem
+            return str(error)
+
+    unrolled, generic = outcome(_projection_3), outcome(_projection_any)
+    if isinstance(generic, str):
+        assert unrolled == generic
+    elif generic is None:
+        assert unrolled is None
+    else:
+        assert unrolled is not None
+        assert np.array(unrolled).tobytes() == np.array(generic).tobytes()
+
+
 # ------------------------------------------------------------------------- built-in barriers
 def test_built_in_barrier_values_and_gradients_by_hand():
     disc = DiscBarrier([1.0, 2.0], 0.5, velocity=[0.1, 0.0])
