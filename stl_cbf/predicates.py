@@ -374,7 +374,7 @@ class LinearPredicate(_SelectPredicate):
         name: text used by ``str()`` (default e.g. ``"x0 >= 0.1"`` or ``"[1, 2]·x >= 3"``).
     """
 
-    __slots__ = ("_a", "_b")
+    __slots__ = ("_a", "_b", "_unit")
 
     def __init__(
         self, a: Any, b: float = 0.0, dims: Sequence[int] | None = None, name: str | None = None
@@ -415,6 +415,38 @@ class LinearPredicate(_SelectPredicate):
 
     def _h(self, x: np.ndarray, k: Any, exo: Mapping[str, np.ndarray]) -> np.ndarray:
         return _affine(self._pick(x, self._a.size), self._a, -self._b)
+
+    def _unit_column(self) -> tuple[int, bool, int] | tuple[()]:
+        """``(column, sign > 0, columns needed)`` if a single coefficient is non-zero and is
+        +-1, else ``()``; kept on the node (it depends only on ``a`` and ``dims``)."""
+        try:
+            return self._unit
+        except AttributeError:
+            pass
+        coefs = self._a.tolist()
+        nonzero = [i for i, ai in enumerate(coefs) if ai != 0.0]
+        unit: tuple = ()
+        if len(nonzero) == 1 and abs(coefs[nonzero[0]]) == 1.0:
+            i = nonzero[0]
+            col = i if self._sel is None else self._sel[i]
+            unit = (col, coefs[i] > 0.0, len(coefs) if self._sel is None else max(self._sel) + 1)
+        object.__setattr__(self, "_unit", unit)
+        return unit
+
+    def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
+        unit = self._unit_column()
+        x = ctx.x
+        if unit and not boolean:
+            col, positive, need = unit
+            width = x.shape[1]
+            if width == need or (self._sel is not None and width > need):
+                # +-x_col - b in one pass: x_col * 1 + c is x_col + c, and x_col * -1 + c is
+                # c - x_col, to the bit (IEEE: c + -v = c - v). No NaN check: the samples are
+                # finite (Signal) and the offset is, so the sum is a number (at worst +-inf).
+                if positive:
+                    return x[:, col] + (-self._b)
+                return np.subtract(-self._b, x[:, col])
+        return super()._eval(ctx, boolean)
 
     def _grad(self, p: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self._a, p.shape)

@@ -76,13 +76,7 @@ def _forward(r: np.ndarray, w: int, op: np.ufunc, out: np.ndarray) -> np.ndarray
     T = r.shape[0]
     m0 = T - w
     if 2 * w <= T:
-        shifts = []  # 1, 2, 4, ... while they double the covered width, then the rest
-        span = 1
-        while 2 * span <= w:
-            shifts.append(span)
-            span *= 2
-        if span < w:
-            shifts.append(w - span)
+        shifts = _shifts(w)
         if T < _PINGPONG_MIN or not shifts:
             # in place: numpy copies the overlapping input, cheap at this size
             out[:] = r
@@ -111,16 +105,124 @@ def _forward(r: np.ndarray, w: int, op: np.ufunc, out: np.ndarray) -> np.ndarray
     return out
 
 
+def _shifts(w: int) -> list[int]:
+    """The doubling passes' shifts for a window of ``w`` samples: 1, 2, 4, ... while they double
+    the covered width, then the rest (``ceil(log2 w)`` shifts, each ``< w``)."""
+    shifts = []
+    span = 1
+    while 2 * span <= w:
+        shifts.append(span)
+        span *= 2
+    if span < w:
+        shifts.append(w - span)
+    return shifts
+
+
+_PLAN_MAX = 4096  # [samples] signals up to this length use kept plans (_doubling_plan)
+_PLANS_KEPT = 32  # plans kept per thread (each holds two arrays of n + w floats)
+_PLANS = threading.local()
+
+
+def _doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple:
+    """The doubling passes of :func:`_forward` for ``(n, w)``, with their arrays and views made
+    once (per thread) and kept: ``(head, passes, last)``.
+
+    Two work arrays of ``n + w`` entries whose tails hold the neutral element, so that a pass
+    is one call, ``dst[:n] = op(src[:n], src[s : s + n])``: the entries past the signal end are
+    neutral, which is the truncated window's rule (``op(v, neutral) = v`` exactly). ``head`` is
+    where the input goes, ``passes`` all but the last pass as ``(src, shifted src, dst)`` views,
+    ``last`` the last pass's two inputs (it writes into the caller's output), or ``None`` for
+    ``w = 1``. At a few hundred samples a numpy call costs ~0.3 us with ready views and
+    ~0.6 us with the slices made at each call, which is most of the evaluation.
+    """
+    plans = getattr(_PLANS, "plans", None)
+    if plans is None:
+        plans = _PLANS.plans = {}
+    key = (n, w, op)
+    plan = plans.get(key)
+    if plan is None:
+        shifts = _shifts(w)
+        bufs = (np.full(n + w, neutral), np.full(n + w, neutral))
+        passes = []
+        src = 0
+        for s in shifts:
+            passes.append((bufs[src][:n], bufs[src][s : s + n], bufs[1 - src][:n]))
+            src = 1 - src
+        last = passes.pop()[:2] if passes else None
+        plan = (bufs[0][:n], tuple(passes), last)
+        if len(plans) >= _PLANS_KEPT:
+            plans.clear()
+        plans[key] = plan
+    return plan
+
+
 def _window(r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float) -> np.ndarray:
     T = r.shape[0]
     out = np.empty(T)
     if a >= T:
         out.fill(neutral)
         return out
+    n = T - a
     w = T if b is None else b - a + 1
-    _forward(r[a:], w, op, out[: T - a])
-    out[T - a :] = neutral
+    if 2 * w <= n and n <= _PLAN_MAX:
+        # the doubling passes of _forward, on kept arrays and views (same pairs, same values)
+        head, passes, last = _doubling_plan(n, w, op, neutral)
+        dst = out if a == 0 else out[:n]
+        if last is None:
+            dst[...] = r[a:] if a else r
+        else:
+            head[...] = r[a:] if a else r
+            for x, y, z in passes:
+                op(x, y, out=z)
+            op(last[0], last[1], out=dst)
+        if a:
+            out[n:] = neutral
+        return out
+    if n <= _PLAN_MAX and w < n:
+        # the three scans of _forward on kept arrays and views (same scans, same values)
+        G, OUT, ops = _scan_plan(n, w, op)
+        G[...] = r[a:] if a else r
+        for kind, x, y, z in ops:
+            if kind is None:
+                op.accumulate(x, out=z)
+            else:
+                op(x, y, out=z)
+        if a:
+            out[:n] = OUT
+            out[n:] = neutral
+        else:
+            out[...] = OUT
+        return out
+    _forward(r[a:], w, op, out[:n])
+    out[n:] = neutral
     return out
+
+
+def _scan_plan(n: int, w: int, op: np.ufunc) -> tuple:
+    """The three scans of :func:`_forward` for ``n / 2 < w < n``, on kept arrays: ``(G, OUT,
+    ops)``; the caller copies the input into ``G``, runs ``ops`` (``(None, x, _, out)`` is
+    ``op.accumulate(x, out=out)``, else ``op(x, y, out=out)``) and reads ``OUT``."""
+    plans = getattr(_PLANS, "plans", None)
+    if plans is None:
+        plans = _PLANS.plans = {}
+    key = ("scan", n, w, op)
+    plan = plans.get(key)
+    if plan is None:
+        G, OUT, PRE = np.empty(n), np.empty(n), np.empty(n)
+        m0 = n - w
+        tail, head = OUT[m0:], OUT[:m0]
+        pre = PRE[: n - 1 - m0]
+        ops = (
+            (None, G[m0:][::-1], None, tail[::-1]),  # truncated windows: suffix scan of r[m0:]
+            (None, G[:m0][::-1], None, head[::-1]),  # S: suffix scan of r[:m0]
+            (None, G[m0 : n - 1], None, pre),  # P[j] = op r[m0 .. m0 + j]
+            (op, head, pre[w - 1 - m0 :], head),  # window [i, i + w - 1] = S[i] op P[i+w-1-m0]
+        )
+        plan = (G, OUT, ops)
+        if len(plans) >= _PLANS_KEPT:
+            plans.clear()
+        plans[key] = plan
+    return plan
 
 
 def window_min(r: np.ndarray, a: int, b: int | None) -> np.ndarray:
@@ -218,6 +320,57 @@ def _short_until_is_cheaper(n: int, L: int) -> bool:
     return short <= long
 
 
+def _until_window_ops(
+    r1: np.ndarray,
+    r2: np.ndarray,
+    L: int,
+    u: np.ndarray,
+    M: np.ndarray,
+    tmp: np.ndarray,
+    m_q: np.ndarray,
+) -> list[tuple]:
+    """The passes of :func:`_until_window` as ``(op, x, y, out)`` on views of the given arrays
+    (``op`` ``None``: copy ``x`` into ``out``); run by :func:`_run_ops`."""
+    n = r1.shape[0]
+    mn, mx = np.minimum, np.maximum
+    ops: list[tuple] = [(mn, r1, r2, u)]  # U_1
+    if L == 1:
+        return ops
+    top = 1 << (L.bit_length() - 1)
+    rem = L - top
+    q = 1 << (rem.bit_length() - 1) if rem else 0
+    ops.append((None, r1, None, M))  # M_1
+    span = 1
+    while True:
+        if span == q:
+            ops.append((None, M, None, m_q))
+        if span == top:
+            break
+        m = n - span
+        if m > 0:
+            ops.append((mn, M[:m], u[span:], tmp[:m]))
+            ops.append((mx, u[:m], tmp[:m], u[:m]))
+            ops.append((mn, M[:m], M[span:], M[:m]))
+        span *= 2
+    if rem:
+        m = n - rem
+        if m > 0:
+            if rem > q:  # M_rem[s] = min(M_Q[s], M_Q[s + rem - q]), truncated at the end
+                d = rem - q
+                ops.append((mn, m_q[: n - d], m_q[d:], m_q[: n - d]))
+            ops.append((mn, m_q[:m], u[rem:], tmp[:m]))
+            ops.append((mx, u[:m], tmp[:m], u[:m]))
+    return ops
+
+
+def _run_ops(ops: list[tuple] | tuple) -> None:
+    for op, x, y, z in ops:
+        if op is None:
+            z[...] = x
+        else:
+            op(x, y, out=z)
+
+
 def _until_window(r1: np.ndarray, r2: np.ndarray, L: int, u: np.ndarray) -> np.ndarray:
     """``u[s] = max_{k < L} min(r2[s+k], min r1[s..s+k])`` (truncated at the end), by doubling.
 
@@ -233,37 +386,38 @@ def _until_window(r1: np.ndarray, r2: np.ndarray, L: int, u: np.ndarray) -> np.n
         u: ``(n,)`` output.
     """
     n = r1.shape[0]
-    np.minimum(r1, r2, out=u)  # U_1
-    if L == 1:
-        return u
-    top = 1 << (L.bit_length() - 1)
-    rem = L - top
-    q = 1 << (rem.bit_length() - 1) if rem else 0
-    M = _scratch(0, n)
-    M[:] = r1  # M_1
-    tmp = _scratch(1, n)
-    m_q = _scratch(2, n) if q else None
-    span = 1
-    while True:
-        if span == q:
-            m_q[:] = M
-        if span == top:
-            break
-        m = n - span
-        if m > 0:
-            np.minimum(M[:m], u[span:], out=tmp[:m])
-            np.maximum(u[:m], tmp[:m], out=u[:m])
-            np.minimum(M[:m], M[span:], out=M[:m])
-        span *= 2
-    if rem:
-        m = n - rem
-        if m > 0:
-            if rem > q:  # M_rem[s] = min(M_Q[s], M_Q[s + rem - q]), truncated at the end
-                d = rem - q
-                np.minimum(m_q[: n - d], m_q[d:], out=m_q[: n - d])
-            np.minimum(m_q[:m], u[rem:], out=tmp[:m])
-            np.maximum(u[:m], tmp[:m], out=u[:m])
+    _run_ops(_until_window_ops(r1, r2, L, u, _scratch(0, n), _scratch(1, n), _scratch(2, n)))
     return u
+
+
+def _until_plan(T: int, a: int, L: int) -> tuple:
+    """Kept arrays and passes of a short bounded until on ``T`` samples (``_short_until`` case,
+    ``T <= _PLAN_MAX``): ``(R1, R2, U, ops)``; the caller copies the operands into ``R1``,
+    ``R2``, runs ``ops`` and reads ``U`` (``n = T - a`` entries). The same passes as
+    :func:`_until_window` and :func:`until`'s ``G[0,a]`` part, in the same order."""
+    plans = getattr(_PLANS, "plans", None)
+    if plans is None:
+        plans = _PLANS.plans = {}
+    key = ("until", T, a, L)
+    plan = plans.get(key)
+    if plan is None:
+        n = T - a
+        R1, R2 = np.empty(T), np.empty(T)
+        U, M, tmp, m_q, run = (np.empty(n) for _ in range(5))
+        ops = _until_window_ops(R1[a:], R2[a:], L, U, M, tmp, m_q)
+        if a > 0:
+            if a + 1 <= _SHIFT_MAX:
+                ops.append((None, R1[:n], None, run))
+                for j in range(1, a + 1):
+                    ops.append((np.minimum, run, R1[j : j + n], run))
+                ops.append((np.minimum, U, run, U))
+            else:
+                ops.append(("G", a, n, U))
+        plan = (R1, R2, U, tuple(ops))
+        if len(plans) >= _PLANS_KEPT:
+            plans.clear()
+        plans[key] = plan
+    return plan
 
 
 def until(r1: np.ndarray, r2: np.ndarray, a: int, b: int | None) -> np.ndarray:
@@ -294,6 +448,19 @@ def until(r1: np.ndarray, r2: np.ndarray, a: int, b: int | None) -> np.ndarray:
     w = None if b is None else b - a
     L = n if w is None else min(w + 1, n)  # window length; unbounded = to the end of the signal
     if _short_until_is_cheaper(n, L):
+        if T <= _PLAN_MAX:
+            R1, R2, U, ops = _until_plan(T, a, L)
+            R1[...] = r1
+            R2[...] = r2
+            for op, x, y, z in ops:
+                if op is None:
+                    z[...] = x
+                elif op == "G":  # G[0,a] r1 for a long a: the window kernel
+                    np.minimum(z, window_min(r1, 0, x)[:y], out=z)
+                else:
+                    op(x, y, out=z)
+            u[...] = U
+            return out
         _until_window(r1[a:], r2[a:], L, u)
     else:
         u[:] = until_unbounded(r1[a:], r2[a:])

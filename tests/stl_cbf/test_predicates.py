@@ -103,3 +103,27 @@ def test_predicate_output_is_not_aliased() -> None:
     sig = Signal([[1.0], [2.0]], dt=1.0)
     np.testing.assert_array_equal((~p).robustness_trace(sig), [-1.0, -2.0])
     np.testing.assert_array_equal(sig.values[:, 0], [1.0, 2.0])
+
+
+@pytest.mark.parametrize("coefs", [[1.0], [-1.0], [0.0, 1.0], [-1.0, 0.0], [0.0, 0.0, -1.0]])
+@pytest.mark.parametrize("b", [0.0, -0.0, 0.1, -2.5, 1e308])
+def test_unit_coefficient_fast_path_equals_the_general_affine_path_to_the_bit(coefs, b):
+    # a single +-1 coefficient is computed as x_col + (-b) or (-b) - x_col in one pass; the
+    # general path computes (x_col * +-1) + (-b): the same IEEE results, signs of zeros included
+    from stl_cbf.formulas import _Context
+    from stl_cbf.predicates import _SelectPredicate
+
+    x = np.array([-1e308, -1.0, -0.0, 0.0, 0.1, 2.5, 1e308])  # finite, like a Signal's
+    values = np.stack([np.roll(x, k) for k in range(len(coefs))], axis=1)
+    p = LinearPredicate(coefs, b)
+    ctx = _Context(values, 0, {}, 1.0)
+    with np.errstate(over="ignore"):  # 1e308 + 1e308 overflows to inf on both paths
+        fast = p._eval(ctx, False)
+        general = _SelectPredicate._eval(p, ctx, False)
+    assert fast.tobytes() == general.tobytes()
+    dims = LinearPredicate(coefs, b, dims=[d + 1 for d in range(len(coefs))])
+    wide = np.hstack([np.zeros((len(x), 1)), values])
+    ctx = _Context(wide, 0, {}, 1.0)
+    with np.errstate(over="ignore"):
+        fast, general = dims._eval(ctx, False), _SelectPredicate._eval(dims, ctx, False)
+    assert fast.tobytes() == general.tobytes()

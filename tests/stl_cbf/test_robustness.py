@@ -328,6 +328,42 @@ def w_or(w: int | None, T: int) -> int:
     return T if w is None else w
 
 
+@settings(max_examples=80)
+@given(
+    st.integers(1, 700),
+    st.integers(0, 40),
+    st.one_of(st.none(), st.integers(0, 600)),
+    st.integers(0, 2**32 - 1),
+)
+def test_kept_plans_equal_the_kernels_without_them_to_the_bit(
+    T: int, a: int, w: int | None, seed: int
+) -> None:
+    # Signals up to sliding._PLAN_MAX samples run the same passes on kept arrays and views (the
+    # windows' tails padded with the neutral element); with _PLAN_MAX = 0 every call takes the
+    # plain path. The traces must agree bit for bit, zeros' signs and infinities included.
+    rng = np.random.default_rng(seed)
+    values = np.array([-INF, INF, -0.0, 0.0, 1.0, -1.0, 2.5])
+    r1 = rng.choice(values, size=T)
+    r2 = rng.choice(values, size=T)
+    b = None if w is None else a + w
+    kernels = (
+        lambda: sliding.window_min(r1, a, b),
+        lambda: sliding.window_max(r1, a, b),
+        lambda: sliding.until(r1, r2, a, b),
+    )
+    planned = [k() for k in kernels]
+    planned_again = [k() for k in kernels]  # a kept plan reused
+    kept = sliding._PLAN_MAX
+    sliding._PLAN_MAX = 0
+    try:
+        plain = [k() for k in kernels]
+    finally:
+        sliding._PLAN_MAX = kept
+    for got, again, ref in zip(planned, planned_again, plain, strict=True):
+        assert got.tobytes() == ref.tobytes()
+        assert again.tobytes() == ref.tobytes()
+
+
 def test_unbounded_until_matches_recursion_on_long_signal() -> None:
     # The blocked clamp scan against the plain backward recursion u[s] = min(r1, max(r2, u[s+1])).
     rng = np.random.default_rng(7)
