@@ -63,6 +63,8 @@ __all__ = [
 ]
 
 _UNITS = ("seconds", "samples")
+_set = object.__setattr__  # the nodes are immutable: fields are set past their __setattr__
+_EXACT_INT = 2**53  # whole numbers of samples below this are exact as floats
 
 
 def _fmt(v: float) -> str:
@@ -93,6 +95,20 @@ class Interval:
     __slots__ = ("_a", "_b", "_cache", "_unit")
 
     def __init__(self, a: float = 0.0, b: float = math.inf, unit: str = "seconds") -> None:
+        ta, tb = type(a), type(b)
+        if unit == "samples":
+            if ta is int and tb is int and 0 <= a <= b < _EXACT_INT:  # the common case
+                _set(self, "_a", a)
+                _set(self, "_b", b)
+                _set(self, "_unit", "samples")
+                return
+        elif unit == "seconds" and (ta is float or ta is int) and (tb is float or tb is int):
+            af, bf = float(a), float(b)
+            if 0.0 <= af <= bf and af != math.inf:  # False for NaN: the checks below name it
+                _set(self, "_a", af)
+                _set(self, "_b", bf)
+                _set(self, "_unit", "seconds")
+                return
         if unit != "seconds" and unit != "samples":
             raise SpecificationError(f"interval unit {unit!r}: use 'seconds' or 'samples'")
         # int/float first without a call: intervals are built on hot paths (formula per query)
@@ -116,10 +132,9 @@ class Interval:
             b_v: float = int(bf) if bf != math.inf else math.inf
         else:
             a_v, b_v = af, bf
-        object.__setattr__(self, "_a", a_v)
-        object.__setattr__(self, "_b", b_v)
-        object.__setattr__(self, "_unit", unit)
-        object.__setattr__(self, "_cache", {})
+        _set(self, "_a", a_v)
+        _set(self, "_b", b_v)
+        _set(self, "_unit", unit)
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"Interval is immutable: cannot set {name!r}")
@@ -165,7 +180,12 @@ class Interval:
         if self._unit == "samples":
             return int(self._a), (int(self._b) if self._b != math.inf else None)
         dtf = None if dt is None else real_number(dt, "dt")
-        hit = self._cache.get(dtf)
+        try:
+            cache = self._cache
+        except AttributeError:  # made on the first conversion (most intervals never convert)
+            cache = {}
+            _set(self, "_cache", cache)
+        hit = cache.get(dtf)
         if hit is not None:
             return hit
         if dtf is None or not (dtf > 0.0 and math.isfinite(dtf)):
@@ -185,8 +205,8 @@ class Interval:
             # sample nearest the midpoint.
             a_k = b_k = math.floor((self._a + self._b) / (2.0 * dtf) + 0.5 + eps)
         out = (a_k, b_k)
-        if len(self._cache) < 8:
-            self._cache[dtf] = out
+        if len(cache) < 8:
+            cache[dtf] = out
         return out
 
     def bounds(self, dt: float | None) -> tuple[float, float]:
@@ -396,7 +416,9 @@ class Formula:
         Returns:
             ``(T,)`` float array (``+-inf`` where every window was cut, see module docstring).
         """
-        return self._run(signal, 0, len(signal), boolean=False)
+        if type(signal) is not Signal:
+            _check_signal(signal)
+        return self._eval(_Context(signal._values, 0, signal._exogenous, signal._dt), False)
 
     def robustness(self, signal: Signal, t: int = 0) -> float:
         """Robustness ``rho(s, t)`` at sample index ``t``; equals ``robustness_trace(s)[t]``.
@@ -576,8 +598,11 @@ class _Temporal(Formula):
             raise SpecificationError(
                 f"{type(self).__name__} expects a Formula, got {type(child).__name__}"
             )
-        object.__setattr__(self, "_child", child)
-        object.__setattr__(self, "_interval", _interval(a, b, unit))
+        _set(self, "_child", child)
+        if type(a) is Interval:
+            _set(self, "_interval", _interval(a, b, unit))
+        else:
+            _set(self, "_interval", Interval(a, math.inf if b is None else b, unit))
 
     @property
     def child(self) -> Formula:
@@ -609,7 +634,8 @@ class _Temporal(Formula):
 
     def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
         a, b = self._interval.to_samples(ctx.dt)
-        return self._kernel(self._child._eval(ctx, boolean), a, b)
+        # the child's trace is a fresh float array: the kernel without its input conversion
+        return sliding._window(self._child._eval(ctx, boolean), a, b, self._op, self._neutral)
 
 
 class Always(_Temporal):
@@ -625,6 +651,8 @@ class Always(_Temporal):
     __slots__ = ()
     _symbol = "G"
     _kernel = staticmethod(sliding.window_min)
+    _op = np.minimum
+    _neutral = math.inf
 
 
 class Eventually(_Temporal):
@@ -640,6 +668,8 @@ class Eventually(_Temporal):
     __slots__ = ()
     _symbol = "F"
     _kernel = staticmethod(sliding.window_max)
+    _op = np.maximum
+    _neutral = -math.inf
 
 
 class Until(Formula):
@@ -665,9 +695,9 @@ class Until(Formula):
         for side, f in (("left", left), ("right", right)):
             if not isinstance(f, Formula):
                 raise SpecificationError(f"Until {side} operand: expected a Formula, got {f!r}")
-        object.__setattr__(self, "_left", left)
-        object.__setattr__(self, "_right", right)
-        object.__setattr__(self, "_interval", _interval(a, b, unit))
+        _set(self, "_left", left)
+        _set(self, "_right", right)
+        _set(self, "_interval", _interval(a, b, unit))
 
     @property
     def left(self) -> Formula:

@@ -37,6 +37,9 @@ __all__ = [
 
 PredicateFn = Callable[[np.ndarray, np.ndarray, Mapping[str, np.ndarray]], Any]
 
+_set = object.__setattr__  # the nodes are immutable: fields are set past their __setattr__
+_FLOAT = {float}
+
 
 def _vector(v: Any, what: str) -> np.ndarray:
     # the common case (a short list of floats) without numpy's conversion machinery
@@ -269,13 +272,21 @@ class _SelectPredicate(Predicate):
     __slots__ = ("_sel",)
 
     def _setup(self, dims: tuple[int, ...] | None, name: str | None) -> None:
-        # The fields of Predicate, set directly: the arguments are known to be valid.
-        object.__setattr__(self, "_fn", None)
-        object.__setattr__(self, "_grad_fn", None)
-        object.__setattr__(self, "_lipschitz", 1.0)
-        object.__setattr__(self, "_name", name)
-        object.__setattr__(self, "_q", None)
-        object.__setattr__(self, "_sel", dims)
+        # Only the name and the components: a built-in has no fn, no gradient fn, its constant
+        # is 1 and its weighting the identity (the properties below say so without a field);
+        # every method of Predicate that reads those fields is overridden here.
+        _set(self, "_name", name)
+        _set(self, "_sel", dims)
+
+    @property
+    def lipschitz(self) -> float:
+        """Declared constant: 1 in the Euclidean norm of the components read."""
+        return 1.0
+
+    @property
+    def Q(self) -> None:
+        """The weighting the constant refers to: the identity (``None``)."""
+        return None
 
     @property
     def name(self) -> str:
@@ -374,22 +385,44 @@ class LinearPredicate(_SelectPredicate):
         name: text used by ``str()`` (default e.g. ``"x0 >= 0.1"`` or ``"[1, 2]·x >= 3"``).
     """
 
-    __slots__ = ("_a", "_b", "_unit")
+    __slots__ = ("_a", "_b", "_coefs", "_unit")
 
     def __init__(
         self, a: Any, b: float = 0.0, dims: Sequence[int] | None = None, name: str | None = None
     ) -> None:
-        av = _vector(a, "LinearPredicate a")
-        bf = real_number(b, "LinearPredicate b")
+        if (
+            type(a) is list
+            and 0 < len(a) <= 8
+            and set(map(type, a)) == _FLOAT
+            and math.isfinite(sum(a))
+        ):
+            # a short list of floats (the common case): kept as a tuple, the read-only array
+            # is made on first use (_arr); the unit-coefficient evaluation never needs it
+            coefs = tuple(a)
+        else:
+            av = _vector(a, "LinearPredicate a")
+            coefs = tuple(av.tolist())
+            _set(self, "_a", av)
+        bf = b if type(b) is float else real_number(b, "LinearPredicate b")
         if not math.isfinite(bf):
             raise SpecificationError(f"LinearPredicate b = {b!r}: expected a finite offset")
-        sel = _dims(dims, av.size, "LinearPredicate")
-        object.__setattr__(self, "_a", av)
-        object.__setattr__(self, "_b", bf)
-        self._setup(sel, None if name is None else str(name))
+        _set(self, "_coefs", coefs)
+        _set(self, "_b", bf)
+        _set(self, "_sel", None if dims is None else _dims(dims, len(coefs), "LinearPredicate"))
+        _set(self, "_name", name if name is None or type(name) is str else str(name))
+
+    def _arr(self) -> np.ndarray:
+        """``(d,)`` read-only coefficient array (made on first use)."""
+        try:
+            return self._a
+        except AttributeError:
+            av = np.array(self._coefs)
+            av.setflags(write=False)
+            _set(self, "_a", av)
+            return av
 
     def _default_name(self) -> str:
-        av, bf, sel = self._a, self._b, self._sel
+        av, bf, sel = self._arr(), self._b, self._sel
         idx = [sel[i] if sel else i for i in range(av.size)]
         nz = np.flatnonzero(av)
         if nz.size == 1 and abs(av[nz[0]]) == 1.0:
@@ -400,7 +433,7 @@ class LinearPredicate(_SelectPredicate):
     @property
     def a(self) -> np.ndarray:
         """``(d,)`` coefficients."""
-        return self._a
+        return self._arr()
 
     @property
     def b(self) -> float:
@@ -408,13 +441,13 @@ class LinearPredicate(_SelectPredicate):
         return self._b
 
     def _key(self) -> tuple[Any, ...]:
-        return (self._a.tobytes(), self._b, self._sel, self.name)
+        return (self._arr().tobytes(), self._b, self._sel, self.name)
 
     def _dim(self) -> int:
-        return self._a.size
+        return len(self._coefs)
 
     def _h(self, x: np.ndarray, k: Any, exo: Mapping[str, np.ndarray]) -> np.ndarray:
-        return _affine(self._pick(x, self._a.size), self._a, -self._b)
+        return _affine(self._pick(x, len(self._coefs)), self._arr(), -self._b)
 
     def _unit_column(self) -> tuple[int, bool, int] | tuple[()]:
         """``(column, sign > 0, columns needed)`` if a single coefficient is non-zero and is
@@ -423,7 +456,7 @@ class LinearPredicate(_SelectPredicate):
             return self._unit
         except AttributeError:
             pass
-        coefs = self._a.tolist()
+        coefs = self._coefs
         nonzero = [i for i, ai in enumerate(coefs) if ai != 0.0]
         unit: tuple = ()
         if len(nonzero) == 1 and abs(coefs[nonzero[0]]) == 1.0:
@@ -449,20 +482,20 @@ class LinearPredicate(_SelectPredicate):
         return super()._eval(ctx, boolean)
 
     def _grad(self, p: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(self._a, p.shape)
+        return np.broadcast_to(self._arr(), p.shape)
 
     def _native(self, n: int) -> np.ndarray | None:
         a = np.zeros(n)
-        sel = self._sel if self._sel is not None else tuple(range(self._a.size))
+        sel = self._sel if self._sel is not None else tuple(range(len(self._coefs)))
         if max(sel) >= n:
             raise SpecificationError(
                 f"predicate {self.name!r} reads state components {sel}, but Q is {n}x{n}"
             )
-        a[list(sel)] = self._a
+        a[list(sel)] = self._arr()
         return np.outer(a, a)
 
     def _constant(self, Q: np.ndarray | None) -> float:
-        norm = float(np.linalg.norm(self._a))
+        norm = float(np.linalg.norm(self._arr()))
         if Q is None or norm == 0.0:
             return norm
         return norm_ratio(self._native(Q.shape[0]), Q)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from stl_cbf import (
@@ -14,6 +15,7 @@ from stl_cbf import (
     LinearPredicate,
     Not,
     Or,
+    Signal,
     SpecificationError,
     Until,
 )
@@ -142,3 +144,32 @@ def test_pickle_and_deepcopy_round_trip() -> None:
     np.testing.assert_array_equal(sig2.values, sig.values)
     assert not sig2.values.flags.writeable and not sig2.exogenous["B"].flags.writeable
     assert pickle.loads(pickle.dumps(Interval(0, 2, unit="samples"))) == Interval(0, 2, "samples")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [(0, 5, "samples"), (3, 3, "samples"), (0, 0.5, "seconds"), (1, 2, "seconds"), (0.0, math.inf)],
+)
+def test_interval_fast_construction_equals_the_checked_one(args):
+    # plain ints/floats take a short path; numpy numbers the checked one: the same interval
+    fast = Interval(*args)
+    checked = Interval(*(np.float64(v) if isinstance(v, (int, float)) else v for v in args))
+    assert fast == checked and hash(fast) == hash(checked) and repr(fast) == repr(checked)
+    assert fast.to_samples(0.25) == checked.to_samples(0.25)
+
+
+@pytest.mark.parametrize("a, b", [(-1, 2), (3, 2), (math.nan, 1.0), (0.0, math.nan), (math.inf, 1)])
+def test_interval_fast_construction_still_refuses_bad_bounds(a, b):
+    with pytest.raises(SpecificationError):
+        Interval(a, b)
+
+
+def test_linear_predicate_from_a_list_equals_from_an_array():
+    # a list of floats is kept as a tuple and its array made on first use
+    lst, arr = LinearPredicate([1.0, -2.0], 0.5), LinearPredicate(np.array([1.0, -2.0]), 0.5)
+    assert lst == arr and hash(lst) == hash(arr) and str(lst) == str(arr)
+    assert not lst.a.flags.writeable and lst.a.tolist() == [1.0, -2.0]
+    sig = Signal(np.array([[1.0, 2.0], [0.5, -1.0]]), dt=1.0)
+    assert lst.robustness_trace(sig).tobytes() == arr.robustness_trace(sig).tobytes()
+    assert lst.lipschitz_bound(np.eye(2)) == arr.lipschitz_bound(np.eye(2))
+    assert LinearPredicate([1.0, 0.0], 0.0).lipschitz == 1.0 and lst.Q is None
