@@ -228,7 +228,7 @@ class SafetyFilter:
         L = np.linalg.cholesky(self.R)  # R = L L^T
         self._LT = L.T
         self._LinvT = np.linalg.inv(L).T  # u - w = L^-T y_u
-        self._soft = np.array([b.soft for b in barriers])
+        self._soft = tuple(bool(b.soft) for b in barriers)  # plain bools: read per row, per call
         #: slack penalty of each row: pi_i (soft) or relax_penalty (hard, when relaxed)
         self.penalties = np.array([b.penalty if b.soft else self.relax_penalty for b in barriers])
         self._sqrt_pi = np.sqrt(self.penalties)
@@ -464,10 +464,12 @@ class SafetyFilter:
         reports = []
         ul = u.tolist()
         softened = uncontrolled = violated = False
+        new_report = tuple.__new__  # a NamedTuple without its Python-level __new__
+        names, softs, degenerate_tol = self.names, self._soft, self.degenerate_tol
         for i, (h, base, lg, norm) in enumerate(rows):
             value = base + _dot(lg, ul)
-            soft = bool(self._soft[i])
-            degenerate = norm <= self.degenerate_tol
+            soft = softs[i]
+            degenerate = norm <= degenerate_tol
             if degenerate:
                 slack = max(0.0, -value)
                 active = False
@@ -485,7 +487,7 @@ class SafetyFilter:
                 elif gap > FEASIBILITY_TOL and not relaxed:
                     clipped = True
             reports.append(
-                ConstraintReport(self.names[i], h, value, slack, active, soft, degenerate)
+                new_report(ConstraintReport, (names[i], h, value, slack, active, soft, degenerate))
             )
         if relaxed or violated:
             status = FilterStatus.RELAXED
@@ -497,13 +499,17 @@ class SafetyFilter:
             status = FilterStatus.UNCONTROLLED
         else:
             status = FilterStatus.OK
-        return SafetyResult(
+        # the frozen dataclass's fields set directly (its __init__ calls object.__setattr__ per
+        # field; this is the filter's hot path); the same object as SafetyResult(...) builds
+        result = object.__new__(SafetyResult)
+        result.__dict__.update(
             u=u,
             status=status,
             backend="numpy" if fallback else self.backend_name,
             constraints=tuple(reports),
             fallback=fallback,
         )
+        return result
 
     def __repr__(self) -> str:
         return (

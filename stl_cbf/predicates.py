@@ -407,6 +407,7 @@ class LinearPredicate(_SelectPredicate):
         if not math.isfinite(bf):
             raise SpecificationError(f"LinearPredicate b = {b!r}: expected a finite offset")
         _set(self, "_coefs", coefs)
+        _set(self, "_unit", None)  # see _unit_column
         _set(self, "_b", bf)
         _set(self, "_sel", None if dims is None else _dims(dims, len(coefs), "LinearPredicate"))
         _set(self, "_name", name if name is None or type(name) is str else str(name))
@@ -452,10 +453,9 @@ class LinearPredicate(_SelectPredicate):
     def _unit_column(self) -> tuple[int, bool, int] | tuple[()]:
         """``(column, sign > 0, columns needed)`` if a single coefficient is non-zero and is
         +-1, else ``()``; kept on the node (it depends only on ``a`` and ``dims``)."""
-        try:
-            return self._unit
-        except AttributeError:
-            pass
+        unit = getattr(self, "_unit", None)  # None: not computed yet (or an older pickle)
+        if unit is not None:
+            return unit
         coefs = self._coefs
         nonzero = [i for i, ai in enumerate(coefs) if ai != 0.0]
         unit: tuple = ()

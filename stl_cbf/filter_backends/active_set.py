@@ -325,9 +325,11 @@ def clip_polygon(polygon: list, a0: float, a1: float, c: float) -> list:
     if count == 1:
         x, y = polygon[0]
         return polygon if a0 * x + a1 * y >= c else []
+    values = [a0 * x + a1 * y - c for x, y in polygon]
+    if min(values) >= 0.0:  # the whole polygon is kept: no crossing (the pass would copy it)
+        return polygon
     out = []
     edges = count if count > 2 else 1
-    values = [a0 * x + a1 * y - c for x, y in polygon]
     if count == 2:  # a segment: both ends, and the crossing point between them
         (x0, y0), (x1, y1) = polygon
         f0, f1 = values
