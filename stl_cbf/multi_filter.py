@@ -229,6 +229,7 @@ class SafetyFilter:
         self._LT = L.T
         self._LinvT = np.linalg.inv(L).T  # u - w = L^-T y_u
         self._soft = tuple(bool(b.soft) for b in barriers)  # plain bools: read per row, per call
+        self._any_soft = any(self._soft)
         #: slack penalty of each row: pi_i (soft) or relax_penalty (hard, when relaxed)
         self.penalties = np.array([b.penalty if b.soft else self.relax_penalty for b in barriers])
         self._sqrt_pi = np.sqrt(self.penalties)
@@ -347,7 +348,11 @@ class SafetyFilter:
                 return np.array(closed.halfspace(wt, a, cn)), False, False
             if cn <= self.input_set.support(a):  # feasible (exact, by U's support function)
                 return np.array(closed.qp(wt, a, cn)), False, False
-        planar = with_limits and self._planar and not any(self._soft[i] for i in enabled)
+        planar = (
+            with_limits
+            and self._planar
+            and (not self._any_soft or not any(self._soft[i] for i in enabled))
+        )
         if planar:  # inputs in the plane, R = r I, hard rows: exact polygon geometry
             u_exact = self._planar_solve(w, rows, enabled)
             relaxed = u_exact is None
@@ -400,6 +405,8 @@ class SafetyFilter:
         (the normal one, solved by the chosen backend) is feasible and well scaled.
         """
         m = self.m
+        if self._LinvT_rows is None and not self._any_soft:
+            return self._relaxed_rows_unit(w, rows, with_limits)
         data = self._data(w, rows, relax=False, with_limits=with_limits)
         hard = [i for i in data.enabled if not self._soft[i]]
         column = -1.0 / math.sqrt(self.relax_penalty)
@@ -424,6 +431,37 @@ class SafetyFilter:
         for i in hard:
             h, _, lg, norm = rows[i]
             level = min(data.c[i], _dot(data.A[i], u1.tolist())) - RELAX_MARGIN
+            out[i] = (h, -level * norm, lg, norm)
+        return out
+
+    def _relaxed_rows_unit(self, w: list, rows: list, with_limits: bool) -> list:
+        """:meth:`_relaxed_rows` for R = I and hard rows only, without the QPData of phase 2:
+        the same rows (-a_i, t's column), levels and arithmetic as :meth:`_data` builds them,
+        so the same u_1 to the bit."""
+        column = -1.0 / math.sqrt(self.relax_penalty)
+        G, r, kept = [], [], []
+        for i, (_, base, lg, norm) in enumerate(rows):
+            if norm <= self.degenerate_tol:
+                continue
+            a = [v / norm for v in lg]
+            ci = -base / norm
+            G.append([*(-v for v in a), column])
+            r.append(_dot(a, w) - ci)
+            kept.append((i, a, ci))
+        if with_limits:
+            for row, b, raw in zip(self._An_scaled_rows, self._bn_list, self._An_rows, strict=True):
+                G.append([*row, 0.0])
+                r.append(b - _dot(raw, w))
+        y = self._numpy.solve_scaled(QPData(w, [], [], [], with_limits, G, r, []))
+        if y is None:  # see _relaxed_rows
+            u1 = self.input_set.project(w) if with_limits and self.input_set is not None else w
+            u1 = [float(v) for v in u1]
+        else:
+            u1 = [wi + yi for wi, yi in zip(w, y[: self.m], strict=True)]
+        out = list(rows)
+        for i, a, ci in kept:
+            h, _, lg, norm = rows[i]
+            level = min(ci, _dot(a, u1)) - RELAX_MARGIN
             out[i] = (h, -level * norm, lg, norm)
         return out
 

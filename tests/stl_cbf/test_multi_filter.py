@@ -495,3 +495,22 @@ def test_a_phase_one_failure_on_tiny_gradients_still_returns_a_command_in_u():
         disc.move(list(c))
     result = FAMILIES["I"]["numpy"].filter([s[0], s[1], 0.0], 0.0, [0.0, 0.0])
     assert np.all(np.isfinite(result.u)) and HEXAGON.contains(result.u, tol=1e-9)
+
+
+@settings(max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1), with_limits=st.booleans())
+def test_relaxed_rows_unit_shortcut_equals_the_general_phase_one_to_the_bit(seed, with_limits):
+    # R = I with hard rows only: phase 1 of the best effort builds its rows directly instead of
+    # through the QPData of phase 2; the rows, levels and u_1 must be the same floats
+    rng = np.random.default_rng(seed)
+    discs = [
+        DiscBarrier(rng.uniform(-1, 1, 2).tolist(), 0.3, alpha=1.0, name=f"d{i}") for i in range(4)
+    ]
+    filt = SafetyFilter(Unicycle(), discs, input_set=HEXAGON)
+    x = [*rng.uniform(-1, 1, 2).tolist(), float(rng.uniform(-3, 3))]
+    w = [float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-2, 2))]
+    rows = filt._rows(x, 0.0)
+    shortcut = filt._relaxed_rows(w, rows, with_limits)
+    filt._any_soft = True  # the flag only: the general path, same rows
+    general = filt._relaxed_rows(w, rows, with_limits)
+    assert repr(shortcut) == repr(general)
