@@ -51,7 +51,7 @@ import numpy as np
 
 from stl_cbf._checks import is_real, real_vector
 from stl_cbf.barriers import Barrier
-from stl_cbf.dynamics import ControlAffine
+from stl_cbf.dynamics import ControlAffine, Unicycle
 from stl_cbf.errors import FilterError
 from stl_cbf.filter_backends import BackendSolveError
 from stl_cbf.filter_backends.active_set import clip_polygon, nearest_on_boundary
@@ -230,6 +230,7 @@ class SafetyFilter:
         self._LinvT = np.linalg.inv(L).T  # u - w = L^-T y_u
         self._soft = tuple(bool(b.soft) for b in barriers)  # plain bools: read per row, per call
         self._any_soft = any(self._soft)
+        self._unicycle = type(dynamics) is Unicycle  # exactly the class (a subclass may differ)
         #: slack penalty of each row: pi_i (soft) or relax_penalty (hard, when relaxed)
         self.penalties = np.array([b.penalty if b.soft else self.relax_penalty for b in barriers])
         self._sqrt_pi = np.sqrt(self.penalties)
@@ -255,9 +256,16 @@ class SafetyFilter:
         """Per barrier: (h, lf + h_t + alpha(h) =: b, lg tuple, ||lg||)."""
         out = []
         lie = self.dynamics.lie_derivatives
+        unicycle = self._unicycle
+        if unicycle:  # Unicycle.lie_derivatives' arithmetic, with cos and sin taken once per call
+            theta = float(xs[2])
+            cos_t, sin_t = math.cos(theta), math.sin(theta)
         for barrier, name in zip(self.barriers, self.names, strict=True):
             h, grad, h_t = barrier.evaluate(xs, t)
-            lf, lg = lie(xs, grad)
+            if unicycle:
+                lf, lg = 0.0, (float(grad[0]) * cos_t + float(grad[1]) * sin_t, float(grad[2]))
+            else:
+                lf, lg = lie(xs, grad)
             gain = barrier.gain
             base = lf + h_t + (gain * h if gain is not None else barrier.alpha(h))
             norm = math.hypot(*lg)
@@ -504,8 +512,9 @@ class SafetyFilter:
         softened = uncontrolled = violated = False
         new_report = tuple.__new__  # a NamedTuple without its Python-level __new__
         names, softs, degenerate_tol = self.names, self._soft, self.degenerate_tol
+        planar = self.m == 2
         for i, (h, base, lg, norm) in enumerate(rows):
-            value = base + _dot(lg, ul)
+            value = base + (lg[0] * ul[0] + lg[1] * ul[1] if planar else _dot(lg, ul))
             soft = softs[i]
             degenerate = norm <= degenerate_tol
             if degenerate:

@@ -514,3 +514,22 @@ def test_relaxed_rows_unit_shortcut_equals_the_general_phase_one_to_the_bit(seed
     filt._any_soft = True  # the flag only: the general path, same rows
     general = filt._relaxed_rows(w, rows, with_limits)
     assert repr(shortcut) == repr(general)
+
+
+@settings(max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_unicycle_rows_with_cos_and_sin_once_equal_the_dynamics_lie_derivatives(seed):
+    # a Unicycle's L_g h is computed in _rows with cos/sin taken once per call, with the
+    # arithmetic of Unicycle.lie_derivatives: the same rows, hence the same answer, to the bit
+    rng = np.random.default_rng(seed)
+    discs = [
+        DiscBarrier(rng.uniform(-1, 1, 2).tolist(), 0.3, alpha=1.0, name=f"d{i}") for i in range(3)
+    ]
+    shortcut = SafetyFilter(Unicycle(), discs, input_set=HEXAGON)
+    general = SafetyFilter(Unicycle(), discs, input_set=HEXAGON)
+    general._unicycle = False  # the flag only: the dynamics' lie_derivatives per row
+    x = [*rng.uniform(-1, 1, 2).tolist(), float(rng.uniform(-3, 3))]
+    w = [float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-2, 2))]
+    assert repr(shortcut._rows(x, 0.5)) == repr(general._rows(x, 0.5))
+    a, b = shortcut.filter(x, 0.5, w), general.filter(x, 0.5, w)
+    assert a.u.tobytes() == b.u.tobytes() and a.constraints == b.constraints
