@@ -177,6 +177,17 @@ class Barrier:
         )
 
 
+_IDENTITY_COORDS: dict[int, tuple[int, ...]] = {}
+
+
+def _identity_coords(n: int) -> tuple[int, ...]:
+    """``(0, 1, ..., n - 1)``, made once per n (compared at every tube evaluation)."""
+    out = _IDENTITY_COORDS.get(n)
+    if out is None:
+        out = _IDENTITY_COORDS[n] = tuple(range(n))
+    return out
+
+
 class TubeBarrier(Barrier):
     """The expert tube of Eq. (eq:barrier_function) as a filter constraint.
 
@@ -220,7 +231,8 @@ class TubeBarrier(Barrier):
         return h, list(g), h_t
 
     def evaluate(self, x: Sequence[float], t: float) -> tuple[float, list[float], float]:
-        if len(x) == len(self.coords) and self.coords == tuple(range(len(x))):
+        coords = self.coords
+        if len(x) == len(coords) and coords == _identity_coords(len(x)):
             h, g, h_t = self.tube.evaluate_floats(x, t - self.t0)  # the whole state: no scatter
             return h, list(g), h_t
         return super().evaluate(x, t)
