@@ -123,6 +123,21 @@ _PLANS_KEPT = 32  # plans kept per thread (each holds two arrays of n + w floats
 _PLANS = threading.local()
 
 
+def _kept(key: tuple, build) -> tuple:
+    """The plan kept under ``key`` for this thread, built by ``build()`` on first use (at most
+    ``_PLANS_KEPT`` plans are kept: the cache is emptied when full)."""
+    plans = getattr(_PLANS, "plans", None)
+    if plans is None:
+        plans = _PLANS.plans = {}
+    plan = plans.get(key)
+    if plan is None:
+        plan = build()
+        if len(plans) >= _PLANS_KEPT:
+            plans.clear()
+        plans[key] = plan
+    return plan
+
+
 def _doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple:
     """The doubling passes of :func:`_forward` for ``(n, w)``, with their arrays and views made
     once (per thread) and kept: ``(head, passes, last)``.
@@ -135,25 +150,18 @@ def _doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple:
     ``w = 1``. At a few hundred samples a numpy call costs ~0.3 us with ready views and
     ~0.6 us with the slices made at each call, which is most of the evaluation.
     """
-    plans = getattr(_PLANS, "plans", None)
-    if plans is None:
-        plans = _PLANS.plans = {}
-    key = (n, w, op)
-    plan = plans.get(key)
-    if plan is None:
-        shifts = _shifts(w)
+
+    def build() -> tuple:
         bufs = (np.full(n + w, neutral), np.full(n + w, neutral))
         passes = []
         src = 0
-        for s in shifts:
+        for s in _shifts(w):
             passes.append((bufs[src][:n], bufs[src][s : s + n], bufs[1 - src][:n]))
             src = 1 - src
         last = passes.pop()[:2] if passes else None
-        plan = (bufs[0][:n], tuple(passes), last)
-        if len(plans) >= _PLANS_KEPT:
-            plans.clear()
-        plans[key] = plan
-    return plan
+        return (bufs[0][:n], tuple(passes), last)
+
+    return _kept((n, w, op), build)
 
 
 def _window(r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float) -> np.ndarray:
@@ -202,12 +210,8 @@ def _scan_plan(n: int, w: int, op: np.ufunc) -> tuple:
     """The three scans of :func:`_forward` for ``n / 2 < w < n``, on kept arrays: ``(G, OUT,
     ops)``; the caller copies the input into ``G``, runs ``ops`` (``(None, x, _, out)`` is
     ``op.accumulate(x, out=out)``, else ``op(x, y, out=out)``) and reads ``OUT``."""
-    plans = getattr(_PLANS, "plans", None)
-    if plans is None:
-        plans = _PLANS.plans = {}
-    key = ("scan", n, w, op)
-    plan = plans.get(key)
-    if plan is None:
+
+    def build() -> tuple:
         G, OUT, PRE = np.empty(n), np.empty(n), np.empty(n)
         m0 = n - w
         tail, head = OUT[m0:], OUT[:m0]
@@ -218,11 +222,9 @@ def _scan_plan(n: int, w: int, op: np.ufunc) -> tuple:
             (None, G[m0 : n - 1], None, pre),  # P[j] = op r[m0 .. m0 + j]
             (op, head, pre[w - 1 - m0 :], head),  # window [i, i + w - 1] = S[i] op P[i+w-1-m0]
         )
-        plan = (G, OUT, ops)
-        if len(plans) >= _PLANS_KEPT:
-            plans.clear()
-        plans[key] = plan
-    return plan
+        return (G, OUT, ops)
+
+    return _kept(("scan", n, w, op), build)
 
 
 def window_min(r: np.ndarray, a: int, b: int | None) -> np.ndarray:
@@ -395,12 +397,8 @@ def _until_plan(T: int, a: int, L: int) -> tuple:
     ``T <= _PLAN_MAX``): ``(R1, R2, U, ops)``; the caller copies the operands into ``R1``,
     ``R2``, runs ``ops`` and reads ``U`` (``n = T - a`` entries). The same passes as
     :func:`_until_window` and :func:`until`'s ``G[0,a]`` part, in the same order."""
-    plans = getattr(_PLANS, "plans", None)
-    if plans is None:
-        plans = _PLANS.plans = {}
-    key = ("until", T, a, L)
-    plan = plans.get(key)
-    if plan is None:
+
+    def build() -> tuple:
         n = T - a
         R1, R2 = np.empty(T), np.empty(T)
         U, M, tmp, m_q, run = (np.empty(n) for _ in range(5))
@@ -413,11 +411,9 @@ def _until_plan(T: int, a: int, L: int) -> tuple:
                 ops.append((np.minimum, U, run, U))
             else:
                 ops.append(("G", a, n, U))
-        plan = (R1, R2, U, tuple(ops))
-        if len(plans) >= _PLANS_KEPT:
-            plans.clear()
-        plans[key] = plan
-    return plan
+        return (R1, R2, U, tuple(ops))
+
+    return _kept(("until", T, a, L), build)
 
 
 def until(r1: np.ndarray, r2: np.ndarray, a: int, b: int | None) -> np.ndarray:

@@ -129,6 +129,39 @@ def _solve_small(M: list, b: list) -> list | None:
     return x
 
 
+def _partial_step(lam: list, coeff: list) -> tuple[float, int]:
+    """(t1, drop): the step at which the first active multiplier lam_j - t coeff_j reaches 0,
+    and its position (inf, -1 if none decreases)."""
+    t1, drop = math.inf, -1
+    for j, c in enumerate(coeff):
+        if c > 0.0:
+            ratio = lam[j] / c
+            if ratio < t1:
+                t1, drop = ratio, j
+    return t1, drop
+
+
+def _add_active(
+    active: list, lam: list, gram: list, p: int, lam_p: float, rhs: list, npnp: float
+) -> None:
+    """Row p joins the active set with multiplier lam_p; the Gram matrix G_A G_A^T grows by
+    its products with the active rows (rhs) and its squared norm (npnp)."""
+    active.append(p)
+    lam.append(lam_p)
+    for row, value in zip(gram, rhs, strict=True):
+        row.append(value)
+    gram.append([*rhs, npnp])
+
+
+def _drop_active(active: list, lam: list, gram: list, drop: int) -> None:
+    """The active row at position ``drop`` leaves (with its multiplier, Gram row and column)."""
+    del active[drop]
+    del lam[drop]
+    del gram[drop]
+    for row in gram:
+        del row[drop]
+
+
 def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list | None:
     """:func:`solve_projection_lists` for d = 3 (the planar filter with one slack: its best
     effort's phase 1), unrolled on plain floats: the same steps and the same floating-point
@@ -175,12 +208,7 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
                 z0, z1, z2 = n0, n1, n2
                 zz = npnp
             t2 = (n0 * y0 + n1 * y1 + n2 * y2 - rp) / zz if zz > TOL * npnp else math.inf
-            t1, drop = math.inf, -1
-            for j, c in enumerate(coeff):
-                if c > 0.0:
-                    ratio = lam[j] / c
-                    if ratio < t1:
-                        t1, drop = ratio, j
+            t1, drop = _partial_step(lam, coeff)
             if t1 == math.inf and t2 == math.inf:
                 return None
             step = t1 if t1 < t2 else t2
@@ -190,17 +218,9 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
                 lam = [lj - step * cj for lj, cj in zip(lam, coeff, strict=True)]
             lam_p += step
             if t2 <= t1:
-                active.append(p)
-                lam.append(lam_p)
-                for row, value in zip(gram, rhs, strict=True):
-                    row.append(value)
-                gram.append([*rhs, npnp])
+                _add_active(active, lam, gram, p, lam_p, rhs, npnp)
                 break
-            del active[drop]
-            del lam[drop]
-            del gram[drop]
-            for row in gram:
-                del row[drop]
+            _drop_active(active, lam, gram, drop)
     raise RuntimeError(f"active-set solver: no answer after {max_iter} steps")  # pragma: no cover
 
 
@@ -283,12 +303,7 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
                 if zz > TOL * npnp
                 else math.inf
             )
-            t1, drop = math.inf, -1
-            for j, c in enumerate(coeff):
-                if c > 0.0:
-                    ratio = lam[j] / c
-                    if ratio < t1:
-                        t1, drop = ratio, j
+            t1, drop = _partial_step(lam, coeff)
             if t1 == math.inf and t2 == math.inf:
                 return None
             step = t1 if t1 < t2 else t2
@@ -298,17 +313,9 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
                 lam = [lj - step * cj for lj, cj in zip(lam, coeff, strict=False)]
             lam_p += step
             if t2 <= t1:
-                active.append(p)
-                lam.append(lam_p)
-                for row, value in zip(gram, rhs, strict=True):
-                    row.append(value)
-                gram.append([*rhs, npnp])
+                _add_active(active, lam, gram, p, lam_p, rhs, npnp)
                 break
-            del active[drop]
-            del lam[drop]
-            del gram[drop]
-            for row in gram:
-                del row[drop]
+            _drop_active(active, lam, gram, drop)
     raise RuntimeError(f"active-set solver: no answer after {max_iter} steps")  # pragma: no cover
 
 
