@@ -51,7 +51,7 @@ import numpy as np
 
 from stl_cbf._checks import is_real, real_vector
 from stl_cbf.barriers import Barrier
-from stl_cbf.dynamics import ControlAffine
+from stl_cbf.dynamics import ControlAffine, Unicycle
 from stl_cbf.errors import FilterError
 from stl_cbf.filter_backends import BackendSolveError
 from stl_cbf.filter_backends.active_set import clip_polygon, nearest_on_boundary
@@ -228,7 +228,9 @@ class SafetyFilter:
         L = np.linalg.cholesky(self.R)  # R = L L^T
         self._LT = L.T
         self._LinvT = np.linalg.inv(L).T  # u - w = L^-T y_u
-        self._soft = np.array([b.soft for b in barriers])
+        self._soft = tuple(bool(b.soft) for b in barriers)  # plain bools: read per row, per call
+        self._any_soft = any(self._soft)
+        self._unicycle = type(dynamics) is Unicycle  # exactly the class (a subclass may differ)
         #: slack penalty of each row: pi_i (soft) or relax_penalty (hard, when relaxed)
         self.penalties = np.array([b.penalty if b.soft else self.relax_penalty for b in barriers])
         self._sqrt_pi = np.sqrt(self.penalties)
@@ -254,9 +256,16 @@ class SafetyFilter:
         """Per barrier: (h, lf + h_t + alpha(h) =: b, lg tuple, ||lg||)."""
         out = []
         lie = self.dynamics.lie_derivatives
+        unicycle = self._unicycle
+        if unicycle:  # Unicycle.lie_derivatives' arithmetic, with cos and sin taken once per call
+            theta = float(xs[2])
+            cos_t, sin_t = math.cos(theta), math.sin(theta)
         for barrier, name in zip(self.barriers, self.names, strict=True):
             h, grad, h_t = barrier.evaluate(xs, t)
-            lf, lg = lie(xs, grad)
+            if unicycle:
+                lf, lg = 0.0, (float(grad[0]) * cos_t + float(grad[1]) * sin_t, float(grad[2]))
+            else:
+                lf, lg = lie(xs, grad)
             gain = barrier.gain
             base = lf + h_t + (gain * h if gain is not None else barrier.alpha(h))
             norm = math.hypot(*lg)
@@ -347,7 +356,11 @@ class SafetyFilter:
                 return np.array(closed.halfspace(wt, a, cn)), False, False
             if cn <= self.input_set.support(a):  # feasible (exact, by U's support function)
                 return np.array(closed.qp(wt, a, cn)), False, False
-        planar = with_limits and self._planar and not any(self._soft[i] for i in enabled)
+        planar = (
+            with_limits
+            and self._planar
+            and (not self._any_soft or not any(self._soft[i] for i in enabled))
+        )
         if planar:  # inputs in the plane, R = r I, hard rows: exact polygon geometry
             u_exact = self._planar_solve(w, rows, enabled)
             relaxed = u_exact is None
@@ -400,6 +413,8 @@ class SafetyFilter:
         (the normal one, solved by the chosen backend) is feasible and well scaled.
         """
         m = self.m
+        if self._LinvT_rows is None and not self._any_soft:
+            return self._relaxed_rows_unit(w, rows, with_limits)
         data = self._data(w, rows, relax=False, with_limits=with_limits)
         hard = [i for i in data.enabled if not self._soft[i]]
         column = -1.0 / math.sqrt(self.relax_penalty)
@@ -424,6 +439,37 @@ class SafetyFilter:
         for i in hard:
             h, _, lg, norm = rows[i]
             level = min(data.c[i], _dot(data.A[i], u1.tolist())) - RELAX_MARGIN
+            out[i] = (h, -level * norm, lg, norm)
+        return out
+
+    def _relaxed_rows_unit(self, w: list, rows: list, with_limits: bool) -> list:
+        """:meth:`_relaxed_rows` for R = I and hard rows only, without the QPData of phase 2:
+        the same rows (-a_i, t's column), levels and arithmetic as :meth:`_data` builds them,
+        so the same u_1 to the bit."""
+        column = -1.0 / math.sqrt(self.relax_penalty)
+        G, r, kept = [], [], []
+        for i, (_, base, lg, norm) in enumerate(rows):
+            if norm <= self.degenerate_tol:
+                continue
+            a = [v / norm for v in lg]
+            ci = -base / norm
+            G.append([*(-v for v in a), column])
+            r.append(_dot(a, w) - ci)
+            kept.append((i, a, ci))
+        if with_limits:
+            for row, b, raw in zip(self._An_scaled_rows, self._bn_list, self._An_rows, strict=True):
+                G.append([*row, 0.0])
+                r.append(b - _dot(raw, w))
+        y = self._numpy.solve_scaled(QPData(w, [], [], [], with_limits, G, r, []))
+        if y is None:  # see _relaxed_rows
+            u1 = self.input_set.project(w) if with_limits and self.input_set is not None else w
+            u1 = [float(v) for v in u1]
+        else:
+            u1 = [wi + yi for wi, yi in zip(w, y[: self.m], strict=True)]
+        out = list(rows)
+        for i, a, ci in kept:
+            h, _, lg, norm = rows[i]
+            level = min(ci, _dot(a, u1)) - RELAX_MARGIN
             out[i] = (h, -level * norm, lg, norm)
         return out
 
@@ -464,10 +510,13 @@ class SafetyFilter:
         reports = []
         ul = u.tolist()
         softened = uncontrolled = violated = False
+        new_report = tuple.__new__  # a NamedTuple without its Python-level __new__
+        names, softs, degenerate_tol = self.names, self._soft, self.degenerate_tol
+        planar = self.m == 2
         for i, (h, base, lg, norm) in enumerate(rows):
-            value = base + _dot(lg, ul)
-            soft = bool(self._soft[i])
-            degenerate = norm <= self.degenerate_tol
+            value = base + (lg[0] * ul[0] + lg[1] * ul[1] if planar else _dot(lg, ul))
+            soft = softs[i]
+            degenerate = norm <= degenerate_tol
             if degenerate:
                 slack = max(0.0, -value)
                 active = False
@@ -485,7 +534,7 @@ class SafetyFilter:
                 elif gap > FEASIBILITY_TOL and not relaxed:
                     clipped = True
             reports.append(
-                ConstraintReport(self.names[i], h, value, slack, active, soft, degenerate)
+                new_report(ConstraintReport, (names[i], h, value, slack, active, soft, degenerate))
             )
         if relaxed or violated:
             status = FilterStatus.RELAXED
@@ -497,13 +546,17 @@ class SafetyFilter:
             status = FilterStatus.UNCONTROLLED
         else:
             status = FilterStatus.OK
-        return SafetyResult(
+        # the frozen dataclass's fields set directly (its __init__ calls object.__setattr__ per
+        # field; this is the filter's hot path); the same object as SafetyResult(...) builds
+        result = object.__new__(SafetyResult)
+        result.__dict__.update(
             u=u,
             status=status,
             backend="numpy" if fallback else self.backend_name,
             constraints=tuple(reports),
             fallback=fallback,
         )
+        return result
 
     def __repr__(self) -> str:
         return (

@@ -305,6 +305,39 @@ def test_exact_solver_equals_brute_force_enumeration(rows, d, seed):
     assert np.all(np.abs(lam * (G @ y - r)) <= 1e-8 * scale * (1 + np.max(lam)))
 
 
+@given(
+    rows=st.integers(1, 13),
+    seed=st.integers(0, 2**32 - 1),
+    flat=st.booleans(),
+)
+def test_exact_solver_3d_unrolled_equals_generic_loops_to_the_bit(rows, seed, flat):
+    # d = 3 (the planar filter with one slack) has its own unrolled loop; it performs the same
+    # floating-point operations in the same order as the generic loop, so the answers are equal
+    # bit for bit (or both say infeasible); flat: a small third column like the phase-1 slack
+    from stl_cbf.filter_backends.active_set import _projection_3, _projection_any
+
+    rng = np.random.default_rng(seed)
+    G = rng.normal(size=(rows, 3))
+    if flat:
+        G[:, 2] *= 1e-3
+    r = rng.normal(size=rows)
+
+    def outcome(solver):
+        try:
+            return solver(G.tolist(), r.tolist(), None, 200)
+        except RuntimeError as error:  # the step bound on a near-degenerate random problem
+            return str(error)
+
+    unrolled, generic = outcome(_projection_3), outcome(_projection_any)
+    if isinstance(generic, str):
+        assert unrolled == generic
+    elif generic is None:
+        assert unrolled is None
+    else:
+        assert unrolled is not None
+        assert np.array(unrolled).tobytes() == np.array(generic).tobytes()
+
+
 # ------------------------------------------------------------------------- built-in barriers
 def test_built_in_barrier_values_and_gradients_by_hand():
     disc = DiscBarrier([1.0, 2.0], 0.5, velocity=[0.1, 0.0])
@@ -462,3 +495,41 @@ def test_a_phase_one_failure_on_tiny_gradients_still_returns_a_command_in_u():
         disc.move(list(c))
     result = FAMILIES["I"]["numpy"].filter([s[0], s[1], 0.0], 0.0, [0.0, 0.0])
     assert np.all(np.isfinite(result.u)) and HEXAGON.contains(result.u, tol=1e-9)
+
+
+@settings(max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1), with_limits=st.booleans())
+def test_relaxed_rows_unit_shortcut_equals_the_general_phase_one_to_the_bit(seed, with_limits):
+    # R = I with hard rows only: phase 1 of the best effort builds its rows directly instead of
+    # through the QPData of phase 2; the rows, levels and u_1 must be the same floats
+    rng = np.random.default_rng(seed)
+    discs = [
+        DiscBarrier(rng.uniform(-1, 1, 2).tolist(), 0.3, alpha=1.0, name=f"d{i}") for i in range(4)
+    ]
+    filt = SafetyFilter(Unicycle(), discs, input_set=HEXAGON)
+    x = [*rng.uniform(-1, 1, 2).tolist(), float(rng.uniform(-3, 3))]
+    w = [float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-2, 2))]
+    rows = filt._rows(x, 0.0)
+    shortcut = filt._relaxed_rows(w, rows, with_limits)
+    filt._any_soft = True  # the flag only: the general path, same rows
+    general = filt._relaxed_rows(w, rows, with_limits)
+    assert repr(shortcut) == repr(general)
+
+
+@settings(max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_unicycle_rows_with_cos_and_sin_once_equal_the_dynamics_lie_derivatives(seed):
+    # a Unicycle's L_g h is computed in _rows with cos/sin taken once per call, with the
+    # arithmetic of Unicycle.lie_derivatives: the same rows, hence the same answer, to the bit
+    rng = np.random.default_rng(seed)
+    discs = [
+        DiscBarrier(rng.uniform(-1, 1, 2).tolist(), 0.3, alpha=1.0, name=f"d{i}") for i in range(3)
+    ]
+    shortcut = SafetyFilter(Unicycle(), discs, input_set=HEXAGON)
+    general = SafetyFilter(Unicycle(), discs, input_set=HEXAGON)
+    general._unicycle = False  # the flag only: the dynamics' lie_derivatives per row
+    x = [*rng.uniform(-1, 1, 2).tolist(), float(rng.uniform(-3, 3))]
+    w = [float(rng.uniform(-0.3, 0.3)), float(rng.uniform(-2, 2))]
+    assert repr(shortcut._rows(x, 0.5)) == repr(general._rows(x, 0.5))
+    a, b = shortcut.filter(x, 0.5, w), general.filter(x, 0.5, w)
+    assert a.u.tobytes() == b.u.tobytes() and a.constraints == b.constraints
