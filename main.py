@@ -261,9 +261,10 @@ def experiment(args: argparse.Namespace) -> int:
     meta = record.metadata
     h = record.post_step_h()
     h = h[np.isfinite(h)]
+    goal_at = "" if meta["goal_time"] is None else f" (t = {meta['goal_time']:.2f} s)"
     print(
         f"Maze seed {params.env_seed}: {len(record)} steps, "
-        f"goal reached: {meta['goal_reached']} (t = {meta['goal_time']}), "
+        f"goal reached: {meta['goal_reached']}{goal_at}, "
         f"min OA {np.nanmin(record.post_step_oa()):.3f} m, "
         f"min h {np.min(h) if h.size else float('nan'):.4f}, "
         f"{meta['counts']['queries']} expert queries; record saved to {path}"
