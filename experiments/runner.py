@@ -551,17 +551,19 @@ _HOST = re.compile(r"[A-Za-z0-9._\-\[\]:]+")
 
 
 def check_dask_address(address: str) -> str:
-    """``address`` if it is a Dask scheduler address (``tcp://host:8786``, ``host:8786``).
+    """``address`` as a Dask scheduler address (``tcp://host:8786``, ``host:8786``, ``host``).
 
-    Parsed with distributed's own address parser; host and port are checked as well.
+    Parsed with distributed's own address parser; host and port are checked as well. A TCP-like
+    address without a port gets 8786, the port ``dask scheduler`` listens on by default
+    (``distributed.Client`` itself would refuse it), so ``localhost`` is ``tcp://localhost:8786``.
 
     Raises:
         ConfigError: naming the address and the expected form (a usage error).
     """
-    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.addressing import parse_address, parse_host_port, unparse_host_port
     from distributed.comm.registry import backends
 
-    why = ""
+    why, normal = "", str(address).strip()
     try:
         scheme, location = parse_address(str(address).strip(), strict=False)
         if scheme not in backends:
@@ -570,6 +572,7 @@ def check_dask_address(address: str) -> str:
             host, port = parse_host_port(location, default_port=8786)
             if not _HOST.fullmatch(host or "") or not 0 < int(port) < 65536:
                 why = f"host {host!r}, port {port}: need a host name and a port in [1, 65535]"
+            normal = f"{scheme}://{unparse_host_port(host, int(port))}"
         elif not location:
             why = "no location after the scheme"
     except (ValueError, TypeError) as exc:
@@ -579,7 +582,7 @@ def check_dask_address(address: str) -> str:
             f"--dask {address!r} is not a scheduler address ({why}); use the address "
             "`dask scheduler` prints, e.g. tcp://127.0.0.1:8786"
         )
-    return str(address).strip()
+    return normal
 
 
 def connect_dask(address: Any, timeout: float = 20.0):

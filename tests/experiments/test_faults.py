@@ -584,6 +584,38 @@ def test_a_malformed_dask_address_is_a_usage_error_and_creates_nothing(address, 
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("address", "full"),
+    [
+        ("localhost", "tcp://localhost:8786"),
+        ("127.0.0.1", "tcp://127.0.0.1:8786"),
+        ("tcp://localhost", "tcp://localhost:8786"),
+        ("[::1]", "tcp://[::1]:8786"),
+        ("localhost:9000", "tcp://localhost:9000"),
+        ("inproc://x", "inproc://x"),
+    ],
+)
+def test_a_dask_address_without_a_port_gets_the_scheduler_default_8786(address, full):
+    from experiments.runner import check_dask_address
+
+    assert check_dask_address(address) == full  # 8786: `dask scheduler`'s default port
+
+
+def test_a_portless_dask_host_is_tried_on_8786_not_an_unexpected_error(tmp_path, capsys):
+    import socket
+
+    with socket.socket() as s:
+        if s.connect_ex(("127.0.0.1", 8786)) == 0:
+            pytest.skip("a Dask scheduler (or something else) listens on 127.0.0.1:8786")
+    out = tmp_path / "c"
+    assert (
+        main(["run", "quick", "--out", str(out), "--dask", "127.0.0.1", "--dask-timeout", "1"]) == 1
+    )
+    err = capsys.readouterr().err
+    assert err.startswith("error: --dask tcp://127.0.0.1:8786: no Dask scheduler answered")
+    assert err.count("\n") == 1 and not out.exists()
+
+
 def test_an_unreachable_dask_scheduler_is_a_runtime_error_and_creates_nothing(tmp_path, capsys):
     import socket
 
