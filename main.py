@@ -130,10 +130,20 @@ def _seed(text: str) -> int:
 
 
 def _out(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is empty: give a file name, e.g. --out run.npy")
     folder = os.path.dirname(os.path.abspath(text))
-    if os.path.isdir(text):
+    name = os.path.basename(text)
+    if os.path.isdir(text) or name in ("", ".", ".."):  # 'x/', 'x/.': a folder, existing or not
         raise argparse.ArgumentTypeError(
-            f"{text} is a folder: give a file name, e.g. {text}/run.npy"
+            f"{text} is a folder: give a file name, e.g. {os.path.join(text, 'run.npy')}"
+        )
+    above = folder  # the nearest existing path above the record: a file there is not a folder
+    while not os.path.exists(above) and os.path.dirname(above) != above:
+        above = os.path.dirname(above)
+    if os.path.exists(above) and not os.path.isdir(above):
+        raise argparse.ArgumentTypeError(
+            f"{text}: {above} is a file, not a folder; save the record in a folder"
         )
     if not os.path.isdir(folder):
         raise argparse.ArgumentTypeError(f"{text}: folder {folder} does not exist; create it first")

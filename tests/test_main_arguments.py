@@ -57,3 +57,35 @@ def test_basing_time_with_at_time_and_the_default_are_kept(main_module):
     assert main_module.parse_args(["--basing", "at_time", "--basing-time", "12"]).basing_time == 12
     args = main_module.parse_args(["--basing", "never"])
     assert args.basing_time == main_module.DEFAULTS.basing_time
+
+
+@pytest.mark.parametrize(
+    ("out", "message"),
+    [
+        ("", "argument --out: '' is empty: give a file name, e.g. --out run.npy"),
+        (" ", "argument --out: ' ' is empty: give a file name, e.g. --out run.npy"),
+        (".", "argument --out: . is a folder: give a file name, e.g. ./run.npy"),
+        (
+            "{tmp}/new/",
+            "argument --out: {tmp}/new/ is a folder: give a file name, e.g. {tmp}/new/run.npy",
+        ),
+        ("{tmp}/new/.", "is a folder: give a file name, e.g. {tmp}/new/./run.npy"),
+        (
+            "{tmp}/afile/x.npy",
+            "{tmp}/afile/x.npy: {tmp}/afile is a file, not a folder; save the record in a folder",
+        ),
+        ("{tmp}/afile/y/x.npy", "{tmp}/afile is a file, not a folder"),
+        ("{tmp}/no/x.npy", "{tmp}/no/x.npy: folder {tmp}/no does not exist; create it first"),
+    ],
+)
+def test_an_out_path_that_cannot_be_a_record_file_is_refused_before_the_run(
+    main_module, capsys, tmp_path, out, message
+):
+    (tmp_path / "afile").write_text("")
+    out, message = out.format(tmp=tmp_path), message.format(tmp=tmp_path)
+    assert main_module.main(["--headless", "--duration", "1", "--out", out]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # refused before the trial ran, not after it
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("main.py: error: argument --out: ")
+    assert message in lines[0]
