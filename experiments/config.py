@@ -292,9 +292,18 @@ def _with_hardware_like(out: dict[str, Any], section: tuple | None) -> dict[str,
     return out
 
 
-def _validate_hardware_like(raw: Mapping[str, Any], where: str) -> tuple[tuple[str, Any], ...]:
+def _key_label(where: str, key: str, origins: Mapping[str, str]) -> str:
+    """How an error names ``key`` of the section ``where``: the ``--set`` override that gave it
+    (``origins[key]``), else the file's section and key."""
+    return f"--set {origins[key]}" if key in origins else f"{where} {key}"
+
+
+def _validate_hardware_like(
+    raw: Mapping[str, Any], where: str, origins: Mapping[str, str] = {}
+) -> tuple[tuple[str, Any], ...]:
     """``[hardware_like]``: every parameter of ``rps_shim.hardware_like.HardwareLikeParams``
-    (defaults filled in), sorted by name; its validation re-raised naming the key.
+    (defaults filled in), sorted by name; its validation re-raised naming the bad key alone
+    (and the ``--set`` override when one gave it: ``origins``, key to ``section.key``).
 
     Raises:
         ConfigError: for an unknown key, a wrong type or an impossible value.
@@ -305,13 +314,20 @@ def _validate_hardware_like(raw: Mapping[str, Any], where: str) -> tuple[tuple[s
     for key in raw:
         if key not in names:
             raise ConfigError(
-                f"{where}: unknown key {key!r}; allowed keys (parameters of the hardware-like "
+                f"{_key_label(where, key, origins)}: unknown key {key!r}; allowed keys "
+                "(parameters of the hardware-like "
                 f"mode, docs/hardware_like.md): {', '.join(names)}"
             )
     try:
         params = HardwareLikeParams.from_mapping(raw)
     except (TypeError, ValueError) as exc:
-        given = ", ".join(f"{k} = {v!r}" for k, v in sorted(raw.items()))
+        for key in sorted(raw, key=lambda k: (k not in origins, k)):  # the bad key, alone
+            try:
+                HardwareLikeParams.from_mapping({key: raw[key]})
+            except (TypeError, ValueError) as alone:
+                label = _key_label(where, key, origins)
+                raise ConfigError(f"{label} = {raw[key]!r}: {alone}") from exc
+        given = ", ".join(f"{k} = {v!r}" for k, v in sorted(raw.items()))  # keys that clash
         raise ConfigError(f"{where} ({given}): {exc}") from exc
     return tuple(sorted(params.as_dict().items()))
 
@@ -416,14 +432,18 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
     return value
 
 
-def _validate_section(cls: type, raw: Mapping[str, Any], where: str):
-    """Build the section dataclass ``cls`` from a TOML table, checking keys, types and ranges."""
+def _validate_section(
+    cls: type, raw: Mapping[str, Any], where: str, origins: Mapping[str, str] = {}
+):
+    """Build the section dataclass ``cls`` from a TOML table, checking keys, types and ranges;
+    errors name the ``--set`` override of a key that one gave (``origins``: key to section.key)."""
     fields = {f.name: f for f in dataclasses.fields(cls)}
     hints = typing.get_type_hints(cls)
     for key in raw:
         if key not in fields:
             raise ConfigError(
-                f"{where}: unknown key {key!r}; allowed keys: {', '.join(sorted(fields))}"
+                f"{_key_label(where, key, origins) if key in origins else where}: unknown key "
+                f"{key!r}; allowed keys: {', '.join(sorted(fields))}"
             )
     kwargs = {}
     for name, f in fields.items():
@@ -432,7 +452,7 @@ def _validate_section(cls: type, raw: Mapping[str, Any], where: str):
                 allowed = f.metadata.get("allowed") or _type_name(hints[name])
                 raise ConfigError(f"{where}: missing key {name!r} ({f.metadata['doc']}; {allowed})")
             continue
-        key = f"{where} {name}"
+        key = _key_label(where, name, origins)
         value = _coerce(raw[name], hints[name], key)
         check = f.metadata.get("check")
         if check is not None and not check(value):
@@ -461,26 +481,30 @@ def trial_field_hints() -> dict[str, Any]:
     return out
 
 
-def _validate_trial(raw: Mapping[str, Any], where: str) -> TrialConfig:
+def _validate_trial(
+    raw: Mapping[str, Any], where: str, origins: Mapping[str, str] = {}
+) -> TrialConfig:
     hints = trial_field_hints()
     overrides = {}
     for key, value in raw.items():
+        at = _key_label(where, key, origins) if key in origins else where
         if key in RUNNER_OWNED_TRIAL_FIELDS:
             raise ConfigError(
-                f"{where}: key {key!r} cannot be set in a campaign config: "
+                f"{at}: key {key!r} cannot be set in a campaign config: "
                 f"{RUNNER_OWNED_TRIAL_FIELDS[key]}"
             )
         if key not in hints:
             raise ConfigError(
-                f"{where}: unknown key {key!r}; allowed keys (fields of TrialParameters): "
+                f"{at}: unknown key {key!r}; allowed keys (fields of TrialParameters): "
                 f"{', '.join(sorted(hints))}"
             )
-        overrides[key] = _coerce(value, hints[key], f"{where} {key}")
+        label = _key_label(where, key, origins)
+        overrides[key] = _coerce(value, hints[key], label)
         limit = TRIAL_LIMITS.get(key)
         number = overrides[key]
         if limit is not None and isinstance(number, int | float) and number > limit[0]:
             raise ConfigError(
-                f"{where} {key} = {value!r}: larger than its limit {limit[0]:g} ({limit[1]}); "
+                f"{label} = {value!r}: larger than its limit {limit[0]:g} ({limit[1]}); "
                 f"use {key} <= {limit[0]:g}"
             )
     trial = TrialConfig(tuple(sorted(overrides.items())))
@@ -548,19 +572,27 @@ def config_from_dict(
         if not isinstance(table, dict):
             raise ConfigError(f"{source}: {section} must be a table [{section}], got {table!r}")
         doc[section] = dict(table)
+    origins: dict[str, dict[str, str]] = {}  # section -> key -> "section.key", for messages
     for text in overrides:
         section, key, value = parse_override(text)
         doc.setdefault(section, {})[key] = value
+        origins.setdefault(section, {})[key] = f"{section}.{key}"
     if "campaign" not in doc:
         raise ConfigError(f"{source}: missing section [campaign] (name, reproduces, trials, seed)")
     sections = {
-        name: _validate_section(cls, doc.get(name, {}), f"{source}: [{name}]")
+        name: _validate_section(
+            cls, doc.get(name, {}), f"{source}: [{name}]", origins.get(name, {})
+        )
         for name, cls in _SECTIONS.items()
     }
-    trial = _scenario_trial(sections["campaign"].scenario, doc.get("trial", {}), source)
+    trial = _scenario_trial(
+        sections["campaign"].scenario, doc.get("trial", {}), source, origins.get("trial", {})
+    )
     hardware_like = None
     if "hardware_like" in doc:
-        hardware_like = _validate_hardware_like(doc["hardware_like"], f"{source}: [hardware_like]")
+        hardware_like = _validate_hardware_like(
+            doc["hardware_like"], f"{source}: [hardware_like]", origins.get("hardware_like", {})
+        )
     return ExperimentConfig(
         trial=trial,
         source=source,
@@ -570,13 +602,15 @@ def config_from_dict(
     )
 
 
-def _scenario_trial(scenario: str, raw: Mapping[str, Any], source: str):
+def _scenario_trial(
+    scenario: str, raw: Mapping[str, Any], source: str, origins: Mapping[str, str] = {}
+):
     """``[trial]`` validated for the campaign's scenario (maze: TrialParameters' fields)."""
     if scenario == "patrol":
         from experiments.patrol_campaign import validate_trial
 
         return validate_trial(dict(raw), f"{source}: [trial]")
-    return _validate_trial(raw, f"{source}: [trial]")
+    return _validate_trial(raw, f"{source}: [trial]", origins)
 
 
 def resolve_config_path(name_or_path: str | Path) -> Path:

@@ -10,9 +10,12 @@ from experiments.__main__ import main
 @pytest.mark.parametrize(
     ("overrides", "fragment"),
     [
-        (["campaign.trials=-1"], "[campaign] trials = -1: must be an integer in [1, 1000000]"),
-        (["trial.duration=fast"], "[trial] duration = 'fast'"),
-        (["trial.nosuch=1"], "unknown key 'nosuch'"),
+        (
+            ["campaign.trials=-1"],
+            "error: --set campaign.trials = -1: must be an integer in [1, 1000000]",
+        ),
+        (["trial.duration=fast"], "error: --set trial.duration = 'fast': wrong type"),
+        (["trial.nosuch=1"], "error: --set trial.nosuch: unknown key 'nosuch'"),
     ],
 )
 def test_run_with_a_bad_override_exits_2_naming_the_key(overrides, fragment, capsys, tmp_path):

@@ -179,7 +179,7 @@ def test_overrides_apply_before_validation():
     assert config.campaign.trials == 2
     assert config.trial.parameters(env_seed=0).duration == 1.5
     assert config.overrides == ("campaign.trials=2", "trial.duration=1.5")
-    with pytest.raises(ConfigError, match=r"\[campaign\] trials = -4"):
+    with pytest.raises(ConfigError, match=r"^--set campaign.trials = -4: must be an integer"):
         load_config("quick", ["campaign.trials=-4"])
     with pytest.raises(ConfigError, match="unknown key 'speed'"):
         load_config("quick", ["trial.speed=1"])
@@ -200,3 +200,39 @@ def test_missing_config_file_lists_the_shipped_ones(tmp_path):
     bad.write_text("[campaign\n")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_config(bad)
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        (
+            "hardware_like.latency_steps=1.5",
+            "--set hardware_like.latency_steps = 1.5: HardwareLikeParams.latency_steps must be an "
+            "int (whole steps), got 1.5",
+        ),
+        ("hardware_like.nope=1", "--set hardware_like.nope: unknown key 'nope'; allowed keys"),
+        ("campaign.nope=1", "--set campaign.nope: unknown key 'nope'; allowed keys"),
+        ("trial.duration=1000", "--set trial.duration = 1000: larger than its limit 900"),
+        ("trial.duration='x'", "--set trial.duration = 'x': wrong type str; expected a number"),
+    ],
+)
+def test_a_bad_override_is_named_as_the_set_alone_not_the_shipped_file(override, message):
+    with pytest.raises(ConfigError) as info:
+        load_config("hardware_like", [override])
+    text = str(info.value)
+    assert text.startswith(message)
+    assert "configs/hardware_like.toml" not in text and "dead_zone_omega" not in text.split(";")[0]
+
+
+def test_a_bad_key_in_the_file_names_the_file_and_that_key_alone(tmp_path):
+    path = tmp_path / "c.toml"
+    path.write_text(
+        '[campaign]\nname = "c"\nreproduces = "x"\ntrials = 1\n'
+        "[hardware_like]\nlatency_steps = 1.5\nposition_noise = 0.01\n"
+    )
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert str(info.value) == (
+        f"{path}: [hardware_like] latency_steps = 1.5: HardwareLikeParams.latency_steps must be "
+        "an int (whole steps), got 1.5"
+    )

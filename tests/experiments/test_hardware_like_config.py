@@ -53,7 +53,10 @@ def test_shipped_config_is_the_paper_campaign_under_the_documented_defaults():
 @pytest.mark.parametrize(
     ("override", "fragments"),
     [
-        ("hardware_like.latency=2", ["[hardware_like]", "unknown key 'latency'", "latency_steps"]),
+        (
+            "hardware_like.latency=2",
+            ["--set hardware_like.latency:", "unknown key 'latency'", "latency_steps"],
+        ),
         ("hardware_like.latency_steps=1.5", ["latency_steps", "1.5", "whole steps"]),
         ("hardware_like.latency_steps=99", ["latency_steps = 99", "[0, 30]"]),
         ("hardware_like.position_noise=-0.001", ["position_noise", "-0.001", ">= 0"]),
