@@ -13,8 +13,9 @@ Examples (from the repository root)::
 
 Exit codes: 0 success; 1 a runtime failure (some trials failed, nothing to draw, a bad trial
 file, disk full, a folder that cannot be written, a lost or unreachable Dask scheduler); 2 a usage
-or config error; 130 interrupted (rerun the same command to resume). Every error is one line on
-stderr saying what was wrong, the value and what to do; ``--traceback`` (or the environment
+or config error (also a campaign folder that does not exist); 130 interrupted (rerun the same
+command to resume). Every error is one line on stderr saying what was wrong, the value and what
+to do; ``--traceback`` (or the environment
 variable ``STL_CBF_TRACEBACK=1``) prints the full trace as well.
 """
 
@@ -292,7 +293,16 @@ def _cmd_animate(args, still: bool) -> int:
     from experiments.layout import CampaignLayout
 
     if not args.campaign.is_file():
-        CampaignLayout(args.campaign).require_sound(only=args.trial)
+        layout = CampaignLayout(args.campaign)
+        layout.require_sound(only=args.trial)
+        trials = layout.expected_trials()
+        if args.trial < 0 or (trials is not None and args.trial >= trials):
+            from experiments.config import ConfigError
+
+            valid = f"0..{trials - 1}" if trials else "0 or more"
+            raise ConfigError(
+                f"--trial {args.trial}: {args.campaign} has trials {valid}; give one of them"
+            )
     options = _saved_section(args.campaign, "animation", args.overrides)
     if still:
         path = still_picture(
@@ -333,13 +343,15 @@ def describe_error(exc: BaseException) -> tuple[int, str]:
     Exit status 2 for usage and config errors, 1 for runtime failures (see the module docstring).
     """
     from experiments.config import ConfigError
-    from experiments.layout import TrialFilesError
+    from experiments.layout import NotACampaignError, TrialFilesError
     from experiments.runner import CampaignError
 
     if isinstance(exc, ConfigError):
         return 2, str(exc)
     if isinstance(exc, CampaignError):
         return exc.exit_status, str(exc)
+    if isinstance(exc, NotACampaignError):
+        return exc.exit_status, str(exc)  # a usage error, like a missing --hardware folder
     if isinstance(exc, TrialFilesError) or (isinstance(exc, OSError) and exc.errno is None):
         return 1, str(exc)  # our own message (e.g. "not a campaign folder")
     if isinstance(exc, OSError):

@@ -159,8 +159,11 @@ def load_hardware_records(folder: Path | str) -> list:
 
     folder = Path(folder)
     if not folder.is_dir():
+        what = (
+            f"a file, not a folder (e.g. {folder.parent})" if folder.exists() else "no such folder"
+        )
         raise HardwareRecordError(
-            f"--hardware {folder}: no such folder; give the folder holding the returned .npy files"
+            f"--hardware {folder}: {what}; give the folder holding the returned .npy files"
         )
     paths = sorted(
         p

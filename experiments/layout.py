@@ -27,6 +27,7 @@ import dataclasses
 import datetime as _dt
 import json
 import os
+import shlex
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -107,6 +108,13 @@ class TrialFilesError(RuntimeError):
     """Trial files of a campaign that cannot be read or belong elsewhere (exit status 1)."""
 
     exit_status = 1
+
+
+class NotACampaignError(FileNotFoundError):
+    """A path given as a campaign folder that is none (missing, a file, no campaign in it): a
+    usage error (exit status 2)."""
+
+    exit_status = 2
 
 
 def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
@@ -231,6 +239,23 @@ class CampaignLayout:
             return None
         return json.loads(self.campaign_file.read_text(encoding="utf-8")).get("results_key")
 
+    def rerun_command(self) -> str:
+        """The ``run`` command that resumes this campaign: its config (a shipped one by name) and
+        ``--set`` overrides as ``config.json`` saved them, ``CONFIG`` where that is unknown."""
+        try:
+            saved = json.loads(self.config_file.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            saved = {}
+        saved = saved if isinstance(saved, dict) else {}
+        source, config = saved.get("source"), "CONFIG"
+        if isinstance(source, str) and source.endswith(".toml"):
+            shipped = Path(__file__).with_name("configs") / Path(source).name
+            same = shipped.is_file() and Path(source).resolve() == shipped.resolve()
+            config = Path(source).stem if same else shlex.quote(source)
+        sets = [o for o in saved.get("overrides", []) if isinstance(o, str)]
+        tail = "".join(f" --set {shlex.quote(o)}" for o in sets)
+        return f"python -m experiments run {config} --out {shlex.quote(str(self.path))}{tail}"
+
     def expected_trials(self) -> int | None:
         """``[campaign] trials`` of the latest session (``config.json``), or None."""
         if not self.config_file.exists():
@@ -342,9 +367,13 @@ class CampaignLayout:
         The experiment is the one in ``campaign.json`` (without one, files are only read).
         """
         if not self.path.is_dir():
-            raise FileNotFoundError(f"{self.path}: not a campaign folder (no such directory)")
+            what = "a file" if self.path.exists() else "no such directory"
+            raise NotACampaignError(
+                f"{self.path}: not a campaign folder ({what}); pass the folder "
+                "`python -m experiments run` wrote (default campaigns/<name>)"
+            )
         if not (self.campaign_file.is_file() or self.trials_dir.is_dir()):
-            raise FileNotFoundError(
+            raise NotACampaignError(
                 f"{self.path}: not a campaign folder (no {self.campaign_file.name} and no "
                 f"{TRIALS_DIR}/); pass the folder `python -m experiments run` wrote "
                 "(default campaigns/<name>)"
@@ -359,6 +388,6 @@ class CampaignLayout:
             more = f" (and {len(bad) - 3} more)" if len(bad) > 3 else ""
             raise TrialFilesError(
                 f"{self.path}: {len(bad)} bad trial file(s): {listed}{more}; rerun the campaign "
-                f"(python -m experiments run CONFIG --out {self.path}) to move them to "
+                f"({self.rerun_command()}) to move them to "
                 f"{QUARANTINE_DIR}/ and redo those trials"
             )

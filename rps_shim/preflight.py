@@ -437,7 +437,10 @@ def check_python310(units: list[_Code], bundle_files: list[Path], report: Report
         )
     if proc.returncode != 0 and not problems:
         report.add(
-            "error", "python", f"vermin failed (exit {proc.returncode}): {proc.stderr.strip()}"
+            "error",
+            "python",
+            f"vermin failed (exit {proc.returncode}): "
+            f"{(proc.stderr.strip() or proc.stdout.strip() or 'no output').splitlines()[-1]}",
         )
     if proc.returncode == 0:
         report.add("ok", "python", f"vermin: all {len(set(paths))} file(s) run on Python {_PY}")
@@ -1096,7 +1099,13 @@ def argument_problem(args: argparse.Namespace) -> str | None:
     if args.folder is None:
         return "give the upload folder (python -m rps_shim bundle main.py --out upload/)"
     if not args.folder.is_dir():
-        return f"{args.folder}: no such folder; give the upload folder (python -m rps_shim bundle)"
+        what = "a file, not a folder" if args.folder.exists() else "no such folder"
+        return f"{args.folder}: {what}; give the upload folder (python -m rps_shim bundle)"
+    if not any(p.suffix == ".py" for p in args.folder.iterdir() if p.is_file()):
+        return (
+            f"{args.folder}: no .py file in it (the upload needs its main file); give the upload "
+            f"folder (python -m rps_shim bundle main.py --out {args.folder})"
+        )
     if args.robots is not None and not 1 <= args.robots <= 20:
         return f"--robots {args.robots}: the Robotarium runs 1 to 20 robots"
     limit = max_duration()

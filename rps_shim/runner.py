@@ -128,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     script = os.path.abspath(args.script)
     if not os.path.isfile(script):
-        print(f"rps_shim run: no such script {args.script!r}", file=sys.stderr)
+        what = "is a folder, not a script" if os.path.isdir(script) else "no such script"
+        print(f"rps_shim run: {args.script!r}: {what}; give the .py file", file=sys.stderr)
         return 2
     if args.seed is not None:
         if args.seed < 0:

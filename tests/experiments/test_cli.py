@@ -67,6 +67,6 @@ def test_keys_lists_campaign_and_trial_keys(capsys):
         assert key in out
 
 
-def test_plot_of_a_missing_directory_exits_1(tmp_path, capsys):
-    assert main(["plot", str(tmp_path / "nope")]) == 1
+def test_plot_of_a_missing_directory_exits_2(tmp_path, capsys):
+    assert main(["plot", str(tmp_path / "nope")]) == 2
     assert "not a campaign folder" in capsys.readouterr().err

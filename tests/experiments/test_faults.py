@@ -686,13 +686,13 @@ def test_an_unexpected_error_is_one_line_and_the_trace_is_available(reference, c
 
 
 def test_table_and_plot_refuse_a_folder_that_is_not_a_campaign(tmp_path, capsys):
-    # A folder with neither campaign.json nor trials/ (e.g. a config folder): one line, exit 1,
+    # A folder with neither campaign.json nor trials/ (e.g. a config folder): one line, exit 2,
     # and nothing written into it (table wrote an empty summary there before).
     from experiments.__main__ import main
 
     (tmp_path / "notes.txt").write_text("not a campaign\n", encoding="utf-8")
     for command in ("table", "plot"):
-        assert main([command, str(tmp_path)]) == 1
+        assert main([command, str(tmp_path)]) == 2
         err = capsys.readouterr().err
         assert "not a campaign folder" in err and len(err.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]

@@ -572,6 +572,22 @@ def test_a_bad_verify_argument_is_refused_before_the_run(
     assert "no such folder" in capsys.readouterr().err
 
 
+def test_verify_of_an_empty_folder_or_a_file_says_why_before_the_run(tmp_path: Path, capsys):
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "notes.txt").write_text("")
+    assert preflight.main([str(empty), "--robots", "2"]) == 2
+    assert capsys.readouterr().err == (
+        f"verify: error: {empty}: no .py file in it (the upload needs its main file); give the "
+        f"upload folder (python -m rps_shim bundle main.py --out {empty})\n"
+    )
+    assert preflight.main([str(empty / "notes.txt"), "--robots", "2"]) == 2
+    assert capsys.readouterr().err == (
+        f"verify: error: {empty / 'notes.txt'}: a file, not a folder; give the upload folder "
+        "(python -m rps_shim bundle)\n"
+    )
+
+
 def test_user_seeding_of_the_shim_is_ignored(tmp_path: Path) -> None:
     seeding = "try:\n    import rps_shim\n\n    rps_shim.seed(5)\nexcept ImportError:\n    pass\n"
     source = (CASES / "good.py").read_text().replace("N = 2\n", "N = 2\n" + seeding)

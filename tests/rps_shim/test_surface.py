@@ -321,6 +321,11 @@ def test_runner_reports_script_exit_code_and_missing_script(tmp_path):
     assert run_python("", "-m", "rps_shim", "run", str(script)).returncode == 3
     missing = run_python("", "-m", "rps_shim", "run", str(tmp_path / "nope.py"))
     assert missing.returncode == 2 and "no such script" in missing.stderr
+    folder = run_python("", "-m", "rps_shim", "run", str(tmp_path))
+    assert folder.returncode == 2
+    assert folder.stderr == (
+        f"rps_shim run: {str(tmp_path)!r}: is a folder, not a script; give the .py file\n"
+    )
 
 
 def test_seed_rejects_bad_values():
