@@ -1,4 +1,5 @@
-"""Command line: ``python -m experiments {run,ablation,plot,table,animate,still,configs,keys}``.
+"""Command line: ``python -m experiments COMMAND`` (run, ablation, plot, table, animate, still,
+configs, keys, compare-runs).
 
 Examples (from the repository root)::
 
