@@ -162,24 +162,31 @@ def figure3(sim_records, hardware_records=(), zoom: float = 0.02, title: str | N
     for ax in (ax_rho, ax_h, ax_oa):
         ax.relim()
         ax.autoscale_view(scalex=False)
-    handles = [Line2D([], [], color=SIM_COLOR, label=f"simulation ({len(sim_records)} trials)")]
+    handles = [Line2D([], [], color=SIM_COLOR, label=f"simulation ({_trials(sim_records)})")]
     if hardware_records:
         handles.append(
-            Line2D([], [], color=HARDWARE_COLOR, label=f"hardware ({len(hardware_records)} trials)")
+            Line2D([], [], color=HARDWARE_COLOR, label=f"hardware ({_trials(hardware_records)})")
         )
-    fig.legend(handles=handles, loc="outside upper right", ncols=2, frameon=False)
+    # below the panels: above them it ran into a long title
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, frameon=False)
     queries, held = query_counts(sim_records)
     fig.suptitle(
         (
             title
-            or f"Figure 3: {len(sim_records)} simulation trials"
-            + (f", {len(hardware_records)} hardware trials" if hardware_records else "")
+            or f"Figure 3: {_trials(sim_records, 'simulation')}"
+            + (f", {_trials(hardware_records, 'hardware')}" if hardware_records else "")
         )
         + f"; {queries} expert queries, {held} held (rho = 0, h = 0)",
         x=0.01,
         ha="left",
     )
     return fig
+
+
+def _trials(records: list, kind: str = "") -> str:
+    """``"1 hardware trial"``, ``"4 hardware trials"``: a count of trials, singular for one."""
+    words = " ".join(w for w in (kind, "trial" if len(records) == 1 else "trials") if w)
+    return f"{len(records)} {words}"
 
 
 def save_figure(
@@ -245,8 +252,8 @@ def plot_campaign(
     config_path = CampaignLayout(campaign_dir).config_file
     if config_path.exists():
         name = json.loads(config_path.read_text("utf-8"))["campaign"]["name"]
-    title = f"{name}: {len(sim)} simulation trials (red)" + (
-        f", {len(hw)} hardware trials (black)" if hw else ""
+    title = f"{name}: {_trials(sim, 'simulation')} (red)" + (
+        f", {_trials(hw, 'hardware')} (black)" if hw else ""
     )
     fig = figure3(sim, hw, zoom=zoom, title=title)
     try:

@@ -75,6 +75,17 @@ def test_figure3_has_the_six_panels_with_every_query_and_step(reference):
             np.isfinite(records[0].h).sum()
         )
         assert vertices == finite
+        # one hardware trial: singular; the legend sits below the panels, clear of the title
+        title = fig._suptitle.get_text()
+        assert title.startswith(f"Figure 3: {TRIALS} simulation trials, 1 hardware trial;")
+        (legend,) = fig.legends
+        texts = [t.get_text() for t in legend.get_texts()]
+        assert texts == [f"simulation ({TRIALS} trials)", "hardware (1 trial)"]
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        box, top = legend.get_window_extent(renderer), fig._suptitle.get_window_extent(renderer)
+        assert not box.overlaps(top)
+        assert box.y1 <= min(ax.get_tightbbox(renderer).y0 for ax in fig.axes) + 1.0
     finally:
         plt.close(fig)
 
