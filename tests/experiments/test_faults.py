@@ -86,7 +86,7 @@ def test_a_truncated_or_foreign_record_is_named_by_table_and_plot_and_rerun_on_r
         assert "trials/trial_00002.npz unreadable (BadZipFile" in err
         if command[0] != "still":  # still names only the trial it draws
             assert "trials/trial_00003.npz holds env seed" in err
-        assert "python -m experiments run CONFIG --out" in err
+        assert "python -m experiments run quick --out" in err  # config.json names it
     assert main(["still", str(out), "--trial", "0", "--out", str(tmp_path / "s.png")]) == 0
     capsys.readouterr()
 
