@@ -75,7 +75,7 @@ def _parser() -> argparse.ArgumentParser:
         "--dask",
         metavar="ADDRESS",
         default=None,
-        help="run on a Dask distributed scheduler, e.g. tcp://host:8786 "
+        help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (a host alone: port 8786) "
         "(workers need this repository on their path; any --nthreads)",
     )
     run.add_argument(
