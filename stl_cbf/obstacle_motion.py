@@ -30,7 +30,14 @@ from collections.abc import Sequence
 from stl_cbf.errors import ScenarioError
 from stl_cbf.trackability import hold_steps
 
-__all__ = ["freeze_radius", "grown_margin", "keeps_clear", "reach", "retreat_half_angle"]
+__all__ = [
+    "CONE_ROUNDING",
+    "freeze_radius",
+    "grown_margin",
+    "keeps_clear",
+    "reach",
+    "retreat_half_angle",
+]
 
 
 def _nonnegative(name: str, value: float) -> float:
@@ -113,8 +120,22 @@ def keeps_clear(
     return ux * nx + uy * ny >= math.hypot(ux, uy) * _nonnegative("ego_reach", ego_reach)
 
 
+#: Relative allowance by which :func:`retreat_half_angle` shrinks the cone's cosine bound: on the
+#: exact boundary u . n = ||u|| R_e the floating-point test of :func:`keeps_clear` is decided by
+#: rounding (a few ulps of ||u|| ||n||); 1e-12 is far above that and moves the edge by ~1e-12 rad.
+CONE_ROUNDING = 1e-12
+
+
 def retreat_half_angle(distance: float, ego_reach: float) -> float:
-    """Half-angle [rad] of the cone of :func:`keeps_clear`: arccos(R_e / ||o_r - x_r||).
+    """Half-angle [rad] of a cone inside that of :func:`keeps_clear`: arccos(R_e (1 + eta) / d).
+
+    The exact cone of :func:`keeps_clear` is closed, with half-angle arccos(R_e / d),
+    d = ||o_r - x_r||. On its boundary the floating-point test u . n >= ||u|| R_e is decided by
+    rounding, so a step aimed exactly at arccos(R_e / d) may be rejected. The half-angle returned
+    here is that of the cosine bound R_e (1 + eta) / d with eta = :data:`CONE_ROUNDING`: every
+    direction within it passes :func:`keeps_clear`, and it is smaller than the exact one by about
+    eta R_e / sqrt(d^2 - R_e^2) rad (1e-12 relative). :func:`keeps_clear` stays the definition of
+    the admissible displacements; this angle only describes (a cone inside) them.
 
     Args:
         distance: ||o_r - x_r|| [m] (> 0).
@@ -126,5 +147,5 @@ def retreat_half_angle(distance: float, ego_reach: float) -> float:
     distance = _nonnegative("distance", distance)
     if distance == 0.0:
         raise ScenarioError("distance = 0: the obstacle sits on the ego; no direction keeps clear")
-    ratio = _nonnegative("ego_reach", ego_reach) / distance
+    ratio = _nonnegative("ego_reach", ego_reach) * (1.0 + CONE_ROUNDING) / distance
     return math.acos(ratio) if ratio <= 1.0 else 0.0
