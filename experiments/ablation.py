@@ -5,8 +5,11 @@ same campaign seed (so the same mazes E and simulator seeds in every variant):
 
 * ``paper_literal``: the paper's method alone (every switch of
   ``stl_cbf.maze.parameters.ADDITIONS`` off; experiments/configs/paper_literal.toml);
-* ``ours``: every addition on (experiments/configs/paper_fig3.toml);
-* ``ours - <switch>``: ours with that one addition off, for each switch.
+* ``ours``: every addition on except the guarantee stage (experiments/configs/paper_fig3.toml);
+* ``ours - <switch>``: ours with that one addition off, for each such switch;
+* ``ours + guarantee``: ours with the three switches of ``parameters.GUARANTEE`` on (the settings
+  of experiments/configs/guarantee.toml, at the config's obstacle speed);
+* ``ours + guarantee - <switch>``: that with one of the three off.
 
 Each variant is a normal resumable campaign in ``DIR/<variant>``; the table is computed from the
 saved records (experiments/summary.py: h >= 0 on every post-step state) and written to
@@ -49,10 +52,19 @@ COUNTED = (
 
 def variants() -> list[tuple[str, str, list[str]]]:
     """(name, config, --set overrides) of every variant, in table order."""
-    from stl_cbf.maze.parameters import ADDITIONS
+    from stl_cbf.maze.parameters import ADDITIONS, GUARANTEE
 
     out = [("paper_literal", "paper_literal", []), ("ours", "paper_fig3", [])]
-    out += [(f"ours - {name}", "paper_fig3", [f"trial.{name}=false"]) for name in ADDITIONS]
+    out += [
+        (f"ours - {name}", "paper_fig3", [f"trial.{name}=false"])
+        for name in ADDITIONS
+        if name not in GUARANTEE
+    ]
+    stage = [f"trial.{name}=true" for name in GUARANTEE]
+    out.append(("ours + guarantee", "paper_fig3", stage))
+    for name in GUARANTEE:
+        off = [s for s in stage if s != f"trial.{name}=true"]
+        out.append((f"ours + guarantee - {name}", "paper_fig3", off))
     return out
 
 
@@ -89,7 +101,7 @@ def run_variant(
     from experiments.runner import run_campaign
     from experiments.summary import collect_metrics, summarize
 
-    slug = name.replace("ours - ", "ours_without_").replace(" ", "_")
+    slug = name.replace(" + ", "_with_").replace(" - ", "_without_").replace(" ", "_")
     config = load_config(
         config_name,
         [f"campaign.seed={seed}", f"campaign.trials={trials}", *overrides],

@@ -22,7 +22,9 @@ Each step, top to bottom (the paper's pipeline, with our additions where switche
 2. **Expert query** every ``expert_period`` = 0.25 s (the first step at or after each multiple,
    so the mean period is exactly 0.25 s) and when B switches: the expert plans from x(t_r)
    with the moving obstacles frozen (signal time and x0 reset, Section V). Then, ours:
-   keep-course (``shaping.keep_course_stage``) and turn-first (``shaping.turn_first_stage``).
+   keep-course (``shaping.keep_course_stage``) and turn-first (``shaping.turn_first_stage``);
+   with ``trackable_switch`` the first trackable candidate tube (guarantee.py, §2.5 of
+   docs/guarantee.md); with ``obstacles_keep_clear`` the obstacles' keep-clear reference.
 3. **Tube.** rho(s, 0) >= 0 gives the tube h = rho^2 - L^2 (x - s(tau))^T Q (x - s(tau)),
    tau = t - t_r, Eq. (eq:example_barrier_filter) (rho = 0: the expert holds at x0, h = 0). The
    outgoing tube's h at the current state is recorded (``h_outgoing``). rho < 0 (the ego is
@@ -31,11 +33,15 @@ Each step, top to bottom (the paper's pipeline, with our additions where switche
 4. **Ego command.** The Lyapunov tracker's u_v (tracking.py), the CBF filter with alpha(h) = 2 h,
    Eq. (eq:example_controller), in ``filter_mode`` (paper: ``project``, the unbounded QP then the
    projection onto U; U = the paper's box, with the wheel cap if ``wheel_limit``), then, ours,
-   the sampled-data step (``sampled_data.sampled_data_step``).
+   the sampled-data step (``sampled_data.sampled_data_step``) or, with ``held_step``, the exact
+   held-step set (``guarantee.held_step_command``); with ``trackable_switch`` the command that
+   keeps the state certified (``guarantee.TrackableSwitch.command``).
 5. **Moving obstacles.** ``MovingObstacles.commands``: rule 4, rps's si-to-uni map and barrier
    certificate, and our obstacle rules where switched on; the yield rule is told here whether
    the ego's expert found a path.
-6. **Record** the row (record.py documents every field).
+6. **Record** the row (record.py documents every field); the next step (or :meth:`finish`)
+   judges the post-step state under the tube that produced this command (``h_post``,
+   ``oa_post``).
 
 stl_cbf never imports rps: the rps functions come in a ``RobotariumBindings``.
 """
@@ -51,6 +57,7 @@ import numpy as np
 from stl_cbf.errors import ScenarioError
 from stl_cbf.maze.environment import MazeEnvironment, generate_environment
 from stl_cbf.maze.expert import ExpertPlanner
+from stl_cbf.maze.guarantee import TrackableSwitch, TubeCandidate, held_step_command
 from stl_cbf.maze.moving_obstacles import MovingObstacles, ego_static_path
 from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
 from stl_cbf.maze.parameters import TrialParameters
@@ -65,6 +72,19 @@ from stl_cbf.maze.rps_adapter import (
 from stl_cbf.maze.sampled_data import sampled_data_step
 from stl_cbf.maze.shaping import continuable, keep_course_stage, turn_first_stage
 from stl_cbf.maze.tracking import LyapunovTracker
+
+#: Counts of the guarantee stage (docs/guarantee.md §4; record.py).
+GUARANTEE_COUNTS = (
+    "held_step_ok",
+    "held_step_projected",
+    "held_step_empty",
+    "candidate_new",
+    "candidate_retimed",
+    "candidate_held",
+    "candidate_none",
+    "policy_fallback",
+    "obstacle_steps_cut",
+)
 
 #: The yield rule holds until the ego's expert has found paths for this long [s] (its
 #: feasibility can alternate between consecutive queries while an obstacle leaves).
@@ -134,6 +154,7 @@ class MazeController:
                 "wheel_scale": p.obstacle_wheel_scale,
             },
         )
+        self._setup_guarantee(p)
         self.lipschitz = float(self.planner.spec.lipschitz_bound(Q_MAZE).constant)  # L = 1
         self.record = TrialRecord.empty(self.n_steps, p.number_of_robots)
         self.done = False
@@ -149,9 +170,11 @@ class MazeController:
                 "sampled_data",
                 "sampled_data_infeasible",
                 "keep_course",
+                *GUARANTEE_COUNTS,
             ),
             0,
         )
+        self._post: tuple[Any, float] | None = None  # (tube, t_r) that commanded the last step
         self._k = 0  # the next record row
         self._slot = -1  # the last step's re-query slot floor(t / expert_period)
         self._window: int | None = None  # samples of each expert signal the tube is built on
@@ -212,6 +235,7 @@ class MazeController:
             )
         rows = poses.tolist()  # plain floats: cheaper than numpy for 3-vectors
         ego = [rows[0][0], rows[1][0], rows[2][0]]
+        self._judge_post_step(poses, ego, t)
 
         # 1. goal and basing signal B(t)
         switch = self._goal_and_basing(ego, t)
@@ -283,6 +307,10 @@ class MazeController:
         if p.turn_first:
             values, rho, delayed = turn_first_stage(query, ego[2], p, self.dt)
             counts["turn_first"] += delayed
+        if p.trackable_switch:
+            values, rho = self._trackable_candidate(query, values, rho, poses, ego)
+        if p.obstacles_keep_clear:
+            self.obstacles.query(poses)
         rec.query[k] = True
         rec.rho[k] = rho
         if not query.feasible:
@@ -316,17 +344,20 @@ class MazeController:
                 self.artist.update(expert=values)
         else:  # rho < 0: the ego is already too close to an obstacle (OA(x0) < 0)
             counts["negative_rho"] += 1
-            if old is not None:
+            if old is not None and not p.trackable_switch:  # the switch never keeps a tube
                 if tau_old <= old.horizon and old.value(ego, tau_old) >= 0.0:
                     counts["kept_tube"] += 1
                     rec.h_outgoing[k] = np.nan  # the tube stays: ``h`` holds this value
                 else:
                     self.tube = None
+            else:
+                self.tube = None
 
     def _ego_command(self, ego: list[float], t: float) -> tuple[float, float]:
         """Step 4: u_v -> CBF filter (Eq. (eq:example_controller)) -> sampled-data step."""
         p, rec, k, tube = self.params, self.record, self._k, self.tube
         if tube is None:  # no valid tube: hold position until a query succeeds
+            self._post = None
             rec.u_nominal[k] = 0.0
             rec.filter_status[k] = HELD
             return 0.0, 0.0
@@ -336,13 +367,22 @@ class MazeController:
         h, dh_dx, dh_dt = tube.evaluate_floats(ego, tau)
         res = self.ego_filter.filter(ego, (v_nom, w_nom), h, dh_dx, dh_dt)
         v, w = float(res.u[0]), float(res.u[1])
-        if p.sampled_data:
+        if p.held_step:
+            (v, w), status = held_step_command(self.held_stage, tube, ego, tau, (v, w))
+            rec.held_status[k] = int(status)
+            self.counts[("held_step_ok", "held_step_projected", "held_step_empty")[status]] += 1
+        elif p.sampled_data:
             s_next = tube.reference(tau + self.dt)[0]
             v, w, code = sampled_data_step(
                 ego, s_next, h, tube.rho, v, w, p.alpha, self.dt, p.v_max
             )
             self.counts["sampled_data"] += code > 0
             self.counts["sampled_data_infeasible"] += code > 1
+        if self._certificate is not None:
+            (v, w), fallback = self.switch.command(self._certificate, tube, ego, tau, (v, w))
+            rec.fallback[k] = fallback
+            self.counts["policy_fallback"] += fallback
+        self._post = (tube, self._t_reset)
         rec.u_nominal[k] = (v_nom, w_nom)
         rec.h[k] = h
         rec.filter_status[k] = int(res.status)
@@ -350,6 +390,78 @@ class MazeController:
         rec.signal_time[k] = tau
         rec.reference[k] = s
         return v, w
+
+    # ------------------------------------------------------------------ the guarantee stage
+    def _setup_guarantee(self, p: TrialParameters) -> None:
+        """Build the held-step stage and the trackable switch (docs/guarantee.md §4)."""
+        from stl_cbf.held_step import HeldStep, HeldStepCBF
+
+        self._certificate: Any = None  # the tube's Certificate (trackable_switch)
+        self.held_stage: Any = None
+        self.switch: Any = None
+        if p.held_step or p.trackable_switch:
+            # rps's held step; U with the wheel cap (rps would clip a command outside it)
+            self.held_stage = HeldStepCBF(
+                ego_input_set(p.v_max, p.omega_max, wheels=True),
+                alpha=p.alpha,
+                held_step=HeldStep(dt=self.dt),
+            )
+        if p.trackable_switch:
+            self.switch = TrackableSwitch(self.held_stage, p.expert_period, lipschitz=1.0)
+        if p.obstacles_keep_clear:
+            from stl_cbf.trackability import speed_range
+
+            self.obstacles.keep_clear_reach(
+                speed_range(ego_input_set(p.v_max, p.omega_max, wheels=p.wheel_limit), 0.0),
+                p.expert_period,
+            )
+
+    def _trackable_candidate(
+        self, query: Any, values: np.ndarray, rho: float, poses: np.ndarray, ego: list[float]
+    ) -> tuple[np.ndarray, float]:
+        """The first trackable candidate of §2.5 (new, re-timed, held); rho = -inf if none."""
+        from stl_cbf.maze.shaping import turn_first
+
+        p, rec, k = self.params, self.record, self._k
+        self._certificate = None
+        window = self._window_of(query)
+        candidates = [(TubeCandidate.NEW, lambda: (values, rho))]
+        if query.feasible and rho > 0.0:
+            candidates.append(
+                (TubeCandidate.RETIMED, lambda: turn_first(query, ego[2], p.omega_max, 0.0)[:2])
+            )
+        if self._oa(poses) >= 0.0:  # the held tube: rho = min(dP = 0, OA(x0)) = 0
+            held = np.repeat(np.array([ego], dtype=float), len(values), axis=0)
+            candidates.append((TubeCandidate.HELD, lambda: (held, 0.0)))
+        for kind, make in candidates:
+            cand_values, cand_rho = make()
+            cert = self.switch.certify(cand_values[:window], query.dt, cand_rho, ego)
+            if cert is not None:
+                self._certificate = cert
+                rec.candidate[k] = int(kind)
+                rec.min_radius[k] = cert.min_radius
+                self.counts[f"candidate_{kind.name.lower()}"] += 1
+                return cand_values, float(cand_rho)
+        rec.candidate[k] = int(TubeCandidate.NONE)
+        self.counts["candidate_none"] += 1
+        return values, -math.inf
+
+    def _window_of(self, query: Any) -> int:
+        """Samples of each expert signal the tube is built on."""
+        if self._window is None:
+            self._window = math.ceil(self.params.tube_window / query.dt - 1e-9) + 1
+        return self._window
+
+    def _judge_post_step(self, poses: np.ndarray, ego: list[float], t: float) -> None:
+        """Row k - 1's ``h_post`` and ``oa_post``: the state its command reached, judged under
+        the tube that produced it (also the last step under a tube that a query replaces)."""
+        row = self._k - 1
+        if row < 0 or math.isfinite(self.record.oa_post[row]):
+            return
+        self.record.oa_post[row] = self._oa(poses)
+        if self._post is not None:
+            tube, t_reset = self._post
+            self.record.h_post[row] = tube.value(ego, t - t_reset)
 
     def _oa(self, poses: np.ndarray) -> float:
         """OA(x, t) of the ego, Eq. (eq:obstacle_avoidance)."""
@@ -372,9 +484,11 @@ class MazeController:
             The TrialRecord (record.py documents every field and the metadata).
         """
         k, p = self._k, self.params
-        rec = self.record.truncate(k)
         t = k * self.dt
         ego = poses[:, 0].tolist()
+        self._judge_post_step(np.asarray(poses, dtype=float), ego, t)
+        rec = self.record.truncate(k)
+        self.counts["obstacle_steps_cut"] = self.obstacles.steps_cut
         h = None
         if self.tube is not None and t - self._t_reset <= self.tube.horizon:
             h = float(self.tube.value(ego, t - self._t_reset))

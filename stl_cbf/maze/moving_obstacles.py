@@ -196,6 +196,41 @@ class MovingObstacles:
         self.rules = {name: bool(on) for name, on in rules.items()}
         self._ego_path: frozenset[int] = frozenset()  # cells the blocked ego needs (yield rule)
         self._yield_to: dict[int, int] = {}  # obstacle -> the off-path cell it yields to
+        self._clear_reach: tuple[float, float] | None = None  # (R_e, r_b) of keep_clear
+        self._clear_reference: tuple[Any, ...] | None = None  # (x_r, o_r, near) of the query
+        #: obstacle steps cut to v = 0 by :func:`keep_clear` (its cascade included)
+        self.steps_cut = 0
+
+    def keep_clear_reach(self, ego_speed: float, period: float) -> None:
+        """Switch :func:`keep_clear` on (``TrialParameters.obstacles_keep_clear``).
+
+        Args:
+            ego_speed: v_e, the ego's speed bound [m/s] (U's largest |v|: 0.198 in the maze).
+            period: the re-query period [s] (0.25).
+        """
+        from stl_cbf.maze.obstacle_avoidance import MOVING_MARGIN
+        from stl_cbf.obstacle_motion import freeze_radius, reach
+
+        # r_b with rps's 0.2 m/s cap as the obstacles' speed bound: true for any driver
+        self._clear_reach = (
+            reach(ego_speed, period, self.time_step),
+            freeze_radius(MOVING_MARGIN, ego_speed, MAX_LINEAR_VELOCITY, period, self.time_step),
+        )
+
+    def query(self, poses: np.ndarray) -> None:
+        """The ego's expert was queried at ``poses``: the reference of :func:`keep_clear`.
+
+        Stores x(t_r), every o_i(t_r) and which obstacles are within r_b of the ego (the spec froze
+        them at these positions). Does nothing unless :meth:`keep_clear_reach` was called.
+        """
+        if self._clear_reach is None:
+            return
+        poses = np.asarray(poses, dtype=float)
+        e = self.ego_index
+        ego = (float(poses[0, e]), float(poses[1, e]))
+        frozen = [(float(poses[0, i]), float(poses[1, i])) for i in self.ids]
+        near = [math.hypot(ox - ego[0], oy - ego[1]) < self._clear_reach[1] for ox, oy in frozen]
+        self._clear_reference = (ego, frozen, near)
 
     @property
     def count(self) -> int:
@@ -434,6 +469,7 @@ class MovingObstacles:
         3. rps's unicycle barrier certificate with the arena boundary (obstacles among
            themselves; the ego's position joins as an ``obstacles=`` point);
         4. (ours) :func:`no_approach`;
+        4b. (ours, ``obstacles_keep_clear``) :func:`keep_clear`;
         5. (ours) :func:`wheel_scale`.
 
         Args:
@@ -477,6 +513,10 @@ class MovingObstacles:
         dxu = np.array(self.barrier(dxu, x, obstacles=ego), dtype=float)
         if self.rules["no_approach"]:
             no_approach(dxu, geometry)
+        if self._clear_reach is not None and self._clear_reference is not None:
+            self.steps_cut += keep_clear(
+                dxu, geometry, self._clear_reference, self._clear_reach[0], self.time_step
+            )
         if self.rules["wheel_scale"]:
             dxu = wheel_scale(dxu)
         return dxu
@@ -564,6 +604,66 @@ def no_approach(dxu: np.ndarray, g: _Geometry) -> None:
                 v[i] = 0.0
                 targets.append((g.xs[i], g.ys[i], CASCADE_RADIUS * CASCADE_RADIUS))
     dxu[0] = v
+
+
+def keep_clear(
+    dxu: np.ndarray, g: _Geometry, reference: tuple[Any, ...], ego_reach: float, dt: float
+) -> int:
+    """Obstacles near the ego at the query move only inside its retreat cone (ours, guarantee).
+
+    What: for each obstacle within r_b of the ego at the last query (``reference``, from
+    :meth:`MovingObstacles.query`), the Euler step o + dt v c of its command must keep its
+    displacement since the query admissible for ``stl_cbf.obstacle_motion.keeps_clear``;
+    otherwise its forward speed becomes 0 (turning in place stays allowed). Then, cascading as in
+    :func:`no_approach`, any obstacle within ``CASCADE_RADIUS`` of one so stopped and driving
+    towards it stops too. ``dxu`` is changed in place.
+
+    Why: the spec freezes the obstacles at o_i(t_r) (Section V), so the tube keeps
+    ||x - o_i(t_r)|| >= 0.18 m; an obstacle that then closes in can bring OA below 0 before the
+    next query. Displacements inside the cone never shorten the distance to any point the ego
+    can reach until then (docs/guarantee.md §3.3); the cone is convex, so checking each step's
+    end is exact, and :func:`wheel_scale` (or rps's wheel clipping) only shortens the step,
+    which stays inside. Beyond r_b = 0.18 + (v_e + 0.2) N dt an obstacle cannot reach the ego's
+    reach before the next query at rps's 0.2 m/s cap.
+
+    Args:
+        dxu: (2, M) the obstacles' commands.
+        g: the step's geometry (obstacle poses).
+        reference: (x_r (2,), o_r (M, 2), near (M,)) of the query.
+        ego_reach: R_e = v_e N dt [m].
+        dt: the step [s].
+
+    Returns:
+        The number of obstacles whose forward speed this step set to 0.
+    """
+    from stl_cbf.obstacle_motion import keeps_clear
+
+    ego, frozen, near = reference
+    v = dxu[0].tolist()
+    stopped = []
+    for i, is_near in enumerate(near):
+        if not is_near or v[i] == 0.0:
+            continue
+        ox, oy = frozen[i]
+        nx, ny = g.xs[i] + dt * v[i] * g.cs[i], g.ys[i] + dt * v[i] * g.sn[i]
+        if not keeps_clear((nx - ox, ny - oy), frozen[i], ego, ego_reach):
+            v[i] = 0.0
+            stopped.append(i)
+    cut = len(stopped)
+    targets = [(g.xs[i], g.ys[i]) for i in stopped]
+    while targets:
+        tx, ty = targets.pop()
+        for i in range(len(v)):
+            if v[i] == 0.0:
+                continue
+            ox, oy = tx - g.xs[i], ty - g.ys[i]
+            close = ox * ox + oy * oy < CASCADE_RADIUS * CASCADE_RADIUS
+            if close and v[i] * (g.cs[i] * ox + g.sn[i] * oy) > 0.0:
+                v[i] = 0.0
+                cut += 1
+                targets.append((g.xs[i], g.ys[i]))
+    dxu[0] = v
+    return cut
 
 
 def wheel_scale(dxu: np.ndarray) -> np.ndarray:

@@ -6,10 +6,11 @@ Two kinds of fields:
   tracker's dV/dt = -2 V, U = [-0.2, 0.2] x [-pi/4, pi/4] (``stl_cbf.maze.robot``), the filter's
   ``project`` mode, and the scenario's choices where the paper is silent (obstacle speed, goal
   tolerance, basing schedule);
-* the switches of our additions, listed in :data:`ADDITIONS`: all on by default (the
-  ``paper_fig3`` config); all off is the paper's method as it states it
-  (:meth:`TrialParameters.paper_literal`, the ``paper_literal`` config). Each switch names the
-  function that implements it, whose docstring says what it does, why, and its derivation.
+* the switches of our additions, listed in :data:`ADDITIONS`: on by default (the ``paper_fig3``
+  config) except the three of :data:`GUARANTEE` (docs/guarantee.md; on in the ``guarantee``
+  config); all off is the paper's method as it states it (:meth:`TrialParameters.paper_literal`,
+  the ``paper_literal`` config). Each switch names the function that implements it, whose
+  docstring says what it does, why, and its derivation.
 """
 
 from __future__ import annotations
@@ -43,7 +44,14 @@ ADDITIONS: dict[str, str] = {
     "obstacle_give_way": "stl_cbf.maze.moving_obstacles.give_way",
     "obstacle_no_approach": "stl_cbf.maze.moving_obstacles.no_approach",
     "obstacle_wheel_scale": "stl_cbf.maze.moving_obstacles.wheel_scale",
+    "held_step": "stl_cbf.maze.guarantee.held_step_command",
+    "trackable_switch": "stl_cbf.maze.guarantee.TrackableSwitch",
+    "obstacles_keep_clear": "stl_cbf.maze.moving_obstacles.keep_clear",
 }
+
+#: The guarantee stage (docs/guarantee.md): off by default (the maze's default results stay
+#: those of the stage before it), on in experiments/configs/guarantee.toml.
+GUARANTEE = ("held_step", "trackable_switch", "obstacles_keep_clear")
 
 
 @dataclass(frozen=True)
@@ -109,6 +117,18 @@ class TrialParameters:
             ego inside 0.21 m (nor towards an obstacle so stopped inside 0.25 m).
         obstacle_wheel_scale: the obstacles' commands share one scale factor that keeps every
             wheel under the cap (no actuator event).
+
+    The guarantee stage (:data:`GUARANTEE`, docs/guarantee.md; off by default):
+
+    Attributes:
+        held_step: replace ``sampled_data`` by the exact held-step set of rps's step
+            (``stl_cbf.held_step.HeldStepCBF``): the command nearest the filtered one with
+            h(x_{k+1}) >= (1 - alpha dt) h(x_k), U with the wheel cap (docs/guarantee.md §1).
+        trackable_switch: at each query install the first trackable candidate (new expert,
+            re-timed expert, held tube at x0; §2.5), and at each step keep the state certified
+            (else the proof's turn-then-track command; guarantee.py).
+        obstacles_keep_clear: obstacles near the ego at a query move, until the next one, only
+            inside the retreat cone of ``stl_cbf.obstacle_motion.keeps_clear`` (§3.3).
     """
 
     env_seed: int = 0
@@ -143,6 +163,9 @@ class TrialParameters:
     obstacle_give_way: bool = True
     obstacle_no_approach: bool = True
     obstacle_wheel_scale: bool = True
+    held_step: bool = False
+    trackable_switch: bool = False
+    obstacles_keep_clear: bool = False
     number_of_robots: int = 5
     show_figure: bool = False
     sim_in_real_time: bool = False

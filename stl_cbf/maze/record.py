@@ -29,19 +29,35 @@ signal_time    (K,) f8      time since the active tube's reset t_r [s]; NaN if n
 reference      (K, 3) f8    expert reference s(t - t_r) of the active tube; NaN if none
 compute_time   (K,) f8      wall time of this step's controller computation [s] (everything in the
                             loop except ``r.step()``; includes the expert query on query steps)
+h_post         (K,) f8      h of the tube that produced this step's command at the state x_{k+1}
+                            that command reached (tube time + dt): every post-step state judged
+                            under its own tube, also the last one before a query replaces it;
+                            NaN where the ego held without a tube
+oa_post        (K,) f8      OA at x_{k+1} with the obstacles' positions then [m]
+held_status    (K,) i1      ``held_step``: the ``HeldStepStatus`` of the step (0 OK, 1 PROJECTED,
+                            2 EMPTY); -1 elsewhere
+candidate      (K,) i1      ``trackable_switch``, at query steps: the ``TubeCandidate`` installed
+                            (1 new, 2 re-timed, 4 held, 0 none); -1 elsewhere
+min_radius     (K,) f8      ``trackable_switch``, at query steps: rho_min of the installed
+                            candidate (docs/guarantee.md §2.4) [m]; NaN elsewhere
+fallback       (K,) bool    ``trackable_switch``: the step sent the proof's turn-then-track command
 ============== ============ =======================================================================
 
 plus ``metadata``: a JSON-serializable dict: ``params`` (TrialParameters.to_dict), ``env_seed``,
 ``environment`` (cells), ``goal_reached``, ``goal_time``, ``goal_times``, ``basing_time``,
 ``steps`` K, ``time_step``, ``counts`` (queries, infeasible_queries, negative_rho, kept_tube,
-hold_queries, turn_first, keep_course, sampled_data, sampled_data_infeasible),
+hold_queries, turn_first, keep_course, sampled_data, sampled_data_infeasible, and the guarantee
+stage's held_step_ok / _projected / _empty, candidate_new / _retimed / _held / _none,
+policy_fallback, obstacle_steps_cut),
 ``final_state`` (the state after the last step, or the state at which the final goal was
 reached: ``t`` [s], ``pose`` (3,) of the ego, ``h`` of the tube in force then (null if none),
 ``oa``, ``path_distance``), ``robotarium`` (collisions, boundary, actuator counts; -1 unknown),
 ``iterations``, ``rps`` ("rps" or "rps_shim") and ``wall_time`` [s].
 
-Every post-step state is judged by the ``h`` rows 1..K-1, the non-NaN ``h_outgoing`` rows and
-``final_state["h"]`` (:meth:`TrialRecord.post_step_h`), and likewise for OA.
+Every post-step state is judged by ``h_post`` (under the tube that commanded the step into it),
+and also by the ``h`` rows, the non-NaN ``h_outgoing`` rows and ``final_state["h"]``
+(:meth:`TrialRecord.post_step_h`, all of them); likewise for OA with ``oa_post``. Records written
+before ``h_post`` ... ``fallback`` existed load with those fields empty (NaN, -1, False).
 
 File formats (both written atomically: a temporary file in the same directory, then
 ``os.replace``, so a crash never leaves a half-written record; neither needs pickle):
@@ -88,7 +104,16 @@ STEP_FIELDS: dict[str, tuple[tuple[int | str, ...], str]] = {
     "signal_time": ((), "f8"),
     "reference": ((3,), "f8"),
     "compute_time": ((), "f8"),
+    "h_post": ((), "f8"),
+    "oa_post": ((), "f8"),
+    "held_status": ((), "i1"),
+    "candidate": ((), "i1"),
+    "min_radius": ((), "f8"),
+    "fallback": ((), "?"),
 }
+
+#: Fields a record written before the guarantee stage lacks; they load empty.
+LATER_FIELDS = ("h_post", "oa_post", "held_status", "candidate", "min_radius", "fallback")
 
 #: ``filter_status`` value of a step where the ego held position without calling the filter.
 HELD = -1
@@ -124,6 +149,12 @@ class TrialRecord:
     signal_time: np.ndarray
     reference: np.ndarray
     compute_time: np.ndarray
+    h_post: np.ndarray
+    oa_post: np.ndarray
+    held_status: np.ndarray
+    candidate: np.ndarray
+    min_radius: np.ndarray
+    fallback: np.ndarray
     metadata: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -163,16 +194,7 @@ class TrialRecord:
                 f"TrialRecord.empty needs capacity >= 0 and n_robots >= 1, "
                 f"got capacity={capacity}, n_robots={n_robots}"
             )
-        arrays: dict[str, np.ndarray] = {}
-        for name, (_, dtype) in STEP_FIELDS.items():
-            shape = (capacity, *_shape(name, n_robots))
-            if dtype == "f8":
-                arrays[name] = np.full(shape, np.nan)
-            elif dtype == "i1":
-                arrays[name] = np.full(shape, HELD, dtype=np.int8)
-            else:
-                arrays[name] = np.zeros(shape, dtype=dtype)
-        return cls(**arrays)
+        return cls(**{name: _empty_field(name, capacity, n_robots) for name in STEP_FIELDS})
 
     def truncate(self, k: int) -> TrialRecord:
         """Keep the first ``k`` rows (in place; returns self)."""
@@ -196,17 +218,20 @@ class TrialRecord:
         return self.poses[:, :, 0]
 
     def post_step_h(self) -> np.ndarray:
-        """h at every recorded state: each row's ``h``, the outgoing tubes' ``h_outgoing``
-        and ``metadata["final_state"]["h"]`` if the metadata has a final state (NaN where the
-        ego held without a tube: no h to judge)."""
+        """h at every recorded state: each row's ``h``, the outgoing tubes' ``h_outgoing``,
+        ``metadata["final_state"]["h"]`` if the metadata has a final state (NaN where the
+        ego held without a tube: no h to judge), and every finite ``h_post``."""
         final = self.metadata.get("final_state")
         tail = [] if final is None else [math.nan if final["h"] is None else float(final["h"])]
-        return np.concatenate([self.h, self.h_outgoing[np.isfinite(self.h_outgoing)], tail])
+        outgoing = self.h_outgoing[np.isfinite(self.h_outgoing)]
+        return np.concatenate([self.h, outgoing, tail, self.h_post[np.isfinite(self.h_post)]])
 
     def post_step_oa(self) -> np.ndarray:
-        """OA at every recorded state: each row's ``oa`` and the final state's, if any."""
+        """OA at every recorded state: each row's ``oa``, the final state's, if any, and every
+        finite ``oa_post``."""
         final = self.metadata.get("final_state")
-        return np.concatenate([self.oa, [] if final is None else [float(final["oa"])]])
+        tail = [] if final is None else [float(final["oa"])]
+        return np.concatenate([self.oa, tail, self.oa_post[np.isfinite(self.oa_post)]])
 
     def step_dtype(self) -> np.dtype:
         """The structured dtype of one row of ``save_npy`` (without ``metadata_json``)."""
@@ -248,7 +273,7 @@ class TrialRecord:
     def from_structured(cls, arr: np.ndarray) -> TrialRecord:
         """Inverse of ``to_structured``."""
         names = arr.dtype.names or ()
-        missing = [name for name in STEP_FIELDS if name not in names]
+        missing = [name for name in STEP_FIELDS if name not in names and name not in LATER_FIELDS]
         if missing or "metadata_json" not in names:
             raise ScenarioError(
                 f"not a TrialRecord .npy: fields {[*missing, 'metadata_json']} missing "
@@ -256,7 +281,7 @@ class TrialRecord:
             )
         blob = b"".join(arr["metadata_json"].tolist())
         metadata = json.loads(blob.decode("utf-8")) if blob else {}
-        return cls(**{name: np.array(arr[name]) for name in STEP_FIELDS}, metadata=metadata)
+        return cls(**_with_later_fields({n: np.array(arr[n]) for n in names}), metadata=metadata)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> TrialRecord:
@@ -268,14 +293,36 @@ class TrialRecord:
             return cls.from_structured(np.load(path, allow_pickle=False))
         with np.load(path, allow_pickle=False) as data:
             names = set(data.files)
-            missing = [name for name in STEP_FIELDS if name not in names]
+            missing = [n for n in STEP_FIELDS if n not in names and n not in LATER_FIELDS]
             if missing or "metadata" not in names:
                 raise ScenarioError(
                     f"{path}: not a TrialRecord .npz, arrays {[*missing, 'metadata']} missing; "
                     "write records with TrialRecord.save_npz"
                 )
             metadata = json.loads(str(data["metadata"][()]))
-            return cls(**{name: data[name] for name in STEP_FIELDS}, metadata=metadata)
+            arrays = _with_later_fields({n: data[n] for n in STEP_FIELDS if n in names})
+            return cls(**arrays, metadata=metadata)
+
+
+def _empty_field(name: str, capacity: int, n_robots: int) -> np.ndarray:
+    """A field of ``capacity`` rows: floats NaN, flags False, statuses -1 (HELD)."""
+    shape = (capacity, *_shape(name, n_robots))
+    dtype = STEP_FIELDS[name][1]
+    if dtype == "f8":
+        return np.full(shape, np.nan)
+    if dtype == "i1":
+        return np.full(shape, HELD, dtype=np.int8)
+    return np.zeros(shape, dtype=dtype)
+
+
+def _with_later_fields(arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The step fields of a loaded record, the missing :data:`LATER_FIELDS` filled empty."""
+    out = {name: arrays[name] for name in STEP_FIELDS if name in arrays}
+    k, n = out["poses"].shape[0], out["poses"].shape[2]
+    for name in LATER_FIELDS:
+        if name not in out:
+            out[name] = _empty_field(name, k, n)
+    return out
 
 
 def _umask() -> int:

@@ -10,13 +10,20 @@ from experiments import ablation
 
 
 def test_every_addition_has_its_own_variant():
-    from stl_cbf.maze.parameters import ADDITIONS
+    from stl_cbf.maze.parameters import ADDITIONS, GUARANTEE
 
     names = [name for name, _, _ in ablation.variants()]
+    today = [a for a in ADDITIONS if a not in GUARANTEE]
     assert names[:2] == ["paper_literal", "ours"]
-    assert names[2:] == [f"ours - {a}" for a in ADDITIONS]
-    for name, config, overrides in ablation.variants()[2:]:
+    assert names[2 : 2 + len(today)] == [f"ours - {a}" for a in today]
+    for name, config, overrides in ablation.variants()[2 : 2 + len(today)]:
         assert config == "paper_fig3" and overrides == [f"trial.{name[7:]}=false"]
+    stage = [f"trial.{g}=true" for g in GUARANTEE]
+    assert ablation.variants()[2 + len(today)] == ("ours + guarantee", "paper_fig3", stage)
+    for (name, _, overrides), g in zip(
+        ablation.variants()[3 + len(today) :], GUARANTEE, strict=True
+    ):
+        assert name == f"ours + guarantee - {g}" and f"trial.{g}=true" not in overrides
 
 
 def test_paper_literal_config_is_every_addition_off():
@@ -28,7 +35,11 @@ def test_paper_literal_config_is_every_addition_off():
     assert literal == TrialParameters.paper_literal(
         env_seed=5, skip_initialization=True, show_figure=False, sim_in_real_time=False
     )
-    assert all(ours.additions().values()) and not any(literal.additions().values())
+    from stl_cbf.maze.parameters import GUARANTEE
+
+    on = {name: value for name, value in ours.additions().items() if name not in GUARANTEE}
+    assert all(on.values()) and not any(literal.additions().values())
+    assert not any(getattr(ours, name) for name in GUARANTEE)  # the stage: guarantee.toml
 
 
 def test_the_report_seed_is_not_a_development_seed():

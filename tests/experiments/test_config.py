@@ -25,7 +25,7 @@ def _doc(**sections):
     return doc
 
 
-@pytest.mark.parametrize("name", ["quick", "paper_fig3", "paper_literal", "stress"])
+@pytest.mark.parametrize("name", ["quick", "paper_fig3", "paper_literal", "stress", "guarantee"])
 def test_shipped_configs_validate_and_say_what_they_reproduce(name):
     config = load_config(name)
     assert config.campaign.name == name
@@ -52,6 +52,7 @@ def test_every_shipped_config_file_is_covered():
         "paper_fig3",
         "paper_literal",
         "stress",
+        "guarantee",
     }
 
 

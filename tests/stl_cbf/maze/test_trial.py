@@ -135,10 +135,19 @@ def test_every_post_step_state_is_recorded(bindings):
     final = rec.metadata["final_state"]
     assert final["t"] == pytest.approx(len(rec) * 0.033)
     assert final["h"] is not None and final["h"] <= rec.rho_active[-1] ** 2
-    # post_step_h: every row, every outgoing value and the final one
+    # h_post: each step's post-step state under the tube that commanded it -- the next row's h
+    # (same tube, state and time), at a query the outgoing value, at the end the final one
+    keep = ~replaced[1:]
+    np.testing.assert_allclose(rec.h_post[:-1][keep], rec.h[1:][keep], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(rec.h_post[:-1][~keep], rec.h_outgoing[1:][~keep], atol=1e-15)
+    assert rec.h_post[-1] == pytest.approx(final["h"], abs=1e-15)
+    np.testing.assert_array_equal(rec.oa_post[:-1], rec.oa[1:])
+    assert rec.oa_post[-1] == final["oa"]
+    # post_step_h: every row, every outgoing value, the final one and every h_post
     h = rec.post_step_h()
-    assert h.shape == (len(rec) + int(replaced.sum()) + 1,)
-    assert h[-1] == final["h"] and rec.post_step_oa()[-1] == final["oa"]
+    assert h.shape == (2 * len(rec) + int(replaced.sum()) + 1,)
+    assert h[len(rec) + int(replaced.sum())] == final["h"]
+    assert rec.post_step_oa().shape == (2 * len(rec) + 1,)
 
 
 def test_paper_literal_switches_every_addition_off(bindings):
