@@ -6,18 +6,20 @@ Per trial (``TrialMetrics``), from its TrialRecord:
   expert (no path to a goal) holds at x0 with rho = 0 (stl_cbf/maze/expert.py), which counts as
   rho >= 0; a NaN rho would count as not ok;
 * h_ok: h(x(t), t) >= 0 at every post-step state under the tube in force, Eq.
-  (eq:example_barrier_filter): every row's h, the outgoing tube's h at each query that replaced
-  it, and the final state's (``TrialRecord.post_step_h``; h is NaN while the ego holds without a
-  tube);
-* oa_ok: OA(x(t), t) > 0 at every recorded state, the final one included, Eq.
-  (eq:obstacle_avoidance);
+  (eq:example_barrier_filter): each step's ``h_post`` (the state it reached, under the tube that
+  commanded it, also the last step before a query replaces the tube), every row's h, the outgoing
+  tube's h at each query that replaced it, and the final state's (``TrialRecord.post_step_h``;
+  h is NaN while the ego holds without a tube);
+* oa_ok: OA(x(t), t) > 0 at every recorded state, every post-step state (``oa_post``) and the
+  final one included, Eq. (eq:obstacle_avoidance);
 * goal_reached: the trial's own flag (final goal reached before ``duration``);
 * final_path_ok: P(x) <= 0.2 m at the final state (half a cell side, Section V); for a record
   without ``final_state`` (hand-built), at its last row, or if it stopped at its final goal with
   ``goal_tolerance <= 0.2`` m;
 * Robotarium events: the collision, boundary and actuator counts the Robotarium object kept.
 
-Per campaign it also counts the expert queries and those whose expert held (rho = 0, h = 0).
+Per campaign it also counts the expert queries and those whose expert held (rho = 0, h = 0), and,
+for trials run with the guarantee stage (docs/guarantee.md), its counts (:data:`STAGE_COUNTS`).
 
 A trial that raised counts as a failure of every criterion. For each criterion the table gives the
 exact one-sided 95% Clopper–Pearson upper bound on the probability that a new trial fails it.
@@ -40,6 +42,18 @@ from experiments.compare import result_digest
 from experiments.stats import clopper_pearson_upper
 from experiments.storage import atomic_write_json, atomic_write_text
 
+#: The guarantee stage's counts in a record's metadata (stl_cbf.maze.controller.GUARANTEE_COUNTS).
+STAGE_COUNTS = (
+    "held_step_ok",
+    "held_step_projected",
+    "held_step_empty",
+    "candidate_new",
+    "candidate_retimed",
+    "candidate_held",
+    "candidate_none",
+    "policy_fallback",
+    "obstacle_steps_cut",
+)
 FINAL_PATH_TOLERANCE = 0.2  # [m] half the side of a goal cell (Section V, "Figure Analysis")
 CONFIDENCE = 0.95
 
@@ -68,6 +82,7 @@ class TrialMetrics:
     final_path_distance: float = math.nan  # [m]
     digest: str = ""  # experiments.compare.result_digest: equal <=> bit-identical results
     error: str = ""
+    stage: tuple[int, ...] = ()  # the STAGE_COUNTS of the guarantee stage (empty: not recorded)
 
     @property
     def events(self) -> int:
@@ -89,6 +104,14 @@ def _error_counts(metadata: dict[str, Any]) -> dict[str, int]:
                 name: int(value.get(name, -1)) for name in ("collisions", "boundary", "actuator")
             }
     return {name: int(metadata.get(name, -1)) for name in ("collisions", "boundary", "actuator")}
+
+
+def _stage_counts(metadata: dict[str, Any]) -> tuple[int, ...]:
+    """The guarantee stage's counts of one trial, () if the record has none."""
+    counts = metadata.get("counts", {})
+    if not all(name in counts for name in STAGE_COUNTS):
+        return ()
+    return tuple(int(counts[name]) for name in STAGE_COUNTS)
 
 
 def trial_metrics(record, index: int) -> TrialMetrics:
@@ -124,6 +147,7 @@ def trial_metrics(record, index: int) -> TrialMetrics:
         sim_time=float(t[-1] + dt) if t.size else 0.0,
         queries=int(query.sum()),
         hold_queries=int(meta.get("counts", {}).get("hold_queries", 0)),
+        stage=_stage_counts(meta),
         rho_ok=bool(rho_q.size > 0 and np.all(rho_q >= 0.0)),  # NaN >= 0 is False
         h_ok=bool(np.all(h_in_force >= 0.0)),
         oa_ok=bool(oa.size > 0 and np.all(oa > 0.0)),  # NaN > 0 is False
@@ -176,6 +200,14 @@ class CampaignSummary:
     """
 
     @property
+    def stage(self) -> dict[str, int]:
+        """The guarantee stage's counts summed over the trials that ran ({} if none has them)."""
+        rows = [m.stage for m in self.metrics if m.ran and m.stage]
+        return (
+            {name: sum(r[i] for r in rows) for i, name in enumerate(STAGE_COUNTS)} if rows else {}
+        )
+
+    @property
     def queries(self) -> tuple[int, int]:
         """(expert queries, of which held: rho = 0, h = 0) over all trials that ran."""
         ran = [m for m in self.metrics if m.ran]
@@ -218,6 +250,17 @@ class CampaignSummary:
             f"| trials with at least one | {ev['trials_collisions']} | {ev['trials_boundary']} | "
             f"{ev['trials_actuator']} |",
         ]
+        st = self.stage
+        if any(st.values()):
+            lines += [
+                "",
+                f"Guarantee stage: held steps {st['held_step_ok']} OK, "
+                f"{st['held_step_projected']} projected, {st['held_step_empty']} empty; tubes "
+                f"{st['candidate_new']} new, {st['candidate_retimed']} re-timed, "
+                f"{st['candidate_held']} held, {st['candidate_none']} none; "
+                f"{st['policy_fallback']} turn-then-track steps; "
+                f"{st['obstacle_steps_cut']} obstacle steps cut.",
+            ]
         return "\n".join(lines) + "\n"
 
     def csv(self) -> str:
@@ -263,6 +306,7 @@ class CampaignSummary:
             "errored": self.errored,
             "rows": list(self.rows),
             "events": self.events,
+            "stage": self.stage,
             "per_trial": [dataclasses.asdict(m) for m in self.metrics],
         }
 

@@ -127,6 +127,12 @@ def heading_tolerance(rho: float, alpha: float, dt: float, speed: float) -> floa
     so ``turn_first`` turns the ego in place first when its heading error is larger. For rho >=
     0.05 m (rho sqrt(alpha / dt) / 2 >= speed at 0.2 m/s) there is no bound: pi.
 
+    This is a one-step argument and does not certify the whole period until the next query: it
+    admits delta = 0.62 rad at rho = 3 cm where the N-step trackability bound
+    (``stl_cbf.trackability.trackability_bound``, docs/guarantee.md §2.6) asks rho >= 6.6 cm.
+    ``TrialParameters.trackable_switch`` closes that gap: it installs a tube only if the N-step
+    bound certifies it (else the re-timed or the held tube), whatever this tolerance admitted.
+
     Args:
         rho: the tube radius rho(s, 0) [m].
         alpha: class-K gain [1/s].

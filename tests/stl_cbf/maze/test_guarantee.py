@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from stl_cbf.held_step import HeldStep, HeldStepCBF, HeldStepStatus
@@ -109,6 +109,9 @@ def test_an_untrackable_tube_is_refused():
     st.floats(0.0, 0.15),  # rho
     st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=8, max_size=8),
 )
+# hypothesis's counterexample to a membership test with tolerance 1e-12: the held tube (rho = 0)
+# accepted v = 9e-6 m/s at the last step, h = -9e-14
+@example(0.0, 0, [0.0] * 10, [0.0] * 10, 0.0, [(0.0, 0.0)] * 7 + [(6.103515625e-05, 0.0)])
 def test_the_certified_state_keeps_every_held_step_feasible(
     heading, hold, directions, speeds, rho, proposals
 ):
@@ -200,6 +203,15 @@ def test_a_trial_with_the_stage_on_judges_every_post_step_state(bindings):
     )
     assert int(rec.fallback.sum()) == counts["policy_fallback"]
     assert counts["obstacle_steps_cut"] == controller.obstacles.steps_cut
+    # the campaign summary reads the same counts and judges h_post / oa_post
+    from experiments.summary import STAGE_COUNTS, summarize, trial_metrics
+
+    assert tuple(STAGE_COUNTS) == tuple(GUARANTEE_COUNTS)
+    metrics = trial_metrics(rec, 0)
+    assert metrics.h_ok and metrics.oa_ok and metrics.min_oa <= float(np.min(rec.oa_post))
+    summary = summarize([metrics])
+    assert summary.stage == {name: counts[name] for name in STAGE_COUNTS}
+    assert f"{counts['candidate_new']} new" in summary.markdown()
 
 
 def test_records_without_the_stage_fields_still_load(tmp_path):
