@@ -207,7 +207,10 @@ class TrackableSwitch:
         left = cert.steps - cert.step - 1  # held steps after this one until the next query
         cert.step += 1
         s_next = tube.reference(tau + self.dt)[0]
-        ok = self.stage.admissible_set(tube, pose, tau).contains(u, tol=0.0)
+        held = self.stage.admissible_set(tube, pose, tau)
+        # h exactly (a tolerance on h admits h(x_{k+1}) < 0 near rho = 0); U to 1e-12: a command
+        # the filter projected onto U's wheel edge is there only to rounding
+        ok = self.input_set.contains(u, 1e-12) and held.h_next(u) >= held.level
         rate = cert.turn_rate
         if ok and left >= 1:
             x1 = self.held_step.next_pose(pose, u)
