@@ -41,14 +41,17 @@ def test_run_with_a_bad_option_exits_2_and_creates_nothing(args, fragment, capsy
 
 def test_run_with_a_missing_config_exits_2(capsys):
     assert main(["run", "no_such_config"]) == 2
-    assert "shipped configs: paper_fig3, paper_literal, quick, stress" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "shipped configs: guarantee, paper_fig3, paper_literal, quick, stress" in err
 
 
 def test_configs_lists_what_each_reproduces(capsys):
     assert main(["configs"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert [line.split()[0] for line in out] == ["paper_fig3", "paper_literal", "quick", "stress"]
-    assert "145 trials" in out[0] and "Figure 3" in out[0]
+    names = [line.split()[0] for line in out]
+    assert names == ["guarantee", "paper_fig3", "paper_literal", "quick", "stress"]
+    fig3 = out[names.index("paper_fig3")]
+    assert "145 trials" in fig3 and "Figure 3" in fig3
 
 
 def test_keys_lists_campaign_and_trial_keys(capsys):
