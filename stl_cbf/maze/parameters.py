@@ -6,12 +6,13 @@ Two kinds of fields:
   tracker's dV/dt = -2 V, U = [-0.2, 0.2] x [-pi/4, pi/4] (``stl_cbf.maze.robot``), the filter's
   ``project`` mode, and the scenario's choices where the paper is silent (obstacle speed, goal
   tolerance, basing schedule);
-* the switches of our additions, listed in :data:`ADDITIONS`: all on by default (the
-  ``paper_fig3`` config) except ``robust_margin`` and ``latency_predictor`` (for the
-  hardware-like mode, docs/hardware_like.md: they need bounds and an actuation model); all off is
-  the paper's method as it states it (:meth:`TrialParameters.paper_literal`, the
-  ``paper_literal`` config). Each switch names the function that implements it, whose docstring
-  says what it does, why, and its derivation.
+* the switches of our additions, listed in :data:`ADDITIONS`: on by default (the ``paper_fig3``
+  config) except those of :data:`OFF_BY_DEFAULT`: the three of :data:`GUARANTEE`
+  (docs/guarantee.md; on in the ``guarantee`` config) and ``robust_margin`` and
+  ``latency_predictor`` (for the hardware-like mode, docs/hardware_like.md: they need bounds and an
+  actuation model); all off is the paper's method as it states it
+  (:meth:`TrialParameters.paper_literal`, the ``paper_literal`` config). Each switch names the
+  function that implements it, whose docstring says what it does, why, and its derivation.
 """
 
 from __future__ import annotations
@@ -50,12 +51,22 @@ ADDITIONS: dict[str, str] = {
     "obstacle_give_way": "stl_cbf.maze.moving_obstacles.give_way",
     "obstacle_no_approach": "stl_cbf.maze.moving_obstacles.no_approach",
     "obstacle_wheel_scale": "stl_cbf.maze.moving_obstacles.wheel_scale",
+    "held_step": "stl_cbf.maze.guarantee.held_step_command",
+    "trackable_switch": "stl_cbf.maze.guarantee.TrackableSwitch",
+    "obstacles_keep_clear": "stl_cbf.maze.moving_obstacles.keep_clear",
     "robust_margin": "stl_cbf.maze.robust_margin.robust_sampled_data_step",  # off by default
     "latency_predictor": "stl_cbf.maze.latency.LatencyPredictor",  # off by default
 }
-#: The additions that are off by default (for the hardware-like mode; they need bounds and an
-#: actuation model): "ours" (paper_fig3) runs without them.
-OFF_BY_DEFAULT = frozenset({"robust_margin", "latency_predictor"})
+#: The guarantee stage (docs/guarantee.md): off by default (the maze's default results stay
+#: those of the stage before it), on in experiments/configs/guarantee.toml.
+GUARANTEE = ("held_step", "trackable_switch", "obstacles_keep_clear")
+
+#: The compensations of the hardware-like mode (docs/hardware_like.md; they need bounds and an
+#: actuation model).
+HARDWARE_COMPENSATION = ("robust_margin", "latency_predictor")
+
+#: The additions that are off by default: "ours" (paper_fig3) runs without them.
+OFF_BY_DEFAULT = frozenset(GUARANTEE + HARDWARE_COMPENSATION)
 
 
 @dataclass(frozen=True)
@@ -129,6 +140,18 @@ class TrialParameters:
         heading_error_bound: bound on the heading measurement error [rad] (robust_margin).
         actuation_latency: whole steps between sending a command and its acting.
         actuation_time_constant: first-order lag of the applied speeds [s] (0: none).
+
+    The guarantee stage (:data:`GUARANTEE`, docs/guarantee.md; off by default):
+
+    Attributes:
+        held_step: replace ``sampled_data`` by the exact held-step set of rps's step
+            (``stl_cbf.held_step.HeldStepCBF``): the command nearest the filtered one with
+            h(x_{k+1}) >= (1 - alpha dt) h(x_k), U with the wheel cap (docs/guarantee.md §1).
+        trackable_switch: at each query install the first trackable candidate (new expert,
+            re-timed expert, held tube at x0; §2.5), and at each step keep the state certified
+            (else the proof's turn-then-track command; guarantee.py).
+        obstacles_keep_clear: obstacles near the ego at a query move, until the next one, only
+            inside the retreat cone of ``stl_cbf.obstacle_motion.keeps_clear`` (§3.3).
     """
 
     env_seed: int = 0
@@ -163,6 +186,9 @@ class TrialParameters:
     obstacle_give_way: bool = True
     obstacle_no_approach: bool = True
     obstacle_wheel_scale: bool = True
+    held_step: bool = False
+    trackable_switch: bool = False
+    obstacles_keep_clear: bool = False
     robust_margin: bool = False
     latency_predictor: bool = False
     pose_error_bound: float = 0.0  # [m]
@@ -247,6 +273,16 @@ class TrialParameters:
         if self.draw_every < 1:
             raise ScenarioError(f"draw_every must be >= 1, got {self.draw_every}")
         check_hold_compensation(self)  # robust_margin, latency_predictor (latency.py)
+        compensating = [name for name in HARDWARE_COMPENSATION if getattr(self, name)]
+        stage = [name for name in ("held_step", "trackable_switch") if getattr(self, name)]
+        if compensating and stage:
+            # the guarantee stage certifies rps's ideal held step from the measured pose; the
+            # compensations act on a predicted pose through a lag model: not derived together
+            raise ScenarioError(
+                f"{' and '.join(compensating)} cannot be combined with {' and '.join(stage)}: "
+                "the guarantee stage (docs/guarantee.md) assumes the ideal held step, the "
+                "compensations (docs/hardware_like.md) a lagged one; switch one side off"
+            )
 
     @classmethod
     def paper_literal(cls, **changes: Any) -> TrialParameters:

@@ -44,17 +44,24 @@ def test_run_with_a_bad_option_exits_2_and_creates_nothing(args, fragment, capsy
 
 def test_run_with_a_missing_config_exits_2(capsys):
     assert main(["run", "no_such_config"]) == 2
-    assert (
-        "shipped configs: hardware_like, paper_fig3, paper_literal, patrol, quick, stress"
-        in capsys.readouterr().err
-    )
+    err = capsys.readouterr().err
+    shipped = "guarantee, hardware_like, paper_fig3, paper_literal, patrol, quick, stress"
+    assert f"shipped configs: {shipped}" in err
 
 
 def test_configs_lists_what_each_reproduces(capsys):
     assert main(["configs"]) == 0
     out = capsys.readouterr().out.splitlines()
     names = [line.split()[0] for line in out]
-    assert names == ["hardware_like", "paper_fig3", "paper_literal", "patrol", "quick", "stress"]
+    assert names == [
+        "guarantee",
+        "hardware_like",
+        "paper_fig3",
+        "paper_literal",
+        "patrol",
+        "quick",
+        "stress",
+    ]
     fig3 = out[names.index("paper_fig3")]
     assert "145 trials" in fig3 and "Figure 3" in fig3
 

@@ -51,3 +51,16 @@ def test_every_parameter_is_documented():
     doc = inspect.cleandoc(TrialParameters.__doc__)  # Python 3.13 dedents __doc__ itself
     for field in dataclasses.fields(TrialParameters):
         assert f"\n    {field.name}:" in doc, field.name
+
+
+@pytest.mark.parametrize("compensation", ["robust_margin", "latency_predictor"])
+@pytest.mark.parametrize("stage", ["held_step", "trackable_switch"])
+def test_the_guarantee_stage_and_the_hardware_compensations_are_not_combined(compensation, stage):
+    # the guarantee stage certifies rps's ideal held step; the compensations assume a lagged one
+    bounds = {"actuation_time_constant": 0.1, "pose_error_bound": 0.001}
+    if compensation == "latency_predictor":
+        bounds = {"actuation_time_constant": 0.1}
+    with pytest.raises(ScenarioError, match=f"{compensation} cannot be combined with {stage}"):
+        TrialParameters(**{compensation: True, stage: True}, **bounds)
+    TrialParameters(**{compensation: True}, **bounds)  # each side alone is accepted
+    TrialParameters(**{stage: True})
