@@ -105,7 +105,7 @@ class PatrolController:
         self.specs = instance.specs()
         self.N = instance.n_robots
         self.dt = TIME_STEP
-        self.n_steps = max(spec.horizon_samples(self.dt) for spec in self.specs)
+        self.n_steps = instance.horizon_samples
         box = BoxInputSet([-0.19, -params.omega_max], [0.19, params.omega_max])
         # 2 % below rps's 12.5 rad/s: a command on the limit's face must not round over it
         self.input_set = box & WheelSpeedLimit(max_wheel_speed=0.98 * 12.5)

@@ -18,13 +18,14 @@ Instances come from a TOML table (:meth:`PatrolInstance.from_dict`) or from a se
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any
 
 import numpy as np
 
 from stl_cbf import BallDistance, BoxDistance, Formula, Or, ScenarioError, SpecificationError, parse
-from stl_cbf.patrol.parameters import ARENA, PatrolParameters
+from stl_cbf.patrol.parameters import ARENA, MAX_HORIZON, MAX_ROBOTS, TIME_STEP, PatrolParameters
 
 
 @dataclasses.dataclass(frozen=True)
@@ -126,6 +127,15 @@ class PatrolInstance:
         """Every robot's spec (parsed once each)."""
         return [self.spec(i) for i in range(self.n_robots)]
 
+    @functools.cached_property
+    def horizon_samples(self) -> int:
+        """Samples (at ``TIME_STEP``) of the longest spec horizon: every demonstration's length.
+
+        Every robot's demonstration covers the whole trial, so robots with shorter horizons
+        than another's rest at B_i for the rest of it.
+        """
+        return max(spec.horizon_samples(TIME_STEP) for spec in self.specs())
+
     def initial_poses(self) -> np.ndarray:
         """(3, N) requested start poses."""
         return np.array([task.start for task in self.robots], dtype=float).T
@@ -177,7 +187,8 @@ class PatrolInstance:
         keep_out = tuple(_disc(d, f"{where}: keep_out[{k}]") for k, d in enumerate(discs))
         robots = raw.get("robots")
         if not isinstance(robots, list) or not 1 <= len(robots) <= 10:
-            raise ScenarioError(f"{where}: give 1 to 10 [[robots]] tables, got {robots!r}")
+            got = f"{len(robots)}" if isinstance(robots, list) else repr(robots)
+            raise ScenarioError(f"{where}: give 1 to {MAX_ROBOTS} [[robots]] tables, got {got}")
         tasks = []
         for i, table in enumerate(robots):
             at = f"{where}: robots[{i}]"
@@ -208,8 +219,43 @@ class PatrolInstance:
                 )
             )
         instance = cls(tuple(tasks), keep_out, float(margin))
-        instance.specs()  # every spec must parse (ScenarioError names the robot)
+        instance.check(where)
         return instance
+
+    def check(self, where: str = "instance") -> None:
+        """Refuse what no trial can run: bad specs, starts in discs or too close together.
+
+        Raises:
+            ScenarioError: A spec that does not parse or whose horizon exceeds
+                ``MAX_HORIZON``; a start inside a keep-out disc; two starts closer than
+                ``PatrolParameters.separation`` (the Robotarium's initialization drives the
+                robots there through its own inter-robot barrier, which never lets them
+                arrive: it would run for ever).
+        """
+        for i, spec in enumerate(self.specs()):  # every spec must parse (names the robot)
+            if spec.horizon > MAX_HORIZON:
+                raise ScenarioError(
+                    f"{where}: robots[{i}]: spec {self.robots[i].spec_text!r} has horizon "
+                    f"{spec.horizon:g} s, longer than the {MAX_HORIZON:g} s a trial may last; "
+                    "shorten its time intervals"
+                )
+        for i, task in enumerate(self.robots):
+            for k, disc in enumerate(self.keep_out):
+                if disc.distance(task.start) <= 0:
+                    raise ScenarioError(
+                        f"{where}: robots[{i}]: start {list(task.start[:2])} is inside keep-out "
+                        f"disc {k} {[disc.x, disc.y, disc.radius]}; move the start or the disc"
+                    )
+        separation = PatrolParameters.separation
+        for i in range(self.n_robots):
+            for j in range(i + 1, self.n_robots):
+                a, b = self.robots[i].start, self.robots[j].start
+                d = math.hypot(a[0] - b[0], a[1] - b[1])
+                if d < separation:
+                    raise ScenarioError(
+                        f"{where}: robots[{i}] and robots[{j}] start {d:.3f} m apart, closer "
+                        f"than the robots' separation {separation} m; move their starts apart"
+                    )
 
 
 def default_spec(window_a: tuple[float, float], window_b: tuple[float, float], discs: bool) -> str:

@@ -15,6 +15,7 @@ from stl_cbf.errors import ScenarioError
 ARENA = (-1.6, 1.6, -1.0, 1.0)  # [m] x_min, x_max, y_min, y_max (rps BOUNDARIES)
 TIME_STEP = 0.033  # [s] rps ARobotarium.TIME_STEP
 MAX_ROBOTS = 10
+MAX_HORIZON = 600.0  # [s] longest spec horizon (and window end) of a trial
 
 
 @dataclasses.dataclass(frozen=True)
@@ -110,8 +111,8 @@ class PatrolParameters:
             ):
                 raise bad(name, "a pair [low, high] of finite numbers with 0 <= low <= high")
             object.__setattr__(self, name, (float(pair[0]), float(pair[1])))
-        if self.window_b[1] > 600.0:
-            raise bad("window_b", "within 600 s")
+        if self.window_b[1] > MAX_HORIZON:
+            raise bad("window_b", f"within {MAX_HORIZON:g} s")
         positive = (
             "region_radius", "arena_margin", "clearance", "grid", "plan_speed", "turn_rate",
             "separation", "robot_distance", "tube_alpha", "robot_alpha", "tube_shrink",

@@ -333,7 +333,7 @@ def plan_robot(
         rests: Discs (resting robots) the path must avoid too.
         strict: Only demonstrations that keep ``separation`` (see above).
     """
-    n_samples = spec.horizon_samples(TIME_STEP) + 1
+    n_samples = instance.horizon_samples + 1  # the whole trial, whatever this spec's horizon
     planner = GridPlanner(instance, params, rests)
     best = closest = None
     for visit_a in (True, False) if prefix is not None else (True,):

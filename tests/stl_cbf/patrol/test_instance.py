@@ -105,3 +105,54 @@ def test_parameters_reject_bad_values():
         PatrolParameters(plan_speed=0.3)
     with pytest.raises(ScenarioError, match="tube_shrink"):
         PatrolParameters(tube_shrink=1.5)
+
+
+def two_robots(second_start, **changes):
+    raw = table(**changes)
+    other = dict(raw["robots"][0], start=second_start, A=[0.5, 0.5, 0.1], B=[1.0, -0.6, 0.1])
+    raw["robots"].append(other)
+    return raw
+
+
+@pytest.mark.parametrize(
+    ("second", "distance"), [([-0.9, 0.0, 0.0], "0.100"), ([-1.0, 0.0, 0.0], "0.000")]
+)
+def test_starts_closer_than_the_separation_are_refused(second, distance):
+    # robot 0 starts at (-1, 0): 0.1 m and 0 m from robot 1; the separation is 0.3 m
+    with pytest.raises(ScenarioError) as info:
+        PatrolInstance.from_dict(two_robots(second))
+    message = str(info.value)
+    assert f"robots[0] and robots[1] start {distance} m apart" in message
+    assert "separation 0.3 m" in message and "move their starts apart" in message
+
+
+def test_a_start_inside_a_keep_out_disc_is_refused():
+    # the disc (0, -0.3) r 0.2 contains (0, -0.25)
+    with pytest.raises(ScenarioError, match=r"start \[0.0, -0.25\] is inside keep-out disc 0"):
+        PatrolInstance.from_dict(table(start=[0.0, -0.25, 0.0]))
+
+
+@pytest.mark.parametrize(
+    ("spec", "horizon"), [("F[0,1e9](in_A)", "1e+09"), ("F[0,10](in_A) & G[0,601](arena)", "601")]
+)
+def test_a_spec_longer_than_a_trial_may_last_is_refused(spec, horizon):
+    with pytest.raises(ScenarioError) as info:
+        PatrolInstance.from_dict(table(spec=spec))
+    assert f"spec {spec!r} has horizon {horizon} s" in str(info.value)
+    assert "600 s a trial may last" in str(info.value)
+
+
+def test_every_demonstration_spans_the_longest_horizon():
+    # robot 0's spec lasts 60 s, robot 1's default one 20 s: the trial and both
+    # demonstrations last 60 s, round(60 / 0.033) = 1818 steps (the signals: 1819 samples)
+    raw = two_robots([0.0, 0.8, 0.0])
+    raw["robots"][0]["spec"] = "F[0,10](in_A) & F[10,20](in_B) & G[0,60](!keep_out & arena)"
+    instance = PatrolInstance.from_dict(raw)
+    assert instance.horizon_samples == 1818
+
+
+def test_eleven_robots_are_counted_not_listed():
+    raw = table()
+    raw["robots"] = raw["robots"] * 11
+    with pytest.raises(ScenarioError, match=r"give 1 to 10 \[\[robots\]\] tables, got 11$"):
+        PatrolInstance.from_dict(raw)
