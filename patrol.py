@@ -16,18 +16,19 @@ Usage:
     python patrol.py                        # the testbed configuration: figure, real time,
                                             # initialization; 4 robots, instance seed 0
     python patrol.py --headless             # no figure, not real time: a fast local run
-    python patrol.py --headless --robots 6 --seed 3 --out run3.npz
+    python patrol.py --headless --robots 6 --seed 3 --out run3.npy
     python patrol.py --headless --instance experiments/instances/patrol_four.toml
 
 Flags (defaults: ``PatrolParameters``):
     --headless      show_figure=False and sim_in_real_time=False
     --seed N        instance seed, an integer >= 0 (default 0)
-    --robots N      robots of a generated instance, in [1, 10] (default 4)
+    --robots N      robots of a generated instance, in [1, 10] (default 4); not with --instance
     --instance F    a TOML instance file (regions, discs, specs) instead of a generated one
+                    (its [[robots]] tables say how many robots)
     --no-replan     never re-plan a demonstration
     --skip-init     skip rps 2.1.0's initialization phase (debugging only)
-    --out PATH      where to save the record (.npz), in an existing folder (default
-                    patrol_trial.npz in the working directory)
+    --out PATH      where to save the record (.npy), in an existing writable folder (default
+                    patrol_trial.npy in the working directory)
     --traceback     on an error, print the full traceback (also: STL_CBF_TRACEBACK=1)
 
 Errors: a bad argument, a bad instance file, a spec that does not parse or an infeasible
@@ -44,6 +45,7 @@ import argparse
 import importlib
 import os
 import sys
+import tempfile
 import traceback
 
 import numpy as np
@@ -69,7 +71,7 @@ from stl_cbf.patrol.parameters import MAX_ROBOTS, PatrolParameters
 from stl_cbf.patrol.planner import plan_all
 from stl_cbf.patrol.trial import feasible_instance
 
-DEFAULT_OUT = "patrol_trial.npz"
+DEFAULT_OUT = "patrol_trial.npy"
 TRACEBACK_ENV = "STL_CBF_TRACEBACK"
 
 
@@ -97,9 +99,23 @@ def _int_in(low: int, high: int, example: str):
 
 
 def _out(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError(f"{text!r} is empty: give a file name, e.g. run.npy")
     folder = os.path.dirname(os.path.abspath(text))
-    if os.path.isdir(text) or not os.path.isdir(folder):
-        raise argparse.ArgumentTypeError(f"{text}: give a file name in an existing folder")
+    if os.path.isdir(text):
+        raise argparse.ArgumentTypeError(
+            f"{text} is a folder: give a file name, e.g. {text}/run.npy"
+        )
+    if not os.path.isdir(folder):
+        raise argparse.ArgumentTypeError(f"{text}: folder {folder} does not exist; create it first")
+    try:  # the record is written atomically through a temporary file in that folder
+        fd, probe = tempfile.mkstemp(prefix=".patrol-write-test.", dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(
+            f"{text}: cannot write in folder {folder} ({exc.strerror}); choose a writable folder"
+        ) from None
     return text
 
 
@@ -107,14 +123,33 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line (module docstring); a bad value exits with status 2."""
     parser = _Parser(prog="patrol.py", description="Patrol: N robots, one STL task each.")
     parser.add_argument("--headless", action="store_true", help="no figure, not real time")
-    parser.add_argument("--seed", type=_int_in(0, 2**31 - 1, "e.g. --seed 3"), default=0)
-    parser.add_argument("--robots", type=_int_in(1, MAX_ROBOTS, "e.g. --robots 4"), default=4)
+    parser.add_argument(
+        "--seed",
+        type=_int_in(0, 2**31 - 1, "e.g. --seed 3"),
+        default=0,
+        help="instance seed of a generated instance, an integer >= 0 (default 0)",
+    )
+    parser.add_argument(
+        "--robots",
+        type=_int_in(1, MAX_ROBOTS, "e.g. --robots 4"),
+        default=None,
+        help=f"robots of a generated instance, in [1, {MAX_ROBOTS}] (default 4); not with "
+        "--instance",
+    )
     parser.add_argument("--instance", default=None, help="TOML instance file")
     parser.add_argument("--no-replan", action="store_true", help="never re-plan")
     parser.add_argument("--skip-init", action="store_true", help="skip the initialization phase")
-    parser.add_argument("--out", type=_out, default=DEFAULT_OUT, help="record path (.npz)")
+    parser.add_argument("--out", type=_out, default=DEFAULT_OUT, help="record path (.npy)")
     parser.add_argument("--traceback", action="store_true", help="full traceback on errors")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.instance is not None and args.robots is not None:  # the file says how many
+        parser.error(
+            f"argument --robots: --robots {args.robots} is for generated instances; "
+            f"{args.instance} gives its own robots (its [[robots]] tables): drop --robots"
+        )
+    if args.robots is None:
+        args.robots = PatrolParameters.n_robots
+    return args
 
 
 def load_instance(path: str) -> PatrolInstance:
@@ -123,9 +158,17 @@ def load_instance(path: str) -> PatrolInstance:
     tomllib = importlib.import_module("tomllib" if sys.version_info >= (3, 11) else "tomli")
     try:
         with open(path, "rb") as handle:
-            raw = tomllib.load(handle)
+            data = handle.read()
     except OSError as exc:
         raise STLCBFError(f"{path}: cannot read ({exc.strerror})") from None
+    try:
+        raw = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise STLCBFError(
+            f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} on line {line}); TOML files "
+            "must be UTF-8: save the file as UTF-8"
+        ) from None
     except tomllib.TOMLDecodeError as exc:
         raise STLCBFError(f"{path}: not valid TOML: {exc}") from None
     return PatrolInstance.from_dict(raw, where=path)
@@ -159,8 +202,14 @@ def main(argv: list[str] | None = None) -> int:
         if args.traceback or os.environ.get(TRACEBACK_ENV, "") not in ("", "0"):
             traceback.print_exc()
         else:
-            print(f"patrol.py: error: {type(exc).__name__}: {exc}", file=sys.stderr)
+            print(f"patrol.py: error: {_one_line(exc)}", file=sys.stderr)
         return 2 if stage == "setup" and isinstance(exc, STLCBFError) else 1
+
+
+def _one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line; the class name only for errors that are not ours."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if isinstance(exc, STLCBFError) else f"{type(exc).__name__}: {text}"
 
 
 def experiment(
@@ -208,7 +257,7 @@ def experiment(
         r.debug()  # rps 2.x
     else:
         r.call_at_scripts_end()  # classic rps
-    path = record.save_npz(args.out)
+    path = record.save_npy(args.out)
     v = record.verdicts()
     print(
         f"Patrol seed {params.instance_seed}, {N} robots: spec satisfied by "

@@ -21,7 +21,7 @@ def patrol():
 
 
 def test_headless_run_satisfies_every_spec(patrol, tmp_path, capsys):
-    out = tmp_path / "run.npz"
+    out = tmp_path / "run.npy"
     assert patrol.main(["--headless", "--seed", "2", "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "Initializing 4 robots" in printed  # rps 2.1.0's initialization phase ran
@@ -34,7 +34,7 @@ def test_headless_run_satisfies_every_spec(patrol, tmp_path, capsys):
 
 def test_the_shipped_instance_file_runs(patrol, tmp_path, capsys):
     instance = ROOT / "experiments" / "instances" / "patrol_four.toml"
-    out = tmp_path / "file.npz"
+    out = tmp_path / "file.npy"
     assert (
         patrol.main(["--headless", "--skip-init", "--instance", str(instance), "--out", str(out)])
         == 0
@@ -62,16 +62,113 @@ def test_bad_instances_exit_2_with_one_line(patrol, tmp_path, capsys, text, word
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
     assert (
-        patrol.main(["--headless", "--instance", str(path), "--out", str(tmp_path / "x.npz")]) == 2
+        patrol.main(["--headless", "--instance", str(path), "--out", str(tmp_path / "x.npy")]) == 2
     )
     err = capsys.readouterr().err.strip()
     assert words in err and len(err.splitlines()) == 1
-    assert not (tmp_path / "x.npz").exists()
+    assert "Error:" not in err  # main.py-style: no class names
+    assert not (tmp_path / "x.npy").exists()
 
 
 @pytest.mark.parametrize(
-    "argv", [["--robots", "11"], ["--seed", "-1"], ["--out", "/no/such/x.npz"]]
+    ("argv", "words"),
+    [
+        (["--robots", "11"], "'11': give an integer in [1, 10]"),
+        (["--seed", "-1"], "'-1': give an integer in [0, "),
+        (["--out", "/no/such/x.npy"], "folder /no/such does not exist; create it first"),
+        (["--out", ""], "'' is empty: give a file name, e.g. run.npy"),
+        (
+            ["--robots", "3", "--instance", "experiments/instances/patrol_four.toml"],
+            "--robots 3 is for generated instances; experiments/instances/patrol_four.toml "
+            "gives its own robots (its [[robots]] tables): drop --robots",
+        ),
+    ],
 )
-def test_bad_arguments_exit_2(patrol, argv, capsys):
+def test_bad_arguments_exit_2(patrol, argv, words, capsys):
     assert patrol.main(["--headless", *argv]) == 2
-    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and words in err
+
+
+def test_seed_and_robots_have_help(patrol, capsys):
+    assert patrol.main(["--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--seed SEED instance seed of a generated instance" in text
+    assert "--robots ROBOTS robots of a generated instance, in [1, 10] (default 4)" in text
+
+
+def test_default_record_is_npy_and_ignored_by_git(patrol):
+    # .npy is one of the output types the Robotarium returns (docs/deploy.md)
+    assert patrol.DEFAULT_OUT == "patrol_trial.npy"
+    assert "patrol_trial.npy" in (ROOT / ".gitignore").read_text("utf-8").split()
+
+
+def shipped_with(old: str, new: str, tmp_path: Path) -> Path:
+    text = (ROOT / "experiments" / "instances" / "patrol_four.toml").read_text("utf-8")
+    assert old in text
+    path = tmp_path / "four.toml"
+    path.write_text(text.replace(old, new, 1), encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "words"),
+    [
+        (
+            "start = [1.2, 0.6, 3.14159]",
+            "start = [-1.1, -0.6, 0.0]",
+            ": robots[0] and robots[1] start 0.100 m apart, closer than the robots' separation "
+            "0.3 m; move their starts apart",
+        ),
+        (
+            "start = [1.2, 0.6, 3.14159]",
+            "start = [-1.2, -0.6, 0.0]",
+            ": robots[0] and robots[1] start 0.000 m apart",
+        ),
+        (
+            "start = [-1.2, -0.6, 0.0]",
+            "start = [0.05, 0.0, 0.0]",
+            ": robots[0]: start [0.05, 0.0] is inside keep-out disc 0 [0.0, 0.0, 0.2]; move the "
+            "start or the disc",
+        ),
+        (
+            'spec = "F[0,20](in_A) & F[20,40](in_B) & G[0,40](!keep_out & arena)"',
+            'spec = "F[0,1e9](in_A)"',
+            ": robots[0]: spec 'F[0,1e9](in_A)' has horizon 1e+09 s, longer than the 600 s a "
+            "trial may last; shorten its time intervals",
+        ),
+    ],
+)
+def test_bad_shipped_variants_exit_2_before_the_robotarium(
+    patrol, tmp_path, capsys, old, new, words
+):
+    path = shipped_with(old, new, tmp_path)
+    out = tmp_path / "x.npy"
+    assert patrol.main(["--headless", "--instance", str(path), "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip()
+    assert err.startswith(f"patrol.py: error: {path}{words}")
+    assert len(err.splitlines()) == 1
+    assert "Initializing" not in captured.out and not out.exists()
+
+
+def test_a_spec_longer_than_the_others_runs_the_longest_horizon(patrol, tmp_path, capsys):
+    # robot 0 patrols for 60 s, the others' specs end at 40 s: the trial lasts 60 s
+    path = shipped_with("G[0,40](", "G[0,60](", tmp_path)
+    out = tmp_path / "long.npy"
+    assert (
+        patrol.main(["--headless", "--skip-init", "--instance", str(path), "--out", str(out)]) == 0
+    )
+    assert "spec satisfied by 4/4" in capsys.readouterr().out
+    assert len(PatrolRecord.load(out)) == 1818  # round(60 / 0.033)
+
+
+def test_a_non_utf8_instance_names_the_file_and_line(patrol, tmp_path, capsys):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(b"# ok\n# caf\xe9\n")
+    assert patrol.main(["--headless", "--instance", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"patrol.py: error: {path}: not UTF-8 text (byte 0xe9 on line 2); TOML files must be "
+        "UTF-8: save the file as UTF-8"
+    )

@@ -24,8 +24,11 @@ compute_time   (K,) f8      wall time of the controller at this step [s]
 ``rho_demonstrations`` (per robot, rho(s, 0) of each of its demonstrations), ``replans``,
 ``replans_failed``, ``executed_rho`` (per robot, rho of the executed trajectory: the K poses and
 the final pose), ``final_pose``, ``final_h``, ``robotarium`` (collisions, boundary, actuator),
-``iterations``, ``rps``, ``wall_time``. Saved as an uncompressed .npz (one array per field, the
-metadata as a 0-d string), written atomically.
+``iterations``, ``rps``, ``wall_time``. Saved, atomically, either as one .npy (``save_npy``,
+patrol.py's record: a 0-d structured array with one field per row above, of shape (K, ...), and
+``metadata_json``, the metadata as UTF-8 bytes; ``.npy`` is an output type the Robotarium
+returns) or as an uncompressed .npz (``save_npz``, the campaign's: one array per field, the
+metadata as a 0-d string). ``load`` reads both.
 """
 
 from __future__ import annotations
@@ -121,30 +124,59 @@ class PatrolRecord:
 
     def save_npz(self, path: str | os.PathLike[str]) -> Path:
         """Write the record to ``path`` (.npz) atomically; returns the path."""
-        path = Path(path)
         arrays = {name: getattr(self, name) for name in FIELDS}
         arrays["metadata"] = np.array(json.dumps(self.metadata))
-        fd, tmp = tempfile.mkstemp(prefix=".patrol_", suffix=".tmp", dir=path.parent or ".")
-        try:
-            with os.fdopen(fd, "wb") as handle:
-                np.savez(handle, **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        return _atomic_write(Path(path), lambda handle: np.savez(handle, **arrays))
+
+    def to_structured(self) -> np.ndarray:
+        """The record as one 0-d structured array (module docstring), for ``save_npy``."""
+        blob = json.dumps(self.metadata).encode("utf-8")
+        columns = [np.asarray(getattr(self, name)) for name in FIELDS]
+        dtype = [(name, c.dtype, c.shape) for name, c in zip(FIELDS, columns, strict=True)]
+        out = np.zeros((), dtype=[*dtype, ("metadata_json", f"S{max(1, len(blob))}")])
+        for name, c in zip(FIELDS, columns, strict=True):
+            out[name] = c
+        out["metadata_json"] = blob
+        return out
+
+    def save_npy(self, path: str | os.PathLike[str]) -> Path:
+        """Write the record to ``path`` (.npy, :meth:`to_structured`) atomically; returns it."""
+        arr = self.to_structured()
+        return _atomic_write(Path(path), lambda h: np.save(h, arr, allow_pickle=False))
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PatrolRecord:
-        """Read a record written by :meth:`save_npz`.
+        """Read a record written by :meth:`save_npz` or :meth:`save_npy`.
 
         Raises:
             ScenarioError: If the file is not a patrol record (a field is missing).
         """
-        with np.load(path, allow_pickle=False) as data:
+        loaded = np.load(path, allow_pickle=False)
+        if isinstance(loaded, np.ndarray):  # save_npy
+            names = loaded.dtype.names or ()
+            missing = [name for name in (*FIELDS, "metadata_json") if name not in names]
+            if missing or loaded.shape != ():
+                raise ScenarioError(f"{path}: not a patrol record (missing {missing})")
+            arrays = {name: np.array(loaded[name]) for name in FIELDS}
+            metadata = json.loads(bytes(loaded["metadata_json"]).decode("utf-8"))
+            return cls(**arrays, metadata=metadata)
+        with loaded as data:
             missing = [name for name in (*FIELDS, "metadata") if name not in data.files]
             if missing:
                 raise ScenarioError(f"{path}: not a patrol record (missing {missing})")
             arrays = {name: np.array(data[name]) for name in FIELDS}
             metadata = json.loads(str(data["metadata"]))
         return cls(**arrays, metadata=metadata)
+
+
+def _atomic_write(path: Path, write: Any) -> Path:
+    """``write(handle)`` into a temporary file beside ``path``, then rename it onto ``path``."""
+    fd, tmp = tempfile.mkstemp(prefix=".patrol_", suffix=".tmp", dir=path.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            write(handle)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 
 import numpy as np
 import pytest
@@ -83,3 +84,14 @@ def test_feasible_instance_retries_draws():
     instance, attempt = feasible_instance(PatrolParameters(instance_seed=0))
     assert instance.n_robots == 4 and attempt >= 0
     assert feasible_instance(PatrolParameters(instance_seed=0)) == (instance, attempt)
+
+
+def test_npy_record_round_trips(tmp_path):
+    # patrol.py's .npy: one 0-d structured array; every field and the metadata come back
+    record = run(3)
+    path = record.save_npy(tmp_path / "r.npy")
+    back = PatrolRecord.load(path)
+    for name in ("t", "poses", "commands", "h", "status", "replan", "rho", "min_distance"):
+        assert np.array_equal(getattr(back, name), getattr(record, name), equal_nan=True), name
+    assert back.metadata == json.loads(json.dumps(record.metadata))
+    assert back.verdicts() == record.verdicts()
