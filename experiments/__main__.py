@@ -289,8 +289,16 @@ def _cmd_table(args) -> int:
 
 def _cmd_animate(args, still: bool) -> int:
     from experiments.animation import animate_trial, still_picture
+    from experiments.config import ConfigError
     from experiments.layout import CampaignLayout
+    from experiments.patrol_campaign import is_patrol_campaign
 
+    if is_patrol_campaign(args.campaign):  # patrol records have their own figure command
+        raise ConfigError(
+            f"{args.campaign} is a patrol campaign; {args.command} draws maze campaigns only: "
+            f"draw a patrol trial with python -m experiments.patrol_campaign figures "
+            f"{args.campaign} --trial {args.trial}"
+        )
     if not args.campaign.is_file():
         CampaignLayout(args.campaign).require_sound(only=args.trial)
     options = _saved_section(args.campaign, "animation", args.overrides)

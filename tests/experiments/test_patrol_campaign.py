@@ -52,7 +52,7 @@ def test_bad_trial_keys_are_config_errors(trial, words):
         tiny(**trial)
 
 
-def test_a_patrol_campaign_runs_resumes_and_draws(tmp_path):
+def test_a_patrol_campaign_runs_resumes_and_draws(tmp_path, capsys):
     config = tiny()
     report = run_campaign(config, out=tmp_path / "c", workers=1, progress=False)
     assert report.ran == 2 and report.failures == 0
@@ -71,3 +71,11 @@ def test_a_patrol_campaign_runs_resumes_and_draws(tmp_path):
         "patrol_trial_00000.png",
         "patrol_trial_00001.png",
     ]
+    capsys.readouterr()
+    for command in ("still", "animate"):  # maze pictures: refused, naming the patrol command
+        assert cli([command, str(tmp_path / "c"), "--trial", "0"]) == 2
+        assert capsys.readouterr().err.strip() == (
+            f"error: {tmp_path / 'c'} is a patrol campaign; {command} draws maze campaigns "
+            f"only: draw a patrol trial with python -m experiments.patrol_campaign figures "
+            f"{tmp_path / 'c'} --trial 0"
+        )
