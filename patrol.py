@@ -209,7 +209,9 @@ def main(argv: list[str] | None = None) -> int:
 def _one_line(exc: BaseException) -> str:
     """The message of ``exc`` on one line; the class name only for errors that are not ours."""
     text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if isinstance(exc, STLCBFError) else f"{type(exc).__name__}: {text}"
+    if isinstance(exc, STLCBFError):  # our own message names the value and the fix
+        return text
+    return f"{type(exc).__name__}: {text} (rerun with --traceback for the full trace)"
 
 
 def experiment(

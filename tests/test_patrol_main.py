@@ -172,3 +172,15 @@ def test_a_non_utf8_instance_names_the_file_and_line(patrol, tmp_path, capsys):
         f"patrol.py: error: {path}: not UTF-8 text (byte 0xe9 on line 2); TOML files must be "
         "UTF-8: save the file as UTF-8"
     )
+
+
+def test_an_unexpected_error_is_one_line_with_its_class(patrol, tmp_path, capsys, monkeypatch):
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("division by zero")
+
+    monkeypatch.setattr(patrol, "feasible_instance", broken)
+    assert patrol.main(["--headless", "--out", str(tmp_path / "x.npy")]) == 1
+    assert capsys.readouterr().err.strip() == (
+        "patrol.py: error: ZeroDivisionError: division by zero (rerun with --traceback for the "
+        "full trace)"
+    )
