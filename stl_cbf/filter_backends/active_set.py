@@ -14,8 +14,18 @@ Only numpy; meant for a handful of variables and constraints (the filter has m +
 from __future__ import annotations
 
 import math
+from functools import reduce
+from operator import add
 
 import numpy as np
+
+
+def _sum(values: list[float]) -> float:
+    """Left to right from 0.0: what ``sum`` of floats did before Python 3.12, which made it
+    compensated. One result on every supported Python (the server runs 3.10), and the order of
+    the unrolled d = 3 loop, so the two loops agree to the bit."""
+    return reduce(add, values, 0.0)
+
 
 __all__ = ["solve_projection", "solve_projection_lists"]
 
@@ -124,7 +134,7 @@ def _solve_small(M: list, b: list) -> list | None:
                     Ai[j] -= f * Ac[j]
     x = [0.0] * n
     for i in range(n - 1, -1, -1):
-        s = A[i][n] - sum([A[i][j] * x[j] for j in range(i + 1, n)])
+        s = A[i][n] - _sum([A[i][j] * x[j] for j in range(i + 1, n)])
         x[i] = s / A[i][i]
     return x
 
@@ -169,7 +179,7 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
     k = len(G)
     rows3 = [(row[0], row[1], row[2]) for row in G]
     if norms is None:
-        norms = [math.sqrt(sum([v * v for v in row])) for row in G]
+        norms = [math.sqrt(_sum([v * v for v in row])) for row in G]
     inv = [1.0 / nr for nr in norms]
     tols = [TOL * (1.0 + abs(ri)) * iv for ri, iv in zip(r, inv, strict=True)]
     y0 = y1 = y2 = 0.0
@@ -246,7 +256,7 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
     """:func:`solve_projection_lists` for any d (generic loops; d = 2 unrolled in the scan)."""
     d = len(G[0])
     if norms is None:
-        norms = [math.sqrt(sum([v * v for v in row])) for row in G]
+        norms = [math.sqrt(_sum([v * v for v in row])) for row in G]
     inv = [1.0 / nr for nr in norms]
     tols = [TOL * (1.0 + abs(ri)) * iv for ri, iv in zip(r, inv, strict=True)]
     planar = d == 2
@@ -274,7 +284,7 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
                     p, worst = i, s
         else:
             for i in rows:
-                s = (r[i] - sum([a * b for a, b in zip(G[i], y, strict=False)])) * inv[i] + tols[i]
+                s = (r[i] - _sum([a * b for a, b in zip(G[i], y, strict=False)])) * inv[i] + tols[i]
                 if s < worst:
                     p, worst = i, s
         if p < 0:
@@ -285,7 +295,7 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
         while True:
             if active:
                 N = [G[j] for j in active]
-                rhs = [sum([a * b for a, b in zip(u, n_p, strict=False)]) for u in N]
+                rhs = [_sum([a * b for a, b in zip(u, n_p, strict=False)]) for u in N]
                 coeff = _solve_small(gram, rhs)
                 if coeff is None:  # pragma: no cover - the active rows stay independent
                     raise RuntimeError("active-set solver: dependent active rows")
@@ -293,13 +303,13 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
                 for cj, u in zip(coeff, N, strict=False):
                     for i in range(d):
                         z[i] -= cj * u[i]
-                zz = sum([a * b for a, b in zip(z, n_p, strict=False)])
+                zz = _sum([a * b for a, b in zip(z, n_p, strict=False)])
             else:
                 coeff = rhs = []
                 z = n_p
                 zz = npnp
             t2 = (
-                (sum([a * b for a, b in zip(n_p, y, strict=False)]) - r[p]) / zz
+                (_sum([a * b for a, b in zip(n_p, y, strict=False)]) - r[p]) / zz
                 if zz > TOL * npnp
                 else math.inf
             )
