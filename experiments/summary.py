@@ -41,10 +41,19 @@ import numpy as np
 from experiments.compare import result_digest
 from experiments.stats import clopper_pearson_upper
 from experiments.storage import atomic_write_json, atomic_write_text
-from stl_cbf.maze.controller import GUARANTEE_COUNTS
 
-#: The guarantee stage's counts in a record's metadata (one list: the controller's).
-STAGE_COUNTS = GUARANTEE_COUNTS
+#: The guarantee stage's counts in a record's metadata (stl_cbf.maze.controller.GUARANTEE_COUNTS).
+STAGE_COUNTS = (
+    "held_step_ok",
+    "held_step_projected",
+    "held_step_empty",
+    "candidate_new",
+    "candidate_retimed",
+    "candidate_held",
+    "candidate_none",
+    "policy_fallback",
+    "obstacle_steps_cut",
+)
 FINAL_PATH_TOLERANCE = 0.2  # [m] half the side of a goal cell (Section V, "Figure Analysis")
 CONFIDENCE = 0.95
 
