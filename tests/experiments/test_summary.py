@@ -116,3 +116,11 @@ def test_unknown_event_counts_do_not_count_as_clean():
     unknown = TrialMetrics(index=0, ran=True, collisions=-1, boundary=0, actuator=0)
     rows = {row["key"]: row for row in summarize([unknown]).rows}
     assert rows["no_events"]["satisfied"] == 0
+
+
+def test_the_summary_counts_the_controllers_guarantee_counts():
+    # two lists by necessity (table and plot must not import the controller); they must agree
+    from experiments.summary import STAGE_COUNTS
+    from stl_cbf.maze.controller import GUARANTEE_COUNTS
+
+    assert STAGE_COUNTS == GUARANTEE_COUNTS
