@@ -49,7 +49,6 @@ import argparse
 import math
 import os
 import sys
-import tempfile
 import traceback
 
 import numpy as np
@@ -80,6 +79,7 @@ from stl_cbf.maze.parameters import (
     TrialParameters,
 )
 from stl_cbf.maze.rps_adapter import RobotariumBindings, report
+from stl_cbf.record_path import check_record_path
 
 DEFAULT_OUT = "maze_trial.npy"
 DEFAULTS = TrialParameters()  # every flag's default is the TrialParameters field's
@@ -130,32 +130,10 @@ def _seed(text: str) -> int:
 
 
 def _out(text: str) -> str:
-    if not text.strip():
-        raise argparse.ArgumentTypeError(f"{text!r} is empty: give a file name, e.g. --out run.npy")
-    folder = os.path.dirname(os.path.abspath(text))
-    name = os.path.basename(text)
-    if os.path.isdir(text) or name in ("", ".", ".."):  # 'x/', 'x/.': a folder, existing or not
-        raise argparse.ArgumentTypeError(
-            f"{text} is a folder: give a file name, e.g. {os.path.join(text, 'run.npy')}"
-        )
-    above = folder  # the nearest existing path above the record: a file there is not a folder
-    while not os.path.exists(above) and os.path.dirname(above) != above:
-        above = os.path.dirname(above)
-    if os.path.exists(above) and not os.path.isdir(above):
-        raise argparse.ArgumentTypeError(
-            f"{text}: {above} is a file, not a folder; save the record in a folder"
-        )
-    if not os.path.isdir(folder):
-        raise argparse.ArgumentTypeError(f"{text}: folder {folder} does not exist; create it first")
-    try:  # the record is written atomically through a temporary file in that folder
-        fd, probe = tempfile.mkstemp(prefix=".main-write-test.", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise argparse.ArgumentTypeError(
-            f"{text}: cannot write in folder {folder} ({exc.strerror}); choose a writable folder"
-        ) from None
-    return text
+    try:
+        return check_record_path(text, example="--out run.npy")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

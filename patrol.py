@@ -45,7 +45,6 @@ import argparse
 import importlib
 import os
 import sys
-import tempfile
 import traceback
 
 import numpy as np
@@ -70,6 +69,7 @@ from stl_cbf.patrol.instance import PatrolInstance
 from stl_cbf.patrol.parameters import MAX_ROBOTS, PatrolParameters
 from stl_cbf.patrol.planner import plan_all
 from stl_cbf.patrol.trial import feasible_instance
+from stl_cbf.record_path import check_record_path
 
 DEFAULT_OUT = "patrol_trial.npy"
 TRACEBACK_ENV = "STL_CBF_TRACEBACK"
@@ -99,24 +99,10 @@ def _int_in(low: int, high: int, example: str):
 
 
 def _out(text: str) -> str:
-    if not text.strip():
-        raise argparse.ArgumentTypeError(f"{text!r} is empty: give a file name, e.g. run.npy")
-    folder = os.path.dirname(os.path.abspath(text))
-    if os.path.isdir(text):
-        raise argparse.ArgumentTypeError(
-            f"{text} is a folder: give a file name, e.g. {text}/run.npy"
-        )
-    if not os.path.isdir(folder):
-        raise argparse.ArgumentTypeError(f"{text}: folder {folder} does not exist; create it first")
-    try:  # the record is written atomically through a temporary file in that folder
-        fd, probe = tempfile.mkstemp(prefix=".patrol-write-test.", dir=folder)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        raise argparse.ArgumentTypeError(
-            f"{text}: cannot write in folder {folder} ({exc.strerror}); choose a writable folder"
-        ) from None
-    return text
+    try:
+        return check_record_path(text, example="run.npy")
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:

@@ -89,3 +89,20 @@ def test_an_out_path_that_cannot_be_a_record_file_is_refused_before_the_run(
     lines = captured.err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("main.py: error: argument --out: ")
     assert message in lines[0]
+
+
+def test_main_and_patrol_check_their_record_path_with_one_function(tmp_path):
+    # the two scripts refuse the same paths with the same words (stl_cbf.record_path)
+    import argparse
+
+    import main
+    import patrol
+
+    (tmp_path / "afile").write_text("")
+    for bad in ("", str(tmp_path), f"{tmp_path}/afile/x.npy", f"{tmp_path}/no/x.npy"):
+        messages = []
+        for script in (main, patrol):
+            with pytest.raises(argparse.ArgumentTypeError) as info:
+                script._out(bad)
+            messages.append(str(info.value).replace("e.g. --out run.npy", "e.g. run.npy"))
+        assert messages[0] == messages[1]
