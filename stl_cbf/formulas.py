@@ -251,6 +251,29 @@ def _interval(a: Any, b: Any, unit: str) -> Interval:
     return Interval(a, math.inf if b is None else b, unit)
 
 
+def _set_interval(node: Formula, a: Any, b: Any, unit: str) -> None:
+    """Set a temporal node's interval fields: ``_ab``, the sample bounds when the interval is
+    whole samples (then the :class:`Interval` is made on first use of ``interval``), and
+    ``_iv``, the Interval (``None`` until made). A formula of sample intervals is built and
+    evaluated without an Interval object: the checks are the Interval's own fast path."""
+    if unit == "samples" and type(a) is int and type(b) is int and 0 <= a <= b < _EXACT_INT:
+        _set(node, "_ab", (a, b))
+        _set(node, "_iv", None)
+        return
+    iv = _interval(a, b, unit)
+    _set(node, "_iv", iv)
+    _set(node, "_ab", (int(iv._a), int(iv._b) if iv._b != math.inf else None) if iv._unit == "samples" else None)
+
+
+def _node_interval(node: Any) -> Interval:
+    iv = node._iv
+    if iv is None:
+        a, b = node._ab
+        iv = Interval(a, math.inf if b is None else b, "samples")
+        _set(node, "_iv", iv)
+    return iv
+
+
 class _Context:
     """Samples a node is evaluated on: a slice ``[start, start + T')`` of a signal.
 
@@ -258,13 +281,21 @@ class _Context:
     read it.
     """
 
-    __slots__ = ("_k", "dt", "exo", "start", "x")
+    __slots__ = ("_k", "dt", "exo", "signal", "start", "x")
 
-    def __init__(self, x: np.ndarray, start: int, exo: Mapping[str, np.ndarray], dt: float):
+    def __init__(
+        self,
+        x: np.ndarray,
+        start: int,
+        exo: Mapping[str, np.ndarray],
+        dt: float,
+        signal: Signal | None = None,
+    ):
         self.x = x
         self.start = start
         self.exo = exo
         self.dt = dt
+        self.signal = signal  # the Signal when x is all of it (its columns are kept there)
         self._k: np.ndarray | None = None
 
     @property
@@ -391,10 +422,12 @@ class Formula:
         _check_signal(signal)
         x = signal._values
         exo = signal._exogenous
+        whole: Signal | None = signal
         if start != 0 or stop != x.shape[0]:
             x = x[start:stop]
             exo = {name: arr[start:stop] for name, arr in exo.items()}
-        return self._eval(_Context(x, start, exo, signal._dt), boolean)
+            whole = None
+        return self._eval(_Context(x, start, exo, signal._dt, whole), boolean)
 
     def _slice(self, signal: Signal, t: Any) -> tuple[int, int]:
         _check_signal(signal)
@@ -418,7 +451,9 @@ class Formula:
         """
         if type(signal) is not Signal:
             _check_signal(signal)
-        return self._eval(_Context(signal._values, 0, signal._exogenous, signal._dt), False)
+        return self._eval(
+            _Context(signal._values, 0, signal._exogenous, signal._dt, signal), False
+        )
 
     def robustness(self, signal: Signal, t: int = 0) -> float:
         """Robustness ``rho(s, t)`` at sample index ``t``; equals ``robustness_trace(s)[t]``.
@@ -533,13 +568,15 @@ class _NAry(Formula):
     def __init__(self, *children: Formula) -> None:
         if len(children) == 1 and isinstance(children[0], (list, tuple)):
             children = tuple(children[0])
+        cls = type(self)
         flat: list[Formula] = []
         for c in children:
-            if not isinstance(c, Formula):
-                raise SpecificationError(
-                    f"{type(self).__name__} expects Formulas, got {type(c).__name__}"
-                )
-            flat.extend(c.children if type(c) is type(self) else (c,))
+            if type(c) is cls:
+                flat.extend(c._children)
+            elif isinstance(c, Formula):
+                flat.append(c)
+            else:
+                raise SpecificationError(f"{cls.__name__} expects Formulas, got {type(c).__name__}")
         if len(flat) < 2:
             raise SpecificationError(
                 f"{type(self).__name__} needs at least two operands, got {len(flat)}"
@@ -589,7 +626,7 @@ class Or(_NAry):
 class _Temporal(Formula):
     """Shared body of ``G`` and ``F``: a sliding ``_kernel`` (min or max) over ``[t+a, t+b]``."""
 
-    __slots__ = ("_child", "_interval")
+    __slots__ = ("_ab", "_child", "_iv")
     _symbol = ""
     _kernel: Any = None
 
@@ -599,10 +636,7 @@ class _Temporal(Formula):
                 f"{type(self).__name__} expects a Formula, got {type(child).__name__}"
             )
         _set(self, "_child", child)
-        if type(a) is Interval:
-            _set(self, "_interval", _interval(a, b, unit))
-        else:
-            _set(self, "_interval", Interval(a, math.inf if b is None else b, unit))
+        _set_interval(self, a, b, unit)
 
     @property
     def child(self) -> Formula:
@@ -612,28 +646,29 @@ class _Temporal(Formula):
     @property
     def interval(self) -> Interval:
         """The time interval."""
-        return self._interval
+        return self._iv or _node_interval(self)
 
     @property
     def children(self) -> tuple[Formula, ...]:
         return (self._child,)
 
     def _key(self) -> tuple[Any, ...]:
-        return (self._child, self._interval)
+        return (self._child, self.interval)
 
     def _constant(self, Q: np.ndarray | None) -> float:
         return self._child._constant(Q)
 
     def _window(self, dt: float | None) -> tuple[float, float]:
-        a, b = self._interval.bounds(dt)
+        a, b = self.interval.bounds(dt)
         lo, hi = self._child._window(dt)
         return a + lo, b + hi
 
     def __str__(self) -> str:
-        return f"{self._symbol}{self._interval}({self._child})"
+        return f"{self._symbol}{self.interval}({self._child})"
 
     def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
-        a, b = self._interval.to_samples(ctx.dt)
+        ab = self._ab
+        a, b = ab if ab is not None else self._iv.to_samples(ctx.dt)
         # the child's trace is a fresh float array: the kernel without its input conversion
         return sliding._window(self._child._eval(ctx, boolean), a, b, self._op, self._neutral)
 
@@ -687,17 +722,17 @@ class Until(Formula):
         unit: ``"seconds"`` or ``"samples"``.
     """
 
-    __slots__ = ("_interval", "_left", "_right")
+    __slots__ = ("_ab", "_iv", "_left", "_right")
 
     def __init__(
         self, left: Formula, right: Formula, a: Any = 0.0, b: Any = None, unit: str = "seconds"
     ) -> None:
-        for side, f in (("left", left), ("right", right)):
-            if not isinstance(f, Formula):
-                raise SpecificationError(f"Until {side} operand: expected a Formula, got {f!r}")
+        if not (isinstance(left, Formula) and isinstance(right, Formula)):
+            side, f = ("left", left) if not isinstance(left, Formula) else ("right", right)
+            raise SpecificationError(f"Until {side} operand: expected a Formula, got {f!r}")
         _set(self, "_left", left)
         _set(self, "_right", right)
-        _set(self, "_interval", _interval(a, b, unit))
+        _set_interval(self, a, b, unit)
 
     @property
     def left(self) -> Formula:
@@ -712,27 +747,28 @@ class Until(Formula):
     @property
     def interval(self) -> Interval:
         """The time interval."""
-        return self._interval
+        return self._iv or _node_interval(self)
 
     @property
     def children(self) -> tuple[Formula, ...]:
         return (self._left, self._right)
 
     def _key(self) -> tuple[Any, ...]:
-        return (self._left, self._right, self._interval)
+        return (self._left, self._right, self.interval)
 
     def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
-        a, b = self._interval.to_samples(ctx.dt)
+        ab = self._ab
+        a, b = ab if ab is not None else self._iv.to_samples(ctx.dt)
         return sliding.until(self._left._eval(ctx, boolean), self._right._eval(ctx, boolean), a, b)
 
     def _constant(self, Q: np.ndarray | None) -> float:
         return max(self._left._constant(Q), self._right._constant(Q))
 
     def _window(self, dt: float | None) -> tuple[float, float]:
-        a, b = self._interval.bounds(dt)
+        a, b = self.interval.bounds(dt)
         lo1, hi1 = self._left._window(dt)
         lo2, hi2 = self._right._window(dt)
         return min(lo1, a + lo2), b + max(hi1, hi2)
 
     def __str__(self) -> str:
-        return f"{_operand(self._left)} U{self._interval} {_operand(self._right)}"
+        return f"{_operand(self._left)} U{self.interval} {_operand(self._right)}"

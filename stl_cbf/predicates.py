@@ -38,7 +38,6 @@ __all__ = [
 PredicateFn = Callable[[np.ndarray, np.ndarray, Mapping[str, np.ndarray]], Any]
 
 _set = object.__setattr__  # the nodes are immutable: fields are set past their __setattr__
-_FLOAT = {float}
 
 
 def _vector(v: Any, what: str) -> np.ndarray:
@@ -390,21 +389,21 @@ class LinearPredicate(_SelectPredicate):
     def __init__(
         self, a: Any, b: float = 0.0, dims: Sequence[int] | None = None, name: str | None = None
     ) -> None:
-        if (
-            type(a) is list
-            and 0 < len(a) <= 8
-            and set(map(type, a)) == _FLOAT
-            and math.isfinite(sum(a))
-        ):
-            # a short list of floats (the common case): kept as a tuple, the read-only array
-            # is made on first use (_arr); the unit-coefficient evaluation never needs it
-            coefs = tuple(a)
-        else:
+        coefs = None
+        if type(a) is list and 0 < len(a) <= 8:
+            # a short list of finite floats (the common case): kept as a tuple, the read-only
+            # array is made on first use (_arr); the unit-coefficient evaluation never needs it
+            for e in a:
+                if type(e) is not float or e - e != 0.0:  # e - e is NaN for inf and NaN
+                    break
+            else:
+                coefs = tuple(a)
+        if coefs is None:
             av = _vector(a, "LinearPredicate a")
             coefs = tuple(av.tolist())
             _set(self, "_a", av)
         bf = b if type(b) is float else real_number(b, "LinearPredicate b")
-        if not math.isfinite(bf):
+        if bf - bf != 0.0:  # inf or NaN
             raise SpecificationError(f"LinearPredicate b = {b!r}: expected a finite offset")
         _set(self, "_coefs", coefs)
         _set(self, "_unit", None)  # see _unit_column
@@ -457,17 +456,22 @@ class LinearPredicate(_SelectPredicate):
         if unit is not None:
             return unit
         coefs = self._coefs
-        nonzero = [i for i, ai in enumerate(coefs) if ai != 0.0]
         unit: tuple = ()
-        if len(nonzero) == 1 and abs(coefs[nonzero[0]]) == 1.0:
-            i = nonzero[0]
-            col = i if self._sel is None else self._sel[i]
-            unit = (col, coefs[i] > 0.0, len(coefs) if self._sel is None else max(self._sel) + 1)
+        if coefs.count(0.0) == len(coefs) - 1:  # one non-zero coefficient (-0.0 counts as 0)
+            for i, ai in enumerate(coefs):
+                if ai != 0.0:
+                    break
+            if ai == 1.0 or ai == -1.0:
+                sel = self._sel
+                col = i if sel is None else sel[i]
+                unit = (col, ai > 0.0, len(coefs) if sel is None else max(sel) + 1)
         object.__setattr__(self, "_unit", unit)
         return unit
 
     def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
-        unit = self._unit_column()
+        unit = self._unit
+        if unit is None:
+            unit = self._unit_column()
         x = ctx.x
         if unit and not boolean:
             col, positive, need = unit
@@ -476,9 +480,12 @@ class LinearPredicate(_SelectPredicate):
                 # +-x_col - b in one pass: x_col * 1 + c is x_col + c, and x_col * -1 + c is
                 # c - x_col, to the bit (IEEE: c + -v = c - v). No NaN check: the samples are
                 # finite (Signal) and the offset is, so the sum is a number (at worst +-inf).
+                # On a whole signal the column is read from its contiguous copy (same values).
+                sig = ctx.signal
+                v = x[:, col] if sig is None else sig._columns()[col]
                 if positive:
-                    return x[:, col] + (-self._b)
-                return np.subtract(-self._b, x[:, col])
+                    return v + (-self._b)
+                return np.subtract(-self._b, v)
         return super()._eval(ctx, boolean)
 
     def _grad(self, p: np.ndarray) -> np.ndarray:

@@ -38,6 +38,11 @@ import threading
 
 import numpy as np
 
+try:  # the function np.count_nonzero calls, without its Python wrapper (~0.3 us a call)
+    from numpy._core.multiarray import count_nonzero as _count_nonzero
+except ImportError:  # pragma: no cover - numpy < 2
+    _count_nonzero = np.count_nonzero
+
 __all__ = ["until", "until_unbounded", "window_max", "window_min"]
 
 _SHIFT_MAX = 8  # until: windows up to this width use shifted element-wise min/max
@@ -164,6 +169,43 @@ def _doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple:
     return _kept((n, w, op), build)
 
 
+_FILTER_MAX = 600  # [samples] windows on signals up to this length use the compiled filter
+_FILTER: list = []  # [kernel or None], filled on first use (importing scipy.ndimage costs ~0.5 s)
+
+
+def _compiled_filter():
+    """scipy's compiled O(n) sliding min/max (``scipy.ndimage``'s MINLIST kernel), or ``None``.
+
+    ``min_or_max_filter1d`` is the kernel behind ``scipy.ndimage.minimum_filter1d`` and
+    ``maximum_filter1d``, whose argument handling alone costs ~10 us, more than the whole
+    window on a few hundred samples; it is called here with the arguments those functions
+    pass (a 1-D float input, a float output of the same length, axis 0, mode ``constant``
+    (code 4) with the neutral element as ``cval``, ``origin = -(w // 2)`` so that output ``i``
+    covers ``r[i .. i + w - 1]``). It is checked once against the numpy passes (below); if
+    scipy is missing, the name moved, or the check fails, ``None`` (the numpy passes run).
+    """
+    if not _FILTER:
+        kernel = None
+        try:
+            from scipy.ndimage import _nd_image
+
+            candidate = _nd_image.min_or_max_filter1d
+            r = np.array([3.0, -1.0, 2.0, 5.0, -4.0, 0.5, 1.0, 7.0])
+            for w in (3, 4, 7):
+                for minimum, op, neutral in ((1, np.minimum, math.inf), (0, np.maximum, -math.inf)):
+                    got = np.empty(r.shape[0])
+                    candidate(r, w, 0, got, 4, neutral, -(w // 2), minimum)
+                    ref = np.empty(r.shape[0])
+                    _forward(r, w, op, ref)
+                    if got.tobytes() != ref.tobytes():
+                        raise ValueError("scipy's min_or_max_filter1d disagrees")
+            kernel = candidate
+        except Exception:  # noqa: BLE001 - any failure means: use the numpy passes
+            kernel = None
+        _FILTER.append(kernel)
+    return _FILTER[0]
+
+
 def _window(r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float) -> np.ndarray:
     T = r.shape[0]
     out = np.empty(T)
@@ -172,6 +214,18 @@ def _window(r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float) 
         return out
     n = T - a
     w = T if b is None else b - a + 1
+    if 3 <= w < n and n <= _FILTER_MAX and _count_nonzero(r) == T:
+        # Short signals: one compiled O(n) call instead of ~log2(w) numpy calls. The result
+        # is the same selection of samples; only a window holding both +0.0 and -0.0 could
+        # pick the other zero than the numpy passes, so a trace with a zero (rare: an exact
+        # zero of a predicate) takes the numpy passes, and the result is the same to the bit.
+        kernel = _FILTER[0] if _FILTER else _compiled_filter()
+        if kernel is not None:
+            dst = out if a == 0 else out[:n]
+            kernel(r[a:] if a else r, w, 0, dst, 4, neutral, -(w // 2), op is np.minimum)
+            if a:
+                out[n:] = neutral
+            return out
     if 2 * w <= n and n <= _PLAN_MAX:
         # the doubling passes of _forward, on kept arrays and views (same pairs, same values)
         head, passes, last = _doubling_plan(n, w, op, neutral)
