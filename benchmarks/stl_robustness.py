@@ -70,11 +70,17 @@ TARGET_1E3 = 2.0  # x sentil at n = 1e3
 TARGET_1E5 = 5.0  # x sentil at n = 1e5
 TARGET_SHORT = 1.0  # x sentil on 200-300 samples, any window
 TARGET_SPIKE = 2.0  # max t(w) / max(t(w-1), t(w+1))
+TARGET_BUILD = 10.0  # construction, x cheaper than the baseline checkout
 KEYS = ("a", "b", "c", "d")
 
 
-def ours(key: str, n: int) -> Formula:
-    """The formula, predicates included (what part 1 and 2 time)."""
+# The constructions timed, as source: run here and, with --baseline-checkout, by a worker
+# process that imports another checkout's stl_cbf (the same code timed on both sides).
+BUILD_SOURCE = """
+from stl_cbf import Always, And, Eventually, LinearPredicate, Until
+
+
+def build(key, n):
     if key == "a":
         return Always(LinearPredicate([1.0, 0.0], 0.1, name="x_gt"), 0, n - 1, unit="samples")
     if key == "b":
@@ -86,6 +92,74 @@ def ours(key: str, n: int) -> Formula:
         return Until(x_pos, LinearPredicate([0.0, 1.0], 0.5, name="y_gt"), 2, 8, unit="samples")
     x_gt2 = LinearPredicate([1.0, 0.0], 0.2, name="x_gt2")
     return Always(Eventually(x_gt2, 0, 20, unit="samples"), 0, 100, unit="samples")
+
+
+def batch(key, n, reps):
+    import time
+
+    start = time.perf_counter()
+    for _ in range(reps):
+        build(key, n)
+    return time.perf_counter() - start
+"""
+_BUILD: dict = {}
+exec(compile(BUILD_SOURCE, "<stl_robustness build>", "exec"), _BUILD)
+
+# The worker: imports stl_cbf from the checkout given as argv[1] (nothing else on the path
+# first), then answers each line "key n reps" with the seconds of one batch, measured inside.
+WORKER_SOURCE = """
+import sys
+sys.path.insert(0, sys.argv[1])
+ns = {}
+exec(compile(sys.stdin.readline().encode().decode("unicode_escape"), "<build>", "exec"), ns)
+import stl_cbf
+print(stl_cbf.__file__, flush=True)
+for line in sys.stdin:
+    key, n, reps = line.split()
+    print(repr(ns["batch"](key, int(n), int(reps))), flush=True)
+"""
+
+
+def ours(key: str, n: int) -> Formula:
+    """The formula, predicates included (what part 1 and 2 time)."""
+    return _BUILD["build"](key, n)
+
+
+class BaselineWorker:
+    """Another checkout's stl_cbf in a worker process, timing :data:`BUILD_SOURCE`'s batches.
+
+    The times are measured inside the worker (the pipe is not timed), one batch per request, so
+    that the parent can interleave them with its own batches.
+    """
+
+    def __init__(self, checkout: Path) -> None:
+        import subprocess
+
+        if not (checkout / "stl_cbf" / "__init__.py").is_file():
+            raise SystemExit(f"--baseline-checkout {checkout}: no stl_cbf/__init__.py there")
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", WORKER_SOURCE, str(checkout)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+            cwd=str(checkout),
+        )
+        self._send(BUILD_SOURCE.encode("unicode_escape").decode())
+        self.module = self.proc.stdout.readline().strip()
+        if not self.module.startswith(str(checkout)):
+            raise SystemExit(f"baseline worker imported {self.module!r}, not from {checkout}")
+
+    def _send(self, line: str) -> None:
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+
+    def batch(self, key: str, n: int, reps: int) -> float:
+        self._send(f"{key} {n} {reps}")
+        return float(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait()
 
 
 PREDICATES = {
@@ -253,31 +327,41 @@ def end_to_end(sizes, signals, sentil, runs: int) -> list[dict]:
     return rows
 
 
-def construction(sentil, mstlo, runs: int) -> dict[str, dict[str, float]]:
-    """Part 2: microseconds to build each formula (n = 1e3 for (a))."""
+def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None) -> dict:
+    """Part 2: microseconds to build each formula (n = 1e3 for (a)), one batch per case and run,
+    interleaved round robin (the baseline checkout's batches timed in its worker process)."""
     n = 1_000
-    cases: dict[str, Callable[[], object]] = {}
-    for key in KEYS:
-        cases[f"ours {key}"] = lambda key=key: ours(key, n)
-        cases[f"parse {key}"] = lambda key=key: parse(ours_text(key, n), PREDICATES)
-        if sentil:
-            cases[f"sentil {key}"] = lambda key=key: sentil.parse(sentil_text(key, n))
-        if mstlo:
-            cases[f"mstlo {key}"] = lambda key=key: mstlo.parse_formula(mstlo_text(key, n))
-    reps = 200  # one timed run = reps constructions (each is a few microseconds)
+    reps = 200  # one timed batch = reps constructions (each is a few microseconds)
+    timers: dict[str, Callable[[], float]] = {}
 
-    def batch(fn: Callable[[], object]) -> Callable[[], None]:
-        def run() -> None:
+    def timed(fn: Callable[[], object]) -> Callable[[], float]:
+        def run() -> float:
+            start = time.perf_counter()
             for _ in range(reps):
                 fn()
+            return time.perf_counter() - start
 
         return run
 
-    med = _interleaved({k: batch(fn) for k, fn in cases.items()}, max(5, runs // 3))
+    for key in KEYS:
+        timers[f"ours {key}"] = lambda key=key: _BUILD["batch"](key, n, reps)
+        if baseline is not None:
+            timers[f"baseline {key}"] = lambda key=key: baseline.batch(key, n, reps)
+        timers[f"parse {key}"] = timed(lambda key=key: parse(ours_text(key, n), PREDICATES))
+        if sentil:
+            timers[f"sentil {key}"] = timed(lambda key=key: sentil.parse(sentil_text(key, n)))
+        if mstlo:
+            timers[f"mstlo {key}"] = timed(lambda key=key: mstlo.parse_formula(mstlo_text(key, n)))
+    for fn in timers.values():  # warm-up
+        fn()
+    samples: dict[str, list[float]] = {k: [] for k in timers}
+    for _ in range(max(7, runs // 2)):
+        for k, fn in timers.items():
+            samples[k].append(fn())
     out: dict[str, dict[str, float]] = {}
-    for k, v in med.items():
+    for k, v in samples.items():
         who, key = k.split()
-        out.setdefault(who, {})[key] = round(v / reps * 1e6, 2)
+        out.setdefault(who, {})[key] = round(statistics.median(v) / reps * 1e6, 2)
     return out
 
 
@@ -383,6 +467,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cap", type=float, default=60.0, help="slow-peer time cap [s] per call")
     parser.add_argument("--no-slow-peers", action="store_true", help="skip rtamt and stlpy")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--baseline-checkout",
+        type=Path,
+        default=None,
+        help="another checkout of this repository (e.g. `git worktree add /tmp/old 84bd80c`): "
+        "its formula construction is timed in a worker process, interleaved with ours",
+    )
     args = parser.parse_args(argv)
 
     sizes = [1_000, 10_000, 100_000]
@@ -393,7 +484,12 @@ def main(argv: list[str] | None = None) -> int:
     mstlo = _import("mstlo_python", skipped)
 
     rows = end_to_end(sizes, signals, sentil, args.runs)
-    build = construction(sentil, mstlo, args.runs)
+    baseline = BaselineWorker(args.baseline_checkout) if args.baseline_checkout else None
+    try:
+        build = construction(sentil, mstlo, args.runs, baseline)
+    finally:
+        if baseline is not None:
+            baseline.close()
     short = short_signals(sentil, args.runs, args.seed)
     if not args.no_slow_peers:
         slow_peers(sizes, signals, rows, args, skipped)
@@ -414,9 +510,20 @@ def main(argv: list[str] | None = None) -> int:
     for key in KEYS:
         print(f"({key}) {ours(key, 100_000)}")
     print("\nPart 2: construction [us] (ours: formula + predicates; parse: stl_cbf.parse)")
-    print(f"{'':3} " + " ".join(f"{who:>8}" for who in build))
+    if baseline is not None:
+        print(f"baseline: {baseline.module}")
+    cheaper = (
+        {k: round(build["baseline"][k] / build["ours"][k], 2) for k in KEYS}
+        if "baseline" in build
+        else None
+    )
+    print(f"{'':3} " + " ".join(f"{who:>8}" for who in build) + (" x cheaper" if cheaper else ""))
     for key in KEYS:
-        print(f"({key}) " + " ".join(f"{build[who][key]:8.2f}" for who in build))
+        print(
+            f"({key}) "
+            + " ".join(f"{build[who][key]:8.2f}" for who in build)
+            + (f" {cheaper[key]:9.2f}" if cheaper else "")
+        )
     print("\nPart 3: G[0,w-1](x > 0.1) end to end, every w = 1 .. T+1 [us]")
     for T, e in short.items():
         line = (
@@ -445,6 +552,11 @@ def main(argv: list[str] | None = None) -> int:
         "x_sentil": {str(n): at(n, "x_sentil") for n in sizes} if sentil else None,
         "sentil_max_abs_diff": max((r.get("sentil_diff", 0.0) for r in rows), default=0.0),
         "construction_us": build,
+        "construction_x_cheaper_than_baseline": cheaper,
+        "baseline_checkout": str(args.baseline_checkout) if args.baseline_checkout else None,
+        "target_construction_met": all(v >= TARGET_BUILD for v in cheaper.values())
+        if cheaper
+        else None,
         "short_signals": short,
         "x_rtamt_1e5": at(100_000, "x_rtamt"),
         "target_1e3_met": all(v >= TARGET_1E3 for v in x1.values()) if x1 else None,

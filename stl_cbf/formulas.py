@@ -281,7 +281,7 @@ class _Context:
     read it.
     """
 
-    __slots__ = ("_k", "dt", "exo", "signal", "start", "x")
+    __slots__ = ("_cols", "_k", "dt", "exo", "start", "x")
 
     def __init__(
         self,
@@ -289,14 +289,25 @@ class _Context:
         start: int,
         exo: Mapping[str, np.ndarray],
         dt: float,
-        signal: Signal | None = None,
+        columns: bool = False,
     ):
         self.x = x
         self.start = start
         self.exo = exo
         self.dt = dt
-        self.signal = signal  # the Signal when x is all of it (its columns are kept there)
         self._k: np.ndarray | None = None
+        # False: read columns of x as they are; None: make the contiguous copy on first use
+        # (a context kept on its Signal, see Formula.robustness_trace)
+        self._cols: np.ndarray | bool | None = None if columns else False
+
+    def columns(self) -> np.ndarray | None:
+        """``(n, T')`` contiguous copy of ``x`` (made on first use) if this context keeps one,
+        else ``None``. A contiguous column is read about twice as fast as a strided one."""
+        cols = self._cols
+        if cols is None:
+            cols = self._cols = np.ascontiguousarray(self.x.T)
+            cols.setflags(write=False)
+        return cols if cols is not False else None
 
     @property
     def k(self) -> np.ndarray:
@@ -422,12 +433,10 @@ class Formula:
         _check_signal(signal)
         x = signal._values
         exo = signal._exogenous
-        whole: Signal | None = signal
         if start != 0 or stop != x.shape[0]:
             x = x[start:stop]
             exo = {name: arr[start:stop] for name, arr in exo.items()}
-            whole = None
-        return self._eval(_Context(x, start, exo, signal._dt, whole), boolean)
+        return self._eval(_Context(x, start, exo, signal._dt), boolean)
 
     def _slice(self, signal: Signal, t: Any) -> tuple[int, int]:
         _check_signal(signal)
@@ -451,9 +460,11 @@ class Formula:
         """
         if type(signal) is not Signal:
             _check_signal(signal)
-        return self._eval(
-            _Context(signal._values, 0, signal._exogenous, signal._dt, signal), False
-        )
+        ctx = signal._ctx  # the whole-signal context, kept on the Signal (it is read only)
+        if ctx is None:
+            ctx = _Context(signal._values, 0, signal._exogenous, signal._dt, columns=True)
+            object.__setattr__(signal, "_ctx", ctx)
+        return self._eval(ctx, False)
 
     def robustness(self, signal: Signal, t: int = 0) -> float:
         """Robustness ``rho(s, t)`` at sample index ``t``; equals ``robustness_trace(s)[t]``.
@@ -635,8 +646,15 @@ class _Temporal(Formula):
             raise SpecificationError(
                 f"{type(self).__name__} expects a Formula, got {type(child).__name__}"
             )
-        _set(self, "_child", child)
-        _set_interval(self, a, b, unit)
+        if unit == "samples" and type(a) is int and type(b) is int and 0 <= a <= b < _EXACT_INT:
+            # _set_interval's fast path, inlined (hot: one per node); fields set by their slot
+            # descriptors (object.__setattr__ checks the class hierarchy at every call)
+            _T_CHILD(self, child)
+            _T_AB(self, (a, b))
+            _T_IV(self, None)
+        else:
+            _set(self, "_child", child)
+            _set_interval(self, a, b, unit)
 
     @property
     def child(self) -> Formula:
@@ -671,6 +689,11 @@ class _Temporal(Formula):
         a, b = ab if ab is not None else self._iv.to_samples(ctx.dt)
         # the child's trace is a fresh float array: the kernel without its input conversion
         return sliding._window(self._child._eval(ctx, boolean), a, b, self._op, self._neutral)
+
+
+_T_CHILD = _Temporal.__dict__["_child"].__set__
+_T_AB = _Temporal.__dict__["_ab"].__set__
+_T_IV = _Temporal.__dict__["_iv"].__set__
 
 
 class Always(_Temporal):

@@ -389,15 +389,39 @@ class LinearPredicate(_SelectPredicate):
     def __init__(
         self, a: Any, b: float = 0.0, dims: Sequence[int] | None = None, name: str | None = None
     ) -> None:
+        if type(a) is list and len(a) == 2 and dims is None and type(b) is float and b - b == 0.0:
+            # the commonest case, a planar state: two finite floats, checked and kept without
+            # a loop (x - x is NaN for inf and NaN); the fields are set by their slot
+            # descriptors (object.__setattr__ checks the class hierarchy at every call)
+            e0, e1 = a
+            if type(e0) is float and type(e1) is float and e0 - e0 == 0.0 and e1 - e1 == 0.0:
+                _LP_COEFS(self, (e0, e1))
+                if e1 == 0.0 and (e0 == 1.0 or e0 == -1.0):  # _unit_column's result
+                    _LP_UNIT(self, (0, e0 > 0.0, 2))
+                elif e0 == 0.0 and (e1 == 1.0 or e1 == -1.0):
+                    _LP_UNIT(self, (1, e1 > 0.0, 2))
+                else:
+                    _LP_UNIT(self, ())
+                _LP_B(self, b)
+                _SEL(self, None)
+                _NAME(self, name if name is None or type(name) is str else str(name))
+                return
         coefs = None
+        unit = None  # see _unit_column
         if type(a) is list and 0 < len(a) <= 8:
             # a short list of finite floats (the common case): kept as a tuple, the read-only
             # array is made on first use (_arr); the unit-coefficient evaluation never needs it
-            for e in a:
+            nonzero = -1
+            for i, e in enumerate(a):
                 if type(e) is not float or e - e != 0.0:  # e - e is NaN for inf and NaN
                     break
+                if e != 0.0:
+                    nonzero = i if nonzero == -1 else -2
             else:
                 coefs = tuple(a)
+                if dims is None:  # _unit_column's result, found in the same pass
+                    e = a[nonzero] if nonzero >= 0 else 0.0
+                    unit = (nonzero, e > 0.0, len(a)) if e == 1.0 or e == -1.0 else ()
         if coefs is None:
             av = _vector(a, "LinearPredicate a")
             coefs = tuple(av.tolist())
@@ -406,7 +430,7 @@ class LinearPredicate(_SelectPredicate):
         if bf - bf != 0.0:  # inf or NaN
             raise SpecificationError(f"LinearPredicate b = {b!r}: expected a finite offset")
         _set(self, "_coefs", coefs)
-        _set(self, "_unit", None)  # see _unit_column
+        _set(self, "_unit", unit)
         _set(self, "_b", bf)
         _set(self, "_sel", None if dims is None else _dims(dims, len(coefs), "LinearPredicate"))
         _set(self, "_name", name if name is None or type(name) is str else str(name))
@@ -481,8 +505,11 @@ class LinearPredicate(_SelectPredicate):
                 # c - x_col, to the bit (IEEE: c + -v = c - v). No NaN check: the samples are
                 # finite (Signal) and the offset is, so the sum is a number (at worst +-inf).
                 # On a whole signal the column is read from its contiguous copy (same values).
-                sig = ctx.signal
-                v = x[:, col] if sig is None else sig._columns()[col]
+                cols = ctx._cols
+                if cols is False:
+                    v = x[:, col]
+                else:
+                    v = (cols if cols is not None else ctx.columns())[col]
                 if positive:
                     return v + (-self._b)
                 return np.subtract(-self._b, v)
@@ -506,6 +533,13 @@ class LinearPredicate(_SelectPredicate):
         if Q is None or norm == 0.0:
             return norm
         return norm_ratio(self._native(Q.shape[0]), Q)
+
+
+_LP_COEFS = LinearPredicate.__dict__["_coefs"].__set__
+_LP_UNIT = LinearPredicate.__dict__["_unit"].__set__
+_LP_B = LinearPredicate.__dict__["_b"].__set__
+_SEL = _SelectPredicate.__dict__["_sel"].__set__
+_NAME = Predicate.__dict__["_name"].__set__
 
 
 class BoxDistance(_SelectPredicate):

@@ -106,7 +106,7 @@ class Signal:
             exogenous array.
     """
 
-    __slots__ = ("_cols", "_dt", "_exogenous", "_values")
+    __slots__ = ("_ctx", "_dt", "_exogenous", "_values")
 
     def __init__(
         self,
@@ -140,26 +140,19 @@ class Signal:
         object.__setattr__(self, "_values", _frozen(arr))
         object.__setattr__(self, "_dt", dt_f)
         object.__setattr__(self, "_exogenous", exo)
-        object.__setattr__(self, "_cols", None)  # see _columns
+        # the whole-signal evaluation context of robustness_trace, made on first use and kept
+        # (with the contiguous columns it makes); it holds the arrays, not the Signal
+        object.__setattr__(self, "_ctx", None)
 
-    def _columns(self) -> np.ndarray:
-        """``(n, T)`` read-only contiguous copy of the samples, made on first use and kept.
-
-        A predicate reading one state component reads it from here: a contiguous column is
-        read about twice as fast as a strided one, which matters at a few hundred samples.
-        """
-        cols = getattr(self, "_cols", None)  # None: not made yet (or an older pickle)
-        if cols is None:
-            cols = np.ascontiguousarray(self._values.T)
-            cols.setflags(write=False)
-            object.__setattr__(self, "_cols", cols)
-        return cols
-
-    def __setattr__(self, name: str, value: Any) -> None:
-        raise AttributeError(f"Signal is immutable: cannot set {name!r}; build a new Signal")
+    def __getstate__(self) -> dict[str, Any]:
+        return {"_values": self._values, "_dt": self._dt, "_exogenous": self._exogenous}
 
     def __setstate__(self, state: Any) -> None:
         _set_state(self, state)
+        object.__setattr__(self, "_ctx", None)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"Signal is immutable: cannot set {name!r}; build a new Signal")
 
     @property
     def values(self) -> np.ndarray:
