@@ -50,55 +50,77 @@ KEYWORDS = frozenset(
 )
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+# One alternation, groups by kind: 1 number, 2 name, 3 operator; spaces skipped by the \s*.
 _TOKEN = re.compile(
-    r"""
-    (?P<space>\s+)
-  | (?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
-  | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
-  | (?P<op>->|&&|\|\||[-!~&|()\[\],])
-    """,
-    re.VERBOSE,
+    r"\s*(?:((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|([A-Za-z_][A-Za-z0-9_]*)"
+    r"|(->|&&|\|\||[-!~&|()\[\],]))"
 )
 _WORD_OPS = {"not": "!", "and": "&", "or": "|", "always": "G", "eventually": "F", "until": "U"}
+_WORD_OPS.update({"G": "G", "F": "F", "U": "U"})
 _SYMBOL_OPS = {"~": "!", "&&": "&", "||": "|"}
+_NUMBER, _NAME_KIND, _OP, _END = "number", "name", "op", "end"
 
-
-class _Token:
-    __slots__ = ("column", "kind", "text", "value")
-
-    def __init__(self, kind: str, value: str, text: str, column: int) -> None:
-        self.kind = kind  # "number", "name", "op" or "end"
-        self.value = value  # normalized: word and symbol spellings of an operator coincide
-        self.text = text  # as written, for messages
-        self.column = column  # 1-based
+# A token is a tuple (kind, value, text, column): kind "number", "name", "op" or "end"; value
+# normalized (word and symbol spellings of an operator coincide); text as written, for
+# messages; column 1-based.
+_Token = tuple
 
 
 def _tokens(text: str) -> list[_Token]:
     out: list[_Token] = []
+    append = out.append
+    match = _TOKEN.match
     pos = 0
-    for m in _TOKEN.finditer(text):
-        if m.start() != pos:  # finditer skipped a character no token matches
+    end = len(text)
+    while pos < end:
+        m = match(text, pos)
+        if m is None:
+            if text[pos:].isspace():  # trailing spaces
+                pos = end
             break
+        number, name, op = m.groups()
+        column = m.start(m.lastindex) + 1
         pos = m.end()
-        kind = m.lastgroup
-        if kind == "space":
-            continue
-        word = m.group()
-        column = m.start() + 1
-        if kind == "name":
-            if word in _WORD_OPS:
-                out.append(_Token("op", _WORD_OPS[word], word, column))
-            elif word in ("G", "F", "U"):
-                out.append(_Token("op", word, word, column))
+        if name is not None:
+            word_op = _WORD_OPS.get(name)
+            if word_op is not None:
+                append((_OP, word_op, name, column))
             else:
-                out.append(_Token("name", word, word, column))
-        elif kind == "op":
-            out.append(_Token("op", _SYMBOL_OPS.get(word, word), word, column))
+                append((_NAME_KIND, name, name, column))
+        elif op is not None:
+            append((_OP, _SYMBOL_OPS.get(op, op), op, column))
         else:
-            out.append(_Token("number", word, word, column))
-    if pos != len(text):
-        raise STLSyntaxError(text, pos + 1, "an operator, a name, a number or '('")
-    out.append(_Token("end", "", "end of text", len(text) + 1))
+            append((_NUMBER, number, number, column))
+    if pos != end:
+        stripped = len(text) - len(text[pos:].lstrip())
+        raise STLSyntaxError(text, stripped + 1, "an operator, a name, a number or '('")
+    out.append((_END, "", "end of text", len(text) + 1))
+    return out
+
+
+_SCAN = re.compile(
+    r"\s*(?:((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|([A-Za-z_][A-Za-z0-9_]*)"
+    r"|(->|&&|\|\||[-!~&|()\[\],])|(\S))"
+)
+
+
+def _scan(text: str) -> list[_Token] | None:
+    """The tokens of :func:`_tokens` in one ``findall``, but with the token's index in place
+    of its column (columns are only needed for messages: :meth:`_Parser.column`); ``None``
+    if some character starts no token (then :func:`_tokens` raises with its column)."""
+    out: list[_Token] = []
+    append = out.append
+    for i, (number, name, op, bad) in enumerate(_SCAN.findall(text)):
+        if name:
+            word_op = _WORD_OPS.get(name)
+            append((_NAME_KIND, name, name, i) if word_op is None else (_OP, word_op, name, i))
+        elif op:
+            append((_OP, _SYMBOL_OPS.get(op, op), op, i))
+        elif number:
+            append((_NUMBER, number, number, i))
+        else:
+            return None
+    append((_END, "", "end of text", len(out)))
     return out
 
 
@@ -108,7 +130,8 @@ class _Parser:
     def __init__(self, text: str, names: _Names) -> None:
         self.text = text
         self.names = names
-        self.toks = _tokens(text)
+        toks = _scan(text)
+        self.toks = toks if toks is not None else _tokens(text)  # _tokens raises
         self.i = 0
 
     # -- helpers -------------------------------------------------------------------------
@@ -116,13 +139,17 @@ class _Parser:
     def tok(self) -> _Token:
         return self.toks[self.i]
 
+    def column(self, tok: _Token) -> int:
+        """1-based column of a token of :func:`_scan` (from :func:`_tokens`, for messages)."""
+        return _tokens(self.text)[tok[3]][3]
+
     def fail(self, expected: str, tok: _Token | None = None) -> STLSyntaxError:
         tok = tok or self.tok
-        return STLSyntaxError(self.text, tok.column, expected, tok.text)
+        return STLSyntaxError(self.text, self.column(tok), expected, tok[2])
 
     def accept(self, op: str) -> _Token | None:
         tok = self.toks[self.i]
-        if tok.value == op and tok.kind == "op":
+        if tok[1] == op and tok[0] == _OP:
             self.i += 1
             return tok
         return None
@@ -136,21 +163,31 @@ class _Parser:
     # -- rules ---------------------------------------------------------------------------
     def formula(self) -> Formula:
         left = self.disjunction()
-        if self.accept("->"):
+        tok = self.toks[self.i]
+        if tok[1] == "->" and tok[0] == _OP:
+            self.i += 1
             return Or(Not(left), self.formula())
         return left
 
     def disjunction(self) -> Formula:
-        parts = [self.conjunction()]
+        first = self.conjunction()
+        tok = self.toks[self.i]
+        if tok[1] != "|" or tok[0] != _OP:
+            return first
+        parts = [first]
         while self.accept("|"):
             parts.append(self.conjunction())
-        return parts[0] if len(parts) == 1 else Or(*parts)
+        return Or(*parts)
 
     def conjunction(self) -> Formula:
-        parts = [self.until()]
+        first = self.until()
+        tok = self.toks[self.i]
+        if tok[1] != "&" or tok[0] != _OP:
+            return first
+        parts = [first]
         while self.accept("&"):
             parts.append(self.until())
-        return parts[0] if len(parts) == 1 else And(*parts)
+        return And(*parts)
 
     def until(self) -> Formula:
         left = self.unary()
@@ -160,22 +197,29 @@ class _Parser:
         return left
 
     def unary(self) -> Formula:
-        tok = self.tok
-        if self.accept("!"):
-            return Not(self.unary())
-        if self.accept("G"):
-            interval = self.interval()
-            return Always(self.unary(), interval)
-        if self.accept("F"):
-            interval = self.interval()
-            return Eventually(self.unary(), interval)
-        if self.accept("("):
-            inner = self.formula()
-            self.expect(")", f"')' to close the '(' of column {tok.column}")
-            return inner
-        if tok.kind == "name":
+        tok = self.toks[self.i]
+        kind, value = tok[0], tok[1]
+        if kind == _NAME_KIND:
             self.i += 1
             return self.lookup(tok)
+        if kind == _OP:
+            if value == "(":
+                self.i += 1
+                inner = self.formula()
+                if not self.accept(")"):
+                    raise self.fail(f"')' to close the '(' of column {self.column(tok)}")
+                return inner
+            if value == "!":
+                self.i += 1
+                return Not(self.unary())
+            if value == "G":
+                self.i += 1
+                interval = self.interval()
+                return Always(self.unary(), interval)
+            if value == "F":
+                self.i += 1
+                interval = self.interval()
+                return Eventually(self.unary(), interval)
         raise self.fail("a formula: a predicate name, '(', '!', 'G', 'F'")
 
     def interval(self) -> Interval:
@@ -186,38 +230,41 @@ class _Parser:
         self.expect(",", "',' between the interval's bounds")
         b = self.number("the interval's end (a number of seconds or 'inf')")
         unit = "seconds"
-        if self.tok.kind == "name" and self.tok.value == "samples":
+        tok = self.toks[self.i]
+        if tok[0] == _NAME_KIND and tok[1] == "samples":
             self.i += 1
             unit = "samples"
         self.expect(
             "]", "']' to close the interval" + ("" if unit == "samples" else " (or 'samples')")
         )
+        if unit == "samples" and 0.0 <= a <= b < 2.0**53 and a == int(a) and b == int(b):
+            return Interval(int(a), int(b), "samples")  # whole samples: Interval's fast path
         try:
             return Interval(a, b, unit)
         except SpecificationError as err:
-            written = self.text[open_tok.column - 1 : self.toks[self.i - 1].column]
-            raise STLSyntaxError(
-                self.text, open_tok.column, f"a valid interval ({err})", written
-            ) from None
+            start = self.column(open_tok)
+            written = self.text[start - 1 : self.column(self.toks[self.i - 1])]
+            raise STLSyntaxError(self.text, start, f"a valid interval ({err})", written) from None
 
     def number(self, expected: str) -> float:
-        tok = self.tok
-        if tok.kind == "number":
+        tok = self.toks[self.i]
+        if tok[0] == _NUMBER:
             self.i += 1
-            return float(tok.value)
-        if tok.kind == "name" and tok.value == "inf":
+            return float(tok[1])
+        if tok[0] == _NAME_KIND and tok[1] == "inf":
             self.i += 1
             return math.inf
         raise self.fail(expected)
 
     def lookup(self, tok: _Token) -> Formula:
-        if tok.value in KEYWORDS:
-            raise self.fail(f"a predicate name ({tok.value!r} is a keyword)", tok)
-        found = self.names.get(tok.value)
+        value = tok[1]
+        if value in KEYWORDS:
+            raise self.fail(f"a predicate name ({value!r} is a keyword)", tok)
+        found = self.names.get(value)
         if found is None:
             known = ", ".join(sorted(self.names)) or "none: the mapping is empty"
             raise STLSyntaxError(
-                self.text, tok.column, f"a known predicate name (known: {known})", tok.text
+                self.text, self.column(tok), f"a known predicate name (known: {known})", tok[2]
             )
         return found
 
@@ -288,6 +335,6 @@ def parse(text: str, predicates: Mapping[str, Any]) -> Formula:
     _check_names(predicates)
     parser = _Parser(text, _Names(predicates))
     out = parser.formula()
-    if parser.tok.kind != "end":
+    if parser.tok[0] != _END:
         raise parser.fail("an operator ('&', '|', '->', 'U') or the end of the formula")
     return out

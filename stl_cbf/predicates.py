@@ -35,6 +35,9 @@ __all__ = [
     "Predicate",
 ]
 
+_SLOT_SETTERS: dict[type, list] = {}  # class -> its slots' (name, setter), for renamed()
+_MISSING = object()
+
 PredicateFn = Callable[[np.ndarray, np.ndarray, Mapping[str, np.ndarray]], Any]
 
 _set = object.__setattr__  # the nodes are immutable: fields are set past their __setattr__
@@ -164,12 +167,22 @@ class Predicate(Formula):
 
         Used by :func:`stl_cbf.parse` so that a predicate prints as the name of the text.
         """
-        out = object.__new__(type(self))
-        for cls in type(self).__mro__:  # every slot of the class and its bases, as it is
-            for slot in getattr(cls, "__slots__", ()):
-                if slot != "_windows" and hasattr(self, slot):
-                    object.__setattr__(out, slot, getattr(self, slot))
-        object.__setattr__(out, "_name", str(name))
+        cls = type(self)
+        out = object.__new__(cls)
+        setters = _SLOT_SETTERS.get(cls)
+        if setters is None:  # every slot of the class and its bases but the kept windows
+            setters = _SLOT_SETTERS[cls] = [
+                (slot, c.__dict__[slot].__set__)
+                for c in cls.__mro__
+                for slot in c.__dict__.get("__slots__", ())
+                if slot != "_windows" and slot in c.__dict__
+            ]
+        missing = _MISSING
+        for slot, set_slot in setters:
+            value = getattr(self, slot, missing)
+            if value is not missing:
+                set_slot(out, value)
+        _NAME(out, name if type(name) is str else str(name))
         return out
 
     @property

@@ -1,0 +1,212 @@
+"""Every evaluation and construction shortcut against the plain path, to the bit.
+
+The shortcuts (see docs/stl.md, "Evaluation cost"): scipy's compiled sliding min/max on signals
+up to ``sliding._FILTER_MAX`` samples, kept arrays and views up to ``sliding._PLAN_MAX``, the
+whole-signal context kept on a Signal with its contiguous columns, LinearPredicate's one-column
+evaluation, the loop-free construction of planar predicates and sample intervals, and the
+parser's one-call scan. The plain path is the same formula with those switched off: the
+kernels' size limits set to 0 and the context of ``Formula._run`` (strided columns, made per
+call). Traces are compared with ``tobytes()``, so the signs of zeros and the infinities count.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import math
+import pickle
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from stl_cbf import (
+    Always,
+    Eventually,
+    Interval,
+    LinearPredicate,
+    Signal,
+    Until,
+    parse,
+    sliding,
+)
+from tests.stl_cbf._formulas import PREDICATES, formulas
+
+INF = math.inf
+parse_module = importlib.import_module("stl_cbf.parse")  # the module (stl_cbf.parse is the function)
+
+
+def _plain(fn):
+    """``fn()`` with the kernels' shortcuts off (compiled filter and kept plans)."""
+    kept = sliding._FILTER_MAX, sliding._PLAN_MAX
+    sliding._FILTER_MAX = sliding._PLAN_MAX = 0
+    try:
+        return fn()
+    finally:
+        sliding._FILTER_MAX, sliding._PLAN_MAX = kept
+
+
+def test_compiled_filter_is_available_and_checked() -> None:
+    # scipy is a dependency of the project (and on the Robotarium server): the shortcut must be
+    # on here, or every comparison below would compare the numpy passes with themselves.
+    assert sliding._compiled_filter() is not None
+    r = np.array([2.0, 8.0, 0.5, 4.0, 1.0, 9.0, 9.0, 3.0])
+    # G[0,2] by hand: min of r[t .. t+2], truncated at the end
+    np.testing.assert_array_equal(
+        sliding.window_min(r, 0, 2), [0.5, 0.5, 0.5, 1.0, 1.0, 3.0, 3.0, 3.0]
+    )
+    # F[1,3] by hand: max of r[t+1 .. t+3]; -inf where the window is cut away
+    np.testing.assert_array_equal(
+        sliding.window_max(r, 1, 3), [8.0, 4.0, 9.0, 9.0, 9.0, 9.0, 3.0, -INF]
+    )
+
+
+@settings(max_examples=120)
+@given(
+    st.integers(1, 700),
+    st.integers(0, 40),
+    st.one_of(st.none(), st.integers(0, 700)),
+    st.integers(0, 2**32 - 1),
+    st.booleans(),
+)
+def test_window_kernels_equal_the_plain_passes_to_the_bit(
+    T: int, a: int, w: int | None, seed: int, with_zeros: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    if with_zeros:  # ties between +0 and -0 are where algorithms could pick differently
+        values = np.array([-INF, INF, -0.0, 0.0, 1.0, -1.0, 2.5])
+        r = rng.choice(values, size=T)
+    else:
+        r = rng.normal(size=T)
+        r[rng.random(T) < 0.05] = INF
+        r[rng.random(T) < 0.05] = -INF
+        r = np.round(r, 1) + 0.05  # ties between equal values, no zeros
+    b = None if w is None else a + w
+    for kernel in (sliding.window_min, sliding.window_max):
+        fast = kernel(r, a, b)
+        again = kernel(r, a, b)
+        plain = _plain(lambda kernel=kernel: kernel(r, a, b))
+        assert fast.tobytes() == plain.tobytes()
+        assert again.tobytes() == plain.tobytes()
+
+
+def test_window_kernels_on_signed_zeros_equal_the_plain_passes() -> None:
+    # Many short cases where +0 and -0 meet in a window: a compiled filter picking the other
+    # zero than the numpy passes shows here (about 7% of these cases without the guard).
+    rng = np.random.default_rng(20261222)
+    values = np.array([-INF, INF, -0.0, 0.0, 1.0, -1.0, 2.5])
+    for _ in range(400):
+        T = int(rng.integers(4, 120))
+        r = rng.choice(values, size=T)
+        a = int(rng.integers(0, 3))
+        b = a + int(rng.integers(2, T))
+        for kernel in (sliding.window_min, sliding.window_max):
+            fast = kernel(r, a, b)
+            assert fast.tobytes() == _plain(lambda kernel=kernel: kernel(r, a, b)).tobytes()
+
+
+def _signal(seed: int, T: int, zeros: bool) -> Signal:
+    rng = np.random.default_rng(seed)
+    values = rng.normal(size=(T, 2))
+    if zeros:  # exact zeros of the predicates p (x = 0.1) and of some linear terms
+        values[rng.random(T) < 0.2, 0] = 0.1
+        values[rng.random(T) < 0.1] = 0.0
+    return Signal(values, dt=0.1)
+
+
+@settings(max_examples=150, deadline=None)
+@given(formulas(max_end=3.0), st.integers(1, 400), st.integers(0, 2**32 - 1), st.booleans())
+def test_formula_traces_equal_the_plain_path_to_the_bit(phi, T: int, seed: int, zeros: bool) -> None:
+    sig = _signal(seed, T, zeros)
+    fast = phi.robustness_trace(sig)  # makes the kept context and columns
+    again = phi.robustness_trace(sig)  # reuses them
+    plain = _plain(lambda: phi._run(sig, 0, T, boolean=False))  # per-call context, strided
+    assert fast.tobytes() == plain.tobytes()
+    assert again.tobytes() == plain.tobytes()
+    assert phi.robustness(sig, 0) == plain[0]
+
+
+def test_kept_context_is_not_pickled_and_is_remade() -> None:
+    sig = _signal(3, 50, zeros=False)
+    phi = Always(LinearPredicate([1.0, 0.0], 0.1), 0, 7, unit="samples")
+    ref = phi.robustness_trace(sig)
+    assert sig._ctx is not None
+    for clone in (pickle.loads(pickle.dumps(sig)), copy.copy(sig), copy.deepcopy(sig)):
+        assert clone._ctx is None or clone._ctx is sig._ctx  # copy.copy may share it
+        np.testing.assert_array_equal(clone.values, sig.values)
+        assert phi.robustness_trace(clone).tobytes() == ref.tobytes()
+    assert "_ctx" not in sig.__getstate__()
+
+
+def _fresh_and_general(coefs: list[float], b: float, lo: int, hi: int):
+    """The same formula by the loop-free construction and by the general checks."""
+    fast = Eventually(Always(LinearPredicate(coefs, b), lo, hi, unit="samples"), 0, 2, "samples")
+    general = Eventually(
+        Always(
+            LinearPredicate(np.array(coefs), np.float64(b)),
+            Interval(float(lo), float(hi), unit="samples"),
+        ),
+        Interval(0, 2, unit="samples"),
+    )
+    return fast, general
+
+
+@settings(max_examples=80)
+@given(
+    st.sampled_from([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [0.3, -0.8], [0.0, 0.0]]),
+    st.floats(-2.0, 2.0),
+    st.integers(0, 5),
+    st.integers(0, 5),
+    st.integers(0, 2**32 - 1),
+)
+def test_fast_construction_equals_the_general_one(
+    coefs: list[float], b: float, lo: int, w: int, seed: int
+) -> None:
+    fast, general = _fresh_and_general(coefs, b, lo, lo + w)
+    assert fast == general and hash(fast) == hash(general) and str(fast) == str(general)
+    p_fast, p_general = fast.child.child, general.child.child
+    assert p_fast._unit_column() == p_general._unit_column()
+    assert fast.child.interval == general.child.interval
+    sig = _signal(seed, 60, zeros=True)
+    assert fast.robustness_trace(sig).tobytes() == general.robustness_trace(sig).tobytes()
+    assert fast.lipschitz_bound(dt=0.1).constant == general.lipschitz_bound(dt=0.1).constant
+
+
+def test_fast_construction_still_refuses_bad_values() -> None:
+    import pytest
+
+    from stl_cbf import SpecificationError
+
+    for bad in ([1.0, math.inf], [math.nan, 0.0]):
+        with pytest.raises(SpecificationError, match="finite"):
+            LinearPredicate(bad, 0.0)
+    for b in (math.inf, math.nan):
+        with pytest.raises(SpecificationError, match="finite offset"):
+            LinearPredicate([1.0, 0.0], b)
+    with pytest.raises(SpecificationError, match="a must be <= b"):
+        Always(LinearPredicate([1.0, 0.0], 0.0), 3, 2, unit="samples")
+    with pytest.raises(SpecificationError, match=">= 0"):
+        Until(LinearPredicate([1.0, 0.0], 0.0), LinearPredicate([0.0, 1.0], 0.0), -1, 2, "samples")
+
+
+_GARBAGE = st.text(alphabet="GFU!&|~-><()[], .0123456789eEpqinfsamplesballhalf_x\t#$", max_size=40)
+
+
+@settings(max_examples=300)
+@given(st.one_of(formulas(max_end=3.0).map(str), _GARBAGE))
+def test_parser_scan_equals_the_tokenizer(text: str) -> None:
+    scanned = parse_module._scan(text)
+    try:
+        tokens = parse_module._tokens(text)
+    except Exception:  # noqa: BLE001 - the tokenizer's error: the scan must have refused too
+        assert scanned is None
+        return
+    assert scanned is not None
+    assert [t[:3] for t in scanned] == [t[:3] for t in tokens]
+    assert [t[3] for t in scanned] == list(range(len(tokens)))
+
+
+@settings(max_examples=100, deadline=None)
+@given(formulas(max_end=3.0))
+def test_parse_round_trip_with_the_scan(phi) -> None:
+    assert parse(str(phi), PREDICATES) == phi
