@@ -191,7 +191,7 @@ def _compiled_filter():
 
             candidate = _nd_image.min_or_max_filter1d
             r = np.array([3.0, -1.0, 2.0, 5.0, -4.0, 0.5, 1.0, 7.0])
-            for w in (3, 4, 7):
+            for w in (3, 4, 7, 8):
                 for minimum, op, neutral in ((1, np.minimum, math.inf), (0, np.maximum, -math.inf)):
                     got = np.empty(r.shape[0])
                     candidate(r, w, 0, got, 4, neutral, -(w // 2), minimum)
@@ -214,21 +214,26 @@ def _window(r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float) 
         return out
     n = T - a
     w = T if b is None else b - a + 1
-    if 3 <= w < n and n <= _FILTER_MAX and _count_nonzero(r) == T:
-        # Short signals: one compiled O(n) call instead of ~log2(w) numpy calls. The result
-        # is the same selection of samples; only a window holding both +0.0 and -0.0 could
-        # pick the other zero than the numpy passes, so a trace with a zero (rare: an exact
-        # zero of a predicate) takes the numpy passes, and the result is the same to the bit.
+    if w >= 3 and n <= _FILTER_MAX and _count_nonzero(r) == T:
+        # Short signals: one compiled O(n) call instead of ~log2(w) numpy calls or a scan. The
+        # result is the same selection of samples; only a window holding both +0.0 and -0.0
+        # could pick the other zero than the numpy passes, so a trace with a zero (rare: an
+        # exact zero of a predicate) takes the numpy passes, and the result is the same to the
+        # bit. A window longer than the signal is the signal's length (it is truncated anyway).
         kernel = _FILTER[0] if _FILTER else _compiled_filter()
         if kernel is not None:
             dst = out if a == 0 else out[:n]
+            if w > n:
+                w = n
             kernel(r[a:] if a else r, w, 0, dst, 4, neutral, -(w // 2), op is np.minimum)
             if a:
                 out[n:] = neutral
             return out
     if 2 * w <= n and n <= _PLAN_MAX:
         # the doubling passes of _forward, on kept arrays and views (same pairs, same values)
-        head, passes, last = _doubling_plan(n, w, op, neutral)
+        plans = getattr(_PLANS, "plans", None)  # _kept's lookup first, without its call
+        plan = None if plans is None else plans.get((n, w, op))
+        head, passes, last = plan if plan is not None else _doubling_plan(n, w, op, neutral)
         dst = out if a == 0 else out[:n]
         if last is None:
             dst[...] = r[a:] if a else r
