@@ -17,8 +17,14 @@ after a large one). sentil's until needs phi on [t, t') like rtamt's, ours on
 [t, t'], so (c) is given to sentil as ``(x > 0) U[2,8] ((x > 0) & (y > 0.5))``, the same
 robustness. Agreement: max |ours - peer| (equal infinities count as 0).
 
-Part 2, construction alone: building the formula (stl_cbf, with its predicates; also
-``stl_cbf.parse`` of the text) against sentil's and mstlo's parsers.
+Part 2, construction alone: building the formula from Python, predicates included
+(``BUILD_SOURCE``: ``LinearPredicate``, ``Always``, ...; n = 1e3 for (a)), 200 constructions per
+timed batch, median over interleaved batches; also ``stl_cbf.parse`` of the text, sentil's and
+mstlo's parsers. With ``--baseline-checkout PATH`` the same ``BUILD_SOURCE`` is timed on another
+checkout's stl_cbf in a worker process (its batches timed inside it, interleaved with ours), and
+the ratio "x cheaper" is reported; issue 10's target (construction >= 10x cheaper) is against the
+commit it was filed at: ``git worktree add /tmp/old 84bd80c``, then ``--baseline-checkout
+/tmp/old``.
 
 Part 3, short signals and every window length: ``G[0,w-1](x > 0.1)`` end to end on 200- and
 300-sample traces, for every w = 1 .. T + 1, stl_cbf and sentil interleaved; reported: the
@@ -32,9 +38,11 @@ previous size exceeds ``--cap`` seconds.
 A peer that is not installed is skipped with a line saying so.
 
 Targets (issue 10): at n = 1e3 each formula end to end >= 2x faster than sentil; at n = 1e5
->= 5x; on 200-300-sample signals, every window length at least sentil's speed and no spike > 2.
+>= 5x; on 200-300-sample signals, every window length at least sentil's speed and no spike > 2;
+construction >= 10x cheaper than at 84bd80c.
 
     python benchmarks/stl_robustness.py [--quick] [--runs 31] [--cap 60] [--no-slow-peers]
+        [--baseline-checkout PATH]
 
 The last line printed is one JSON object with the figures.
 """
@@ -57,12 +65,9 @@ if str(ROOT) not in sys.path:
 
 from stl_cbf import (  # noqa: E402
     Always,
-    And,
-    Eventually,
     Formula,
     LinearPredicate,
     Signal,
-    Until,
     parse,
 )
 

@@ -262,7 +262,7 @@ def _set_interval(node: Formula, a: Any, b: Any, unit: str) -> None:
         return
     iv = _interval(a, b, unit)
     _set(node, "_iv", iv)
-    _set(node, "_ab", (int(iv._a), int(iv._b) if iv._b != math.inf else None) if iv._unit == "samples" else None)
+    _set(node, "_ab", iv.to_samples(None) if iv._unit == "samples" else None)
 
 
 def _node_interval(node: Any) -> Interval:

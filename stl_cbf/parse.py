@@ -110,7 +110,7 @@ def _scan(text: str) -> list[_Token] | None:
     if some character starts no token (then :func:`_tokens` raises with its column)."""
     out: list[_Token] = []
     append = out.append
-    for i, (number, name, op, bad) in enumerate(_SCAN.findall(text)):
+    for i, (number, name, op, _bad) in enumerate(_SCAN.findall(text)):
         if name:
             word_op = _WORD_OPS.get(name)
             append((_NAME_KIND, name, name, i) if word_op is None else (_OP, word_op, name, i))

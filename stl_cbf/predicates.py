@@ -495,9 +495,11 @@ class LinearPredicate(_SelectPredicate):
         coefs = self._coefs
         unit: tuple = ()
         if coefs.count(0.0) == len(coefs) - 1:  # one non-zero coefficient (-0.0 counts as 0)
-            for i, ai in enumerate(coefs):
+            i = 0
+            for ai in coefs:
                 if ai != 0.0:
                     break
+                i += 1
             if ai == 1.0 or ai == -1.0:
                 sel = self._sel
                 col = i if sel is None else sel[i]

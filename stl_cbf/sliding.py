@@ -200,7 +200,7 @@ def _compiled_filter():
                     if got.tobytes() != ref.tobytes():
                         raise ValueError("scipy's min_or_max_filter1d disagrees")
             kernel = candidate
-        except Exception:  # noqa: BLE001 - any failure means: use the numpy passes
+        except Exception:  # any failure means: use the numpy passes
             kernel = None
         _FILTER.append(kernel)
     return _FILTER[0]

@@ -33,7 +33,7 @@ from stl_cbf import (
 from tests.stl_cbf._formulas import PREDICATES, formulas
 
 INF = math.inf
-parse_module = importlib.import_module("stl_cbf.parse")  # the module (stl_cbf.parse is the function)
+parse_module = importlib.import_module("stl_cbf.parse")  # (stl_cbf.parse is the function)
 
 
 def _plain(fn):
@@ -102,7 +102,8 @@ def test_window_kernels_on_signed_zeros_equal_the_plain_passes() -> None:
         b = a + int(rng.integers(2, T))
         for kernel in (sliding.window_min, sliding.window_max):
             fast = kernel(r, a, b)
-            assert fast.tobytes() == _plain(lambda kernel=kernel: kernel(r, a, b)).tobytes()
+            plain = _plain(lambda kernel=kernel, r=r, a=a, b=b: kernel(r, a, b))
+            assert fast.tobytes() == plain.tobytes()
 
 
 def _signal(seed: int, T: int, zeros: bool) -> Signal:
@@ -116,7 +117,9 @@ def _signal(seed: int, T: int, zeros: bool) -> Signal:
 
 @settings(max_examples=150, deadline=None)
 @given(formulas(max_end=3.0), st.integers(1, 400), st.integers(0, 2**32 - 1), st.booleans())
-def test_formula_traces_equal_the_plain_path_to_the_bit(phi, T: int, seed: int, zeros: bool) -> None:
+def test_formula_traces_equal_the_plain_path_to_the_bit(
+    phi, T: int, seed: int, zeros: bool
+) -> None:
     sig = _signal(seed, T, zeros)
     fast = phi.robustness_trace(sig)  # makes the kept context and columns
     again = phi.robustness_trace(sig)  # reuses them
@@ -198,7 +201,7 @@ def test_parser_scan_equals_the_tokenizer(text: str) -> None:
     scanned = parse_module._scan(text)
     try:
         tokens = parse_module._tokens(text)
-    except Exception:  # noqa: BLE001 - the tokenizer's error: the scan must have refused too
+    except Exception:  # the tokenizer's error: the scan must have refused too
         assert scanned is None
         return
     assert scanned is not None
