@@ -19,7 +19,8 @@ robustness. Agreement: max |ours - peer| (equal infinities count as 0).
 
 Part 2, construction alone: building the formula from Python, predicates included
 (``BUILD_SOURCE``: ``LinearPredicate``, ``Always``, ...; n = 1e3 for (a)), 200 constructions per
-timed batch, median over interleaved batches; also ``stl_cbf.parse`` of the text, sentil's and
+timed batch (CPU time of the thread, so that preemption by other jobs on a loaded machine is
+not counted), median over interleaved batches; also ``stl_cbf.parse`` of the text, sentil's and
 mstlo's parsers. With ``--baseline-checkout PATH`` the same ``BUILD_SOURCE`` is timed on another
 checkout's stl_cbf in a worker process (its batches timed inside it, interleaved with ours), and
 the ratio "x cheaper" is reported; issue 10's target (construction >= 10x cheaper) is against the
@@ -102,10 +103,10 @@ def build(key, n):
 def batch(key, n, reps):
     import time
 
-    start = time.perf_counter()
+    start = time.thread_time()  # CPU time of this thread: preemption by other jobs is not in it
     for _ in range(reps):
         build(key, n)
-    return time.perf_counter() - start
+    return time.thread_time() - start
 """
 _BUILD: dict = {}
 exec(compile(BUILD_SOURCE, "<stl_robustness build>", "exec"), _BUILD)
@@ -341,10 +342,10 @@ def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None) -> d
 
     def timed(fn: Callable[[], object]) -> Callable[[], float]:
         def run() -> float:
-            start = time.perf_counter()
+            start = time.thread_time()  # CPU time, as in BUILD_SOURCE's batch
             for _ in range(reps):
                 fn()
-            return time.perf_counter() - start
+            return time.thread_time() - start
 
         return run
 

@@ -253,12 +253,11 @@ def _interval(a: Any, b: Any, unit: str) -> Interval:
 
 def _set_interval(node: Formula, a: Any, b: Any, unit: str) -> None:
     """Set a temporal node's interval fields: ``_ab``, the sample bounds when the interval is
-    whole samples (then the :class:`Interval` is made on first use of ``interval``), and
-    ``_iv``, the Interval (``None`` until made). A formula of sample intervals is built and
+    whole samples (then the :class:`Interval` ``_iv`` is made on first use of ``interval``),
+    else ``None`` and ``_iv`` the Interval. A formula of sample intervals is built and
     evaluated without an Interval object: the checks are the Interval's own fast path."""
     if unit == "samples" and type(a) is int and type(b) is int and 0 <= a <= b < _EXACT_INT:
         _set(node, "_ab", (a, b))
-        _set(node, "_iv", None)
         return
     iv = _interval(a, b, unit)
     _set(node, "_iv", iv)
@@ -266,12 +265,14 @@ def _set_interval(node: Formula, a: Any, b: Any, unit: str) -> None:
 
 
 def _node_interval(node: Any) -> Interval:
-    iv = node._iv
-    if iv is None:
+    """``node._iv``, made from ``node._ab`` on first use (a node built from sample ints)."""
+    try:
+        return node._iv
+    except AttributeError:
         a, b = node._ab
         iv = Interval(a, math.inf if b is None else b, "samples")
         _set(node, "_iv", iv)
-    return iv
+        return iv
 
 
 class _Context:
@@ -651,7 +652,6 @@ class _Temporal(Formula):
             # descriptors (object.__setattr__ checks the class hierarchy at every call)
             _T_CHILD(self, child)
             _T_AB(self, (a, b))
-            _T_IV(self, None)
         else:
             _set(self, "_child", child)
             _set_interval(self, a, b, unit)
@@ -664,7 +664,7 @@ class _Temporal(Formula):
     @property
     def interval(self) -> Interval:
         """The time interval."""
-        return self._iv or _node_interval(self)
+        return _node_interval(self)
 
     @property
     def children(self) -> tuple[Formula, ...]:
@@ -693,7 +693,6 @@ class _Temporal(Formula):
 
 _T_CHILD = _Temporal.__dict__["_child"].__set__
 _T_AB = _Temporal.__dict__["_ab"].__set__
-_T_IV = _Temporal.__dict__["_iv"].__set__
 
 
 class Always(_Temporal):
@@ -770,7 +769,7 @@ class Until(Formula):
     @property
     def interval(self) -> Interval:
         """The time interval."""
-        return self._iv or _node_interval(self)
+        return _node_interval(self)
 
     @property
     def children(self) -> tuple[Formula, ...]:

@@ -410,9 +410,9 @@ class LinearPredicate(_SelectPredicate):
             if type(e0) is float and type(e1) is float and e0 - e0 == 0.0 and e1 - e1 == 0.0:
                 _LP_COEFS(self, (e0, e1))
                 if e1 == 0.0 and (e0 == 1.0 or e0 == -1.0):  # _unit_column's result
-                    _LP_UNIT(self, (0, e0 > 0.0, 2))
+                    _LP_UNIT(self, _UNIT_X0_POS if e0 > 0.0 else _UNIT_X0_NEG)
                 elif e0 == 0.0 and (e1 == 1.0 or e1 == -1.0):
-                    _LP_UNIT(self, (1, e1 > 0.0, 2))
+                    _LP_UNIT(self, _UNIT_X1_POS if e1 > 0.0 else _UNIT_X1_NEG)
                 else:
                     _LP_UNIT(self, ())
                 _LP_B(self, b)
@@ -550,6 +550,13 @@ class LinearPredicate(_SelectPredicate):
         return norm_ratio(self._native(Q.shape[0]), Q)
 
 
+# _unit_column's results for a planar predicate reading one coordinate, made once
+_UNIT_X0_POS, _UNIT_X0_NEG, _UNIT_X1_POS, _UNIT_X1_NEG = (
+    (0, True, 2),
+    (0, False, 2),
+    (1, True, 2),
+    (1, False, 2),
+)
 _LP_COEFS = LinearPredicate.__dict__["_coefs"].__set__
 _LP_UNIT = LinearPredicate.__dict__["_unit"].__set__
 _LP_B = LinearPredicate.__dict__["_b"].__set__
