@@ -100,6 +100,27 @@ def build(key, n):
     return Always(Eventually(x_gt2, 0, 20, unit="samples"), 0, 100, unit="samples")
 
 
+_SIGNALS = {}
+
+
+def batch_trace(key, n, reps, seed):
+    # CPU seconds of reps x (build + whole robustness trace) on the benchmark's n-sample signal
+    # (the first one drawn from the seed, as in main)
+    import time
+
+    import numpy as np
+    from stl_cbf import Signal
+
+    sig = _SIGNALS.get((n, seed))
+    if sig is None:
+        sig = _SIGNALS[(n, seed)] = Signal(np.random.default_rng(seed).normal(size=(n, 2)), 1.0)
+    build(key, n).robustness_trace(sig)  # warm (kernel imports, kept arrays)
+    start = time.thread_time()
+    for _ in range(reps):
+        build(key, n).robustness_trace(sig)
+    return time.thread_time() - start
+
+
 def batch(key, n, reps):
     import time
 
@@ -121,8 +142,12 @@ exec(compile(sys.stdin.readline().encode().decode("unicode_escape"), "<build>", 
 import stl_cbf
 print(stl_cbf.__file__, flush=True)
 for line in sys.stdin:
-    key, n, reps = line.split()
-    print(repr(ns["batch"](key, int(n), int(reps))), flush=True)
+    words = line.split()
+    if words[0] == "trace":
+        out = ns["batch_trace"](words[1], int(words[2]), int(words[3]), int(words[4]))
+    else:
+        out = ns["batch"](words[0], int(words[1]), int(words[2]))
+    print(repr(out), flush=True)
 """
 
 
@@ -161,6 +186,10 @@ class BaselineWorker:
 
     def batch(self, key: str, n: int, reps: int) -> float:
         self._send(f"{key} {n} {reps}")
+        return float(self.proc.stdout.readline())
+
+    def batch_trace(self, key: str, n: int, reps: int, seed: int) -> float:
+        self._send(f"trace {key} {n} {reps} {seed}")
         return float(self.proc.stdout.readline())
 
     def close(self) -> None:
@@ -333,7 +362,10 @@ def end_to_end(sizes, signals, sentil, runs: int) -> list[dict]:
     return rows
 
 
-def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None) -> dict:
+TRACE_REPS = 20  # build + trace batches (with a baseline): each is 0.03-1 ms
+
+
+def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None, seed: int = 0) -> dict:
     """Part 2: microseconds to build each formula (n = 1e3 for (a)), one batch per case and run,
     interleaved round robin (the baseline checkout's batches timed in its worker process)."""
     n = 1_000
@@ -353,6 +385,13 @@ def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None) -> d
         timers[f"ours {key}"] = lambda key=key: _BUILD["batch"](key, n, reps)
         if baseline is not None:
             timers[f"baseline {key}"] = lambda key=key: baseline.batch(key, n, reps)
+            # build + whole trace at n = 1e3 (what a first evaluation of a new formula costs)
+            timers[f"ours+trace {key}"] = lambda key=key: _BUILD["batch_trace"](
+                key, n, TRACE_REPS, seed
+            )
+            timers[f"baseline+trace {key}"] = lambda key=key: baseline.batch_trace(
+                key, n, TRACE_REPS, seed
+            )
         timers[f"parse {key}"] = timed(lambda key=key: parse(ours_text(key, n), PREDICATES))
         if sentil:
             timers[f"sentil {key}"] = timed(lambda key=key: sentil.parse(sentil_text(key, n)))
@@ -367,7 +406,8 @@ def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None) -> d
     out: dict[str, dict[str, float]] = {}
     for k, v in samples.items():
         who, key = k.split()
-        out.setdefault(who, {})[key] = round(statistics.median(v) / reps * 1e6, 2)
+        per = TRACE_REPS if who.endswith("+trace") else reps
+        out.setdefault(who, {})[key] = round(statistics.median(v) / per * 1e6, 2)
     return out
 
 
@@ -492,7 +532,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = end_to_end(sizes, signals, sentil, args.runs)
     baseline = BaselineWorker(args.baseline_checkout) if args.baseline_checkout else None
     try:
-        build = construction(sentil, mstlo, args.runs, baseline)
+        build = construction(sentil, mstlo, args.runs, baseline, args.seed)
     finally:
         if baseline is not None:
             baseline.close()
@@ -523,13 +563,26 @@ def main(argv: list[str] | None = None) -> int:
         if "baseline" in build
         else None
     )
-    print(f"{'':3} " + " ".join(f"{who:>8}" for who in build) + (" x cheaper" if cheaper else ""))
+    cheaper_trace = (
+        {k: round(build["baseline+trace"][k] / build["ours+trace"][k], 2) for k in KEYS}
+        if "baseline" in build
+        else None
+    )
+    shown = [who for who in build if not who.endswith("+trace")]
+    print(f"{'':3} " + " ".join(f"{who:>8}" for who in shown) + (" x cheaper" if cheaper else ""))
     for key in KEYS:
         print(
             f"({key}) "
-            + " ".join(f"{build[who][key]:8.2f}" for who in build)
+            + " ".join(f"{build[who][key]:8.2f}" for who in shown)
             + (f" {cheaper[key]:9.2f}" if cheaper else "")
         )
+    if cheaper_trace:
+        print("build + whole trace at n = 1e3 [us, CPU time]: ours / baseline, x cheaper")
+        for key in KEYS:
+            print(
+                f"({key}) {build['ours+trace'][key]:8.1f} {build['baseline+trace'][key]:8.1f}"
+                f" {cheaper_trace[key]:9.2f}"
+            )
     print("\nPart 3: G[0,w-1](x > 0.1) end to end, every w = 1 .. T+1 [us]")
     for T, e in short.items():
         line = (
@@ -559,6 +612,7 @@ def main(argv: list[str] | None = None) -> int:
         "sentil_max_abs_diff": max((r.get("sentil_diff", 0.0) for r in rows), default=0.0),
         "construction_us": build,
         "construction_x_cheaper_than_baseline": cheaper,
+        "build_trace_1e3_x_cheaper_than_baseline": cheaper_trace,
         "baseline_checkout": str(args.baseline_checkout) if args.baseline_checkout else None,
         "target_construction_met": all(v >= TARGET_BUILD for v in cheaper.values())
         if cheaper
