@@ -687,6 +687,8 @@ class _Temporal(Formula):
     def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
         ab = self._ab
         a, b = ab if ab is not None else self._iv.to_samples(ctx.dt)
+        if b == 0:  # [0, 0]: rho(t) = rho_phi(t), the child's trace itself (it is fresh)
+            return self._child._eval(ctx, boolean)
         # the child's trace is a fresh float array: the kernel without its input conversion
         return sliding._window(self._child._eval(ctx, boolean), a, b, self._op, self._neutral)
 
