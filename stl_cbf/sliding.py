@@ -191,7 +191,7 @@ def _compiled_filter():
 
             candidate = _nd_image.min_or_max_filter1d
             r = np.array([3.0, -1.0, 2.0, 5.0, -4.0, 0.5, 1.0, 7.0])
-            for w in (3, 4, 7, 8):
+            for w in (2, 3, 4, 7, 8):
                 for minimum, op, neutral in ((1, np.minimum, math.inf), (0, np.maximum, -math.inf)):
                     got = np.empty(r.shape[0])
                     candidate(r, w, 0, got, 4, neutral, -(w // 2), minimum)
@@ -214,7 +214,7 @@ def _window(r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float) 
         return out
     n = T - a
     w = T if b is None else b - a + 1
-    if w >= 3 and n <= _FILTER_MAX and _count_nonzero(r) == T:
+    if w >= 2 and n <= _FILTER_MAX and _count_nonzero(r) == T:
         # Short signals: one compiled O(n) call instead of ~log2(w) numpy calls or a scan. The
         # result is the same selection of samples; only a window holding both +0.0 and -0.0
         # could pick the other zero than the numpy passes, so a trace with a zero (rare: an
