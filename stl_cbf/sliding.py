@@ -10,6 +10,10 @@ element (``+inf`` for min, ``-inf`` for max and until).
   ``w <= T/2`` (``ceil(log2 w)`` vectorized calls, ``O(T log w)`` element operations), three
   scans for longer windows (``O(T)``); the costs meet at ``w = T/2``, so the time grows smoothly
   with ``w`` and never jumps at a width.
+- Signals up to ``_FILTER_MAX`` (600) samples: G/F windows of ``w >= 2`` by one call of
+  scipy's compiled O(n) sliding min/max (:func:`_compiled_filter`; the same samples selected,
+  so the same values; a trace holding an exact zero takes the numpy passes, so that the sign
+  of a zero is the numpy passes' too). Without scipy, the numpy passes.
 - :func:`until`: the inclusive Donzé–Maler until of Lemma 3 (lem:until_conjunction),
   ``out[t] = max_{t' in [t+a, t+b]} min(r2[t'], min_{t'' in [t, t']} r1[t''])``, computed as
   ``min(G[0,a] r1, V(t + a))`` with ``V(s) = max_{k <= b-a} min(r2[s+k], min r1[s..s+k])``.
