@@ -529,8 +529,9 @@ def main(argv: list[str] | None = None) -> int:
     sentil = _import("sentil", skipped)
     mstlo = _import("mstlo_python", skipped)
 
-    rows = end_to_end(sizes, signals, sentil, args.runs)
+    # started first, so that a wrong path fails at once (the worker waits idle until part 2)
     baseline = BaselineWorker(args.baseline_checkout) if args.baseline_checkout else None
+    rows = end_to_end(sizes, signals, sentil, args.runs)
     try:
         build = construction(sentil, mstlo, args.runs, baseline, args.seed)
     finally:
