@@ -78,8 +78,9 @@ from stl_cbf.maze.parameters import (
     MAX_DURATION,
     TrialParameters,
 )
-from stl_cbf.maze.rps_adapter import RobotariumBindings, report
+from stl_cbf.maze.rps_adapter import RobotariumBindings
 from stl_cbf.record_path import check_record_path
+from stl_cbf.robotarium import make_robotarium, robotarium_report
 
 DEFAULT_OUT = "maze_trial.npy"
 DEFAULTS = TrialParameters()  # every flag's default is the TrialParameters field's
@@ -216,14 +217,13 @@ def experiment(args: argparse.Namespace) -> int:
     # =========================================================================================
     if shim is not None:  # the shim's initialization phase draws from its own generator
         shim.seed(params.env_seed)
-    robotarium_kwargs = {"skip_initialization": True} if params.skip_initialization else {}
-    r = robotarium.Robotarium(
-        number_of_robots=N,
+    r = make_robotarium(  # robotarium.Robotarium(number_of_robots=N, ...), by keyword
+        robotarium.Robotarium,
+        # (3, N): cell centres of E(seed); the ego faces its expert's first direction
+        initial_conditions=controller.initial_poses(),
         show_figure=params.show_figure,
         sim_in_real_time=params.sim_in_real_time,
-        # cell centres of E(seed); the ego faces its expert's first direction
-        initial_conditions=controller.initial_poses(),
-        **robotarium_kwargs,
+        skip_initialization=params.skip_initialization,
     )
     if params.show_figure:
         controller.draw_on(r)  # maze, goals, tube and path on the arena figure
@@ -244,7 +244,7 @@ def experiment(args: argparse.Namespace) -> int:
     # =========================================================================================
     # Report
     # =========================================================================================
-    report(r)  # r.debug() (rps 2.x) or r.call_at_scripts_end() (classic rps)
+    robotarium_report(r)  # r.debug() (rps 2.x) or r.call_at_scripts_end() (classic rps)
     path = record.save_npy(args.out)
     meta = record.metadata
     h = record.post_step_h()

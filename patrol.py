@@ -70,6 +70,7 @@ from stl_cbf.patrol.parameters import MAX_ROBOTS, PatrolParameters
 from stl_cbf.patrol.planner import plan_all
 from stl_cbf.patrol.trial import feasible_instance
 from stl_cbf.record_path import check_record_path
+from stl_cbf.robotarium import make_robotarium, robotarium_axes, robotarium_report
 
 DEFAULT_OUT = "patrol_trial.npy"
 TRACEBACK_ENV = "STL_CBF_TRACEBACK"
@@ -215,15 +216,14 @@ def experiment(
     # =========================================================================================
     if shim is not None:  # the shim's initialization phase draws from its own generator
         shim.seed(params.instance_seed)
-    robotarium_kwargs = {"skip_initialization": True} if params.skip_initialization else {}
-    r = robotarium.Robotarium(
-        number_of_robots=N,
+    r = make_robotarium(  # robotarium.Robotarium(number_of_robots=N, ...), by keyword
+        robotarium.Robotarium,
+        initial_conditions=controller.initial_poses(),  # (3, N): the instance's starts
         show_figure=params.show_figure,
         sim_in_real_time=params.sim_in_real_time,
-        initial_conditions=controller.initial_poses(),
-        **robotarium_kwargs,
+        skip_initialization=params.skip_initialization,
     )
-    axes = getattr(r, "_axes_handle", None)  # rps 2.x's figure axes (absent when headless)
+    axes = robotarium_axes(r)  # the figure's axes (None when headless)
     if params.show_figure and axes is not None:
         draw_instance(axes, instance)  # regions, discs and the arena box on the testbed
 
@@ -241,10 +241,7 @@ def experiment(
     # =========================================================================================
     # Report
     # =========================================================================================
-    if hasattr(r, "debug"):
-        r.debug()  # rps 2.x
-    else:
-        r.call_at_scripts_end()  # classic rps
+    robotarium_report(r)  # r.debug() (rps 2.x) or r.call_at_scripts_end() (classic rps)
     path = record.save_npy(args.out)
     v = record.verdicts()
     print(

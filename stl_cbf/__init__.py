@@ -66,6 +66,19 @@ from stl_cbf.trackability import TrackabilityBound, is_trackable, trackability_b
 
 # --- END guarantee ---
 
+# --- BEGIN scenario (the tracking law; the Robotarium: construction, counts, report) ---
+# isort: split
+from stl_cbf.robotarium import (
+    make_robotarium,
+    robotarium_axes,
+    robotarium_error_counts,
+    robotarium_iterations,
+    robotarium_report,
+)
+from stl_cbf.tracking import LyapunovTracker
+
+# --- END scenario ---
+
 __all__ = [
     "Always",
     "And",
@@ -99,6 +112,7 @@ __all__ = [
     "Interval",
     "LinearPredicate",
     "LipschitzBound",
+    "LyapunovTracker",
     "Not",
     "Or",
     "PairwiseDistanceBarrier",
@@ -120,8 +134,13 @@ __all__ = [
     "Until",
     "WheelSpeedLimit",
     "is_trackable",
+    "make_robotarium",
     "norm_ratio",
     "parse",
+    "robotarium_axes",
+    "robotarium_error_counts",
+    "robotarium_iterations",
+    "robotarium_report",
     "signal_norm",
     "trackability_bound",
 ]

@@ -64,15 +64,11 @@ from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
 from stl_cbf.maze.parameters import TrialParameters
 from stl_cbf.maze.record import HELD, TrialRecord
 from stl_cbf.maze.robot import Q_MAZE, ego_input_set
-from stl_cbf.maze.rps_adapter import (
-    RobotariumBindings,
-    iterations,
-    robotarium_error_counts,
-    time_step,
-)
+from stl_cbf.maze.rps_adapter import RobotariumBindings, time_step
 from stl_cbf.maze.sampled_data import sampled_data_step
 from stl_cbf.maze.shaping import continuable, keep_course_stage, turn_first_stage
-from stl_cbf.maze.tracking import LyapunovTracker
+from stl_cbf.robotarium import robotarium_error_counts, robotarium_iterations
+from stl_cbf.tracking import LyapunovTracker
 
 #: Counts of the guarantee stage (docs/guarantee.md §4; record.py).
 GUARANTEE_COUNTS = (
@@ -522,7 +518,7 @@ class MazeController:
                 "path_distance": self._path_distance(ego),
             },
             "robotarium": robotarium_error_counts(r),
-            "iterations": iterations(r),
+            "iterations": robotarium_iterations(r),
             "rps": self.flavour,
             "wall_time": time.perf_counter() - self._wall_start,
         }

@@ -15,9 +15,10 @@ import numpy as np
 from stl_cbf.maze.controller import MazeController
 from stl_cbf.maze.parameters import TrialParameters
 from stl_cbf.maze.record import TrialRecord
-from stl_cbf.maze.rps_adapter import RobotariumBindings, make_robotarium, report
+from stl_cbf.maze.rps_adapter import RobotariumBindings
+from stl_cbf.robotarium import make_robotarium
 
-__all__ = ["MazeController", "RobotariumBindings", "TrialParameters", "report", "run_trial"]
+__all__ = ["MazeController", "RobotariumBindings", "TrialParameters", "run_trial"]
 
 
 def run_trial(
@@ -33,17 +34,23 @@ def run_trial(
         params: the trial parameters.
         bindings: the rps (or rps_shim) modules.
         robotarium: an already constructed Robotarium at ``controller.initial_poses()``; None:
-            built here (:func:`~stl_cbf.maze.rps_adapter.make_robotarium`).
+            built here (:func:`stl_cbf.robotarium.make_robotarium`).
         controller: a ``MazeController(params, bindings)`` to use (None: built here).
 
     Returns:
         The TrialRecord. The Robotarium is left after its last ``get_poses()``, so the caller
-        may still call ``report(r)`` (``r.debug()``).
+        may still call ``robotarium_report(r)`` (``r.debug()``).
     """
     controller = controller if controller is not None else MazeController(params, bindings)
     r = robotarium
     if r is None:
-        r = make_robotarium(bindings, params, controller.initial_poses())
+        r = make_robotarium(
+            bindings.robotarium.Robotarium,
+            controller.initial_poses(),
+            show_figure=params.show_figure,
+            sim_in_real_time=params.sim_in_real_time,
+            skip_initialization=params.skip_initialization,
+        )
     if params.show_figure:
         controller.draw_on(r)
     ids = np.arange(params.number_of_robots)

@@ -7,9 +7,10 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
    h_i(x, t) = rho_i^2 - ||x - s_i(t)||^2_Q, Q = diag(1, 1, 0), L = 1 (``ExpertTube.from_spec``,
    Eq. (eq:barrier_function)). Otherwise: h_i of the tube in force at x_k is logged (the verdict
    of the state after the previous step).
-2. Each robot's nominal command tracks its s_i (Lyapunov law: d = ds/dt - lambda (p - s),
-   v = heading . d, omega = k_theta wrap(atan2 d - theta), fading to the reference's heading when
-   d is small, so a robot turns in place while its demonstration rests).
+2. Each robot's nominal command tracks its s_i (``stl_cbf.LyapunovTracker``, the maze's law:
+   d = ds/dt - lambda (p - s), v = heading . d, omega = k_theta wrap(atan2 d - theta), fading to
+   the reference's heading when d is small, so a robot turns in place while its demonstration
+   rests).
 3. **One QP per robot** (``SafetyFilter``, mode ``"qp"``, backend ``"numpy"``): its tube
    (``TubeBarrier``, alpha = 2, radius ``tube_shrink`` * rho: a margin for the held step; a
    soft row of penalty 1e4, so that it gives way to the hard rows only), the four arena walls
@@ -58,35 +59,13 @@ from stl_cbf.patrol.instance import Disc, PatrolInstance
 from stl_cbf.patrol.parameters import ARENA, TIME_STEP, PatrolParameters
 from stl_cbf.patrol.planner import Demonstration, plan_all, plan_robot
 from stl_cbf.patrol.record import PatrolRecord
+from stl_cbf.robotarium import robotarium_error_counts, robotarium_iterations
+from stl_cbf.tracking import LyapunovTracker
 
 Q = np.array([1.0, 1.0, 0.0])  # the tube weights the position only (the paper's Q)
 TUBE_PENALTY = 1e4  # cost of the tube row's slack: it gives way only to a robot or a wall
 WALL_MARGIN = 0.05  # [m] the wall rows keep the centres this far inside the arena
 REPLAN_STATUSES = (FilterStatus.RELAXED, FilterStatus.SOFTENED)
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def track(x: np.ndarray, s: np.ndarray, s_dot: np.ndarray, gain: float, k_theta: float):
-    """The nominal (v, omega) of step 2 (module docstring), unbounded.
-
-    Args:
-        x: (3,) pose.
-        s: (3,) reference s(t) (position and heading).
-        s_dot: (3,) its derivative (position part used).
-        gain: lambda [1/s].
-        k_theta: turn rate per radian of heading error [1/s].
-    """
-    dx = s_dot[0] - gain * (x[0] - s[0])
-    dy = s_dot[1] - gain * (x[1] - s[1])
-    c, sn = math.cos(x[2]), math.sin(x[2])
-    speed = math.hypot(dx, dy)
-    fade = min(1.0, speed / 0.02)
-    turn = _wrap(math.atan2(dy, dx) - x[2]) if speed > 0 else 0.0
-    omega = k_theta * (fade * turn + (1.0 - fade) * _wrap(s[2] - x[2]))
-    return c * dx + sn * dy, omega
 
 
 class PatrolController:
@@ -110,6 +89,7 @@ class PatrolController:
         # 2 % below rps's 12.5 rad/s: a command on the limit's face must not round over it
         self.input_set = box & WheelSpeedLimit(max_wheel_speed=0.98 * 12.5)
         self.record = PatrolRecord.empty(self.n_steps, self.N)
+        self.tracker = LyapunovTracker(gain=params.tracking_gain, heading_gain=params.heading_gain)
         self.demos: list[Demonstration] = []
         self.tubes: list[ExpertTube] = []
         self.filters: list[SafetyFilter] = []
@@ -246,7 +226,7 @@ class PatrolController:
         s = values[min(k, len(values) - 1)]
         s_next = values[min(k + 1, len(values) - 1)]
         s_dot = (s_next - s) / self.dt
-        v, omega = track(pose, s, s_dot, self.params.tracking_gain, self.params.heading_gain)
+        v, omega = self.tracker.command(pose, s, s_dot)
         return np.array([v, omega])
 
     def finish(self, x: np.ndarray, r: Any = None, rps: str = "rps") -> PatrolRecord:
@@ -275,7 +255,7 @@ class PatrolController:
                 "final_pose": x.tolist(),
                 "final_h": final_h,
                 "robotarium": robotarium_error_counts(r),
-                "iterations": int(getattr(r, "_iteration", -1)),
+                "iterations": robotarium_iterations(r),
                 "rps": rps,
                 "wall_time": time.perf_counter() - self._start,
             }
@@ -289,19 +269,3 @@ class _Stopped:
     u = np.zeros(2)
     status = FilterStatus.RELAXED
 
-
-def robotarium_error_counts(r: Any) -> dict[str, int]:
-    """Collision, boundary and actuator counts of a Robotarium after the run (-1: unknown).
-
-    rps 2.1.0 has no public accessor (``debug()`` only prints them): its ``_errors`` dict holds
-    ``robots_too_close``, ``robots_outside_boundaries``, ``exceeded_actuator_limits`` once counted.
-    """
-    errors = getattr(r, "_errors", None)
-    keys = {
-        "collisions": "robots_too_close",
-        "boundary": "robots_outside_boundaries",
-        "actuator": "exceeded_actuator_limits",
-    }
-    if not isinstance(errors, dict):
-        return dict.fromkeys(keys, -1)
-    return {name: int(errors.get(key, 0)) for name, key in keys.items()}

@@ -10,8 +10,9 @@ import pytest
 from stl_cbf.maze.controller import MazeController
 from stl_cbf.maze.record import HELD, TrialRecord
 from stl_cbf.maze.robot import ego_input_set
-from stl_cbf.maze.rps_adapter import RobotariumBindings, make_robotarium
+from stl_cbf.maze.rps_adapter import RobotariumBindings
 from stl_cbf.maze.trial import TrialParameters, run_trial
+from stl_cbf.robotarium import make_robotarium, robotarium_axes
 
 
 @pytest.fixture(scope="module")
@@ -106,9 +107,14 @@ def test_figure_mode_draws_the_maze_on_the_robotarium_axes(bindings):
         env_seed=0, duration=1.0, show_figure=True, skip_initialization=True, draw_every=5
     )
     controller = MazeController(params, bindings)
-    r = make_robotarium(bindings, params, controller.initial_poses())
+    r = make_robotarium(
+        bindings.robotarium.Robotarium,
+        controller.initial_poses(),
+        show_figure=True,
+        skip_initialization=True,
+    )
     rec = run_trial(params, bindings, robotarium=r, controller=controller)
-    ax = r._axes_handle
+    ax = robotarium_axes(r)
     assert len(rec) == 30
     # 8 static cells + 3 goals + 4 home cells + 4 obstacle discs + the tube disc
     assert len(ax.patches) >= 8 + 3 + 4 + 4 + 1

@@ -1,4 +1,4 @@
-"""The patrol controller: the tracker by hand, and the pairwise barrier keeping robots apart."""
+"""The patrol controller: the pairwise barrier keeping robots apart (tracker: test_tracking.py)."""
 
 from __future__ import annotations
 
@@ -9,20 +9,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stl_cbf.patrol.controller import PatrolController, track
+from stl_cbf.patrol.controller import PatrolController
 from stl_cbf.patrol.instance import PatrolInstance
 from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
-
-
-def test_tracker_by_hand():
-    # on a resting reference 0.1 m ahead: d = -2 (x - s) = (0.2, 0), v = 0.2, no turn
-    assert track(np.array([0.0, 0.0, 0.0]), np.array([0.1, 0.0, 0.0]), np.zeros(3), 2.0, 4.0) == (
-        pytest.approx(0.2),
-        pytest.approx(0.0),
-    )
-    # on the reference, facing +y, reference heading 0: v = 0, turn at 4 * (-pi/2)
-    v, omega = track(np.array([0.0, 0.0, math.pi / 2]), np.zeros(3), np.zeros(3), 2.0, 4.0)
-    assert v == pytest.approx(0.0) and omega == pytest.approx(-2 * math.pi)
 
 
 def head_on(offset: float) -> PatrolInstance:

@@ -1,4 +1,4 @@
-"""The Lyapunov tracker u_v (stl_cbf/maze/tracking.py): hand-computed inputs and the exact decay."""
+"""The unicycle tracking law (stl_cbf/tracking.py): hand-computed inputs, exact decay, checks."""
 
 from __future__ import annotations
 
@@ -6,11 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from stl_cbf.errors import ScenarioError
-from stl_cbf.maze.tracking import LyapunovTracker
+from stl_cbf import LyapunovTracker, ScenarioError
 
 # (x, s, s_dot, expected (v, omega)) with gain 2, heading gain 4, d_ref 0.02, each from
 # d = s_dot - 2 (x - s), v = h(theta)^T d, omega = 4 wrap(atan2(d) - theta) min(1, |d| / 0.02).
@@ -117,3 +116,66 @@ def test_array_call_matches_command():
 def test_bad_parameters_raise(kwargs):
     with pytest.raises(ScenarioError, match="must be a finite number > 0"):
         LyapunovTracker(**kwargs)
+
+
+def test_the_patrol_robots_cases_by_hand():
+    """The two cases the patrol's own copy of the law was tested on, now on the library's."""
+    tracker = LyapunovTracker(gain=2.0, heading_gain=4.0)
+    # on a resting reference 0.1 m ahead: d = -2 (x - s) = (0.2, 0), v = 0.2, no turn
+    assert tracker.command(np.zeros(3), np.array([0.1, 0.0, 0.0]), np.zeros(3)) == (
+        pytest.approx(0.2),
+        0.0,
+    )
+    # on the reference, facing +y, reference heading 0: v = 0, omega = 4 wrap(0 - pi/2) = -2 pi
+    v, omega = tracker.command(np.array([0.0, 0.0, math.pi / 2]), np.zeros(3), np.zeros(3))
+    assert v == 0.0 and omega == pytest.approx(-2 * math.pi)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    px=st.floats(-1.5, 1.5),
+    py=st.floats(-0.9, 0.9),
+    theta=st.floats(-math.pi, math.pi),
+    sx=st.floats(-1.5, 1.5),
+    sy=st.floats(-0.9, 0.9),
+    vx=st.floats(-0.2, 0.2),
+    vy=st.floats(-0.2, 0.2),
+)
+def test_lyapunov_rate_is_the_projection_and_exactly_minus_two_v_when_aligned(
+    px, py, theta, sx, sy, vx, vy
+):
+    """Along the unicycle (Eq. (eq:unicyle_model): p_dot = v h(theta)) under u_v, with
+    e = p - s and V = ||e||: dV/dt = e^T (v h - ds/dt) / V = e^T (h h^T d - ds/dt) / V (module
+    docstring); with the heading along d, v h = d, so dV/dt = e^T (-gain e) / V = -2 V exactly
+    (Section V's dV/dt = -2 V)."""
+    tracker = LyapunovTracker()
+    s, s_dot = (sx, sy, 0.0), (vx, vy, 0.0)
+    e = np.array([px - sx, py - sy])
+    V = float(np.hypot(*e))
+    if V < 1e-3:  # V is not differentiable at e = 0
+        return
+    ref_rate = np.array([vx, vy])
+    d = np.array(tracker.desired_velocity((px, py, theta), s, s_dot))
+    v, _ = tracker.command((px, py, theta), s, s_dot)
+    h = np.array([math.cos(theta), math.sin(theta)])
+    v_dot = float(e @ (v * h - ref_rate)) / V
+    assert v_dot == pytest.approx(float(e @ (h * (h @ d) - ref_rate)) / V, abs=1e-12)
+    aligned = math.atan2(d[1], d[0])
+    v_al, _ = tracker.command((px, py, aligned), s, s_dot)
+    h_al = np.array([math.cos(aligned), math.sin(aligned)])
+    assert float(e @ (v_al * h_al - ref_rate)) / V == pytest.approx(-2.0 * V, abs=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("name", "bad", "match"),
+    [
+        ("x", [0.0, 0.0], r"x must be 3 finite numbers .*shape \(2,\)"),
+        ("s", [0.0, math.nan, 0.0], r"s must be 3 finite numbers"),
+        ("s_dot", "fast", r"s_dot must be 3 numbers"),
+        ("x", np.zeros((3, 4)), r"(?s)x must be 3 finite numbers .*shape \(3, 4\).*poses\[:, i\]"),
+    ],
+)
+def test_the_checked_call_names_the_bad_argument(name, bad, match):
+    args = {"x": np.zeros(3), "s": np.zeros(3), "s_dot": np.zeros(3), name: bad}
+    with pytest.raises(ScenarioError, match=match):
+        LyapunovTracker()(args["x"], args["s"], args["s_dot"])
