@@ -116,9 +116,7 @@ def make_robotarium(
         parameters = inspect.signature(robotarium_class.__init__).parameters
     except (TypeError, ValueError):  # pragma: no cover - builtins without signatures
         parameters = None
-    if parameters is not None and not any(
-        p.kind is p.VAR_KEYWORD for p in parameters.values()
-    ):
+    if parameters is not None and not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
         kwargs = {k: v for k, v in kwargs.items() if k in parameters}
     return robotarium_class(**kwargs)
 

@@ -53,4 +53,3 @@ class RobotariumBindings:
 def time_step(robotarium: Any) -> float:
     """[s] the Robotarium's ``TIME_STEP`` (a public class constant of rps 2.x), else 0.033."""
     return float(getattr(robotarium, "TIME_STEP", TIME_STEP))
-

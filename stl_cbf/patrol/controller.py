@@ -268,4 +268,3 @@ class _Stopped:
 
     u = np.zeros(2)
     status = FilterStatus.RELAXED
-
