@@ -67,7 +67,7 @@ from stl_cbf.maze.robot import Q_MAZE, ego_input_set
 from stl_cbf.maze.rps_adapter import RobotariumBindings, time_step
 from stl_cbf.maze.sampled_data import sampled_data_step
 from stl_cbf.maze.shaping import continuable, keep_course_stage, turn_first_stage
-from stl_cbf.robotarium import robotarium_error_counts, robotarium_iterations
+from stl_cbf.robotarium import robotarium_axes, robotarium_error_counts, robotarium_iterations
 from stl_cbf.tracking import LyapunovTracker
 
 #: Counts of the guarantee stage (docs/guarantee.md §4; record.py).
@@ -201,9 +201,9 @@ class MazeController:
         return poses
 
     def draw_on(self, r: Any) -> None:
-        """Draw the maze, tube and path on the Robotarium's figure (``r._axes_handle``, the
-        figure rps 2.x projects onto the testbed; no public accessor), if it has one."""
-        ax = getattr(r, "_axes_handle", None) or getattr(r, "axes", None)
+        """Draw the maze, tube and path on the Robotarium's figure (``robotarium_axes``: the
+        figure rps 2.x projects onto the testbed), if it has one."""
+        ax = robotarium_axes(r)
         if ax is not None:
             from stl_cbf.maze.drawing import MazeArtist
 
