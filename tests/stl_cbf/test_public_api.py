@@ -7,8 +7,8 @@ import name``, relative imports resolved, ``import stl_cbf.x`` and attribute cha
 
 1. no leading underscore in the name or in its module's path;
 2. in its module's ``__all__``, or in ``stl_cbf.__all__`` and the same object there;
-3. written in backticks in the README or a page of docs/ (``\\`name\\``` or
-   ``\\`name(...)\\```, or a dotted path ending in it).
+3. written in backticks in the README or a page of docs/: the name alone, with arguments
+   (``name(...)``) or at the end of a dotted path (``stl_cbf.x.name``).
 
 A scenario may import its own package freely (the maze its ``stl_cbf.maze.*``), never the other
 scenario's. Scenario code reads no private attribute of another object (``obj._x``,
