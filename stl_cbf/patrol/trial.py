@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import inspect
 from typing import Any
 
 import numpy as np
@@ -17,6 +16,7 @@ from stl_cbf.patrol.instance import PatrolInstance, generate
 from stl_cbf.patrol.parameters import PatrolParameters
 from stl_cbf.patrol.planner import PlanningError, plan_all
 from stl_cbf.patrol.record import PatrolRecord
+from stl_cbf.robotarium import make_robotarium
 
 MAX_ATTEMPTS = 60
 
@@ -44,21 +44,6 @@ def feasible_instance(params: PatrolParameters) -> tuple[PatrolInstance, int]:
     )
 
 
-def make_robotarium(robotarium: Any, params: PatrolParameters, poses: np.ndarray) -> Any:
-    """``robotarium.Robotarium(...)`` by keyword (rps 2.x is keyword-only)."""
-    kwargs = {
-        "number_of_robots": int(poses.shape[1]),
-        "show_figure": params.show_figure,
-        "sim_in_real_time": params.sim_in_real_time,
-        "initial_conditions": np.array(poses, dtype=float),
-        "skip_initialization": params.skip_initialization,
-    }
-    accepted = inspect.signature(robotarium.Robotarium.__init__).parameters
-    if not any(p.kind is p.VAR_KEYWORD for p in accepted.values()):
-        kwargs = {k: v for k, v in kwargs.items() if k in accepted}
-    return robotarium.Robotarium(**kwargs)
-
-
 def run_patrol_trial(
     params: PatrolParameters, robotarium: Any, instance: PatrolInstance | None = None
 ) -> PatrolRecord:
@@ -73,7 +58,13 @@ def run_patrol_trial(
     if instance is None:
         instance, attempt = feasible_instance(params)
     controller = PatrolController(instance, params, attempt)
-    r = make_robotarium(robotarium, params, controller.initial_poses())
+    r = make_robotarium(
+        robotarium.Robotarium,
+        controller.initial_poses(),
+        show_figure=params.show_figure,
+        sim_in_real_time=params.sim_in_real_time,
+        skip_initialization=params.skip_initialization,
+    )
     ids = np.arange(instance.n_robots)
     x = r.get_poses()
     for k in range(controller.n_steps):
