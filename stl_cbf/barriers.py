@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from stl_cbf._checks import is_real, real_vector
+from stl_cbf._sums import left_dot, left_sum
 from stl_cbf.errors import FilterError
 
 __all__ = [
@@ -321,14 +322,14 @@ class DiscBarrier(Barrier):
         e = [pi - ci for pi, ci in zip(p, self.center_at(t), strict=True)]
         cv = self.velocity
         k = len(e)
-        h = sign * (sum([v * v for v in e]) - self.radius * self.radius)
+        h = sign * (left_sum([v * v for v in e]) - self.radius * self.radius)
         return (
             h,
             [2.0 * sign * v for v in e],
-            -2.0 * sign * sum([ei * ci for ei, ci in zip(e, cv, strict=True)]),
+            -2.0 * sign * left_dot(e, cv),
             2.0 * sign * np.eye(k),
             [-2.0 * sign * v for v in cv],
-            2.0 * sign * sum([v * v for v in cv]),
+            2.0 * sign * left_sum([v * v for v in cv]),
         )
 
     def evaluate(self, x: Sequence[float], t: float) -> tuple[float, list[float], float]:
@@ -388,7 +389,7 @@ class HalfspaceBarrier(Barrier):
         self.offset = float(offset)
 
     def local(self, p: list[float], t: float) -> tuple[float, list[float], float]:
-        h = sum([ni * pi for ni, pi in zip(self.normal, p, strict=True)]) - self.offset
+        h = left_dot(self.normal, p) - self.offset
         return h, list(self.normal), 0.0
 
     def second_order(self, p: list[float], t: float) -> tuple:
@@ -441,7 +442,7 @@ class PairwiseDistanceBarrier(Barrier):
         e = [p[i] - p[k + i] for i in range(k)]
         eye = np.eye(k)
         return (
-            sum([v * v for v in e]) - self.distance**2,
+            left_sum([v * v for v in e]) - self.distance**2,
             [2.0 * v for v in e] + [-2.0 * v for v in e],
             0.0,
             2.0 * np.block([[eye, -eye], [-eye, eye]]),

@@ -24,6 +24,7 @@ from collections.abc import Callable
 import numpy as np
 
 from stl_cbf._checks import is_real
+from stl_cbf._sums import left_sum
 from stl_cbf.errors import FilterError
 
 __all__ = ["ControlAffine", "DoubleIntegrator", "SingleIntegrator", "Unicycle"]
@@ -280,7 +281,7 @@ class DoubleIntegrator(ControlAffine):
             ``(L_f h, L_g h (d floats))``.
         """
         d = self.d
-        lf = sum([float(dh_dx[i]) * float(x[d + i]) for i in range(d)])
+        lf = left_sum([float(dh_dx[i]) * float(x[d + i]) for i in range(d)])
         return lf, tuple(float(dh_dx[d + i]) for i in range(d))
 
     def __repr__(self) -> str:

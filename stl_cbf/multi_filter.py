@@ -50,6 +50,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from stl_cbf._checks import is_real, real_vector
+from stl_cbf._sums import left_sum
+from stl_cbf._sums import pair_dot as _dot
 from stl_cbf.barriers import Barrier
 from stl_cbf.dynamics import ControlAffine, Unicycle
 from stl_cbf.errors import FilterError
@@ -123,12 +125,6 @@ class SafetyResult:
     def satisfied(self) -> bool:
         """True iff status is OK."""
         return self.status is FilterStatus.OK
-
-
-def _dot(a: Sequence[float], b: Sequence[float]) -> float:
-    if len(a) == 2:
-        return a[0] * b[0] + a[1] * b[1]
-    return sum([x * y for x, y in zip(a, b, strict=True)])
 
 
 def _weight(R: Any, m: int) -> np.ndarray:
@@ -303,7 +299,7 @@ class SafetyFilter:
             if LinvT is None:
                 row = [-v for v in a]
             else:
-                row = [-sum([a[k] * LinvT[k][j] for k in range(m)]) for j in range(m)]
+                row = [-left_sum([a[k] * LinvT[k][j] for k in range(m)]) for j in range(m)]
             if slack_rows:
                 tail = extra[:]
                 if sigma[i] > 0.0:

@@ -41,6 +41,8 @@ from typing import Any
 import numpy as np
 
 from stl_cbf._checks import is_real
+from stl_cbf._sums import left_dot, left_sum
+from stl_cbf._sums import pair_dot as _dot
 from stl_cbf.dynamics import ControlAffine
 from stl_cbf.errors import FilterError
 from stl_cbf.filter_backends import BACKENDS, make_backend
@@ -54,12 +56,6 @@ RELAX_MARGIN = 1e-6
 FEASIBILITY_TOL = 1e-7
 
 MODES = ("project", "qp")
-
-
-def _dot(a: tuple, b: tuple) -> float:
-    if len(a) == 2:
-        return a[0] * b[0] + a[1] * b[1]
-    return sum([x * y for x, y in zip(a, b, strict=True)])
 
 
 def check_input_set(input_set: Any, m: int) -> None:
@@ -272,7 +268,7 @@ class CBFFilter:
             norm = math.hypot(lg[0], lg[1])
         else:
             w = tuple(float(v) for v in u_nominal)
-            norm = math.sqrt(sum([v * v for v in lg]))
+            norm = math.sqrt(left_sum([v * v for v in lg]))
         if not all(map(math.isfinite, w)):
             raise FilterError(f"u_nominal = {list(w)} is not finite; pass finite numbers")
         if not (math.isfinite(c) and math.isfinite(norm)):
@@ -284,7 +280,7 @@ class CBFFilter:
         if m == 2:
             constraint = lf + lg[0] * u[0] + lg[1] * u[1] + dh_dt + alpha_h
         else:
-            constraint = lf + sum([gi * ui for gi, ui in zip(lg, u, strict=True)]) + dh_dt + alpha_h
+            constraint = lf + left_dot(lg, u) + dh_dt + alpha_h
         return FilterResult(
             u=np.array(u),
             status=status,

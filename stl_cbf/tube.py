@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from stl_cbf._checks import is_real
+from stl_cbf._sums import left_dot as _dot
 from stl_cbf.errors import TubeError
 
 __all__ = ["DegenerateTubeWarning", "ExpertTube"]
@@ -41,10 +42,6 @@ __all__ = ["DegenerateTubeWarning", "ExpertTube"]
 
 class DegenerateTubeWarning(UserWarning):
     """A tube with rho = 0 was built without ``degenerate=True`` (see the module docstring)."""
-
-
-def _dot(a: Any, b: Any) -> float:
-    return sum([x * y for x, y in zip(a, b, strict=True)])
 
 
 def _weight_matrix(Q: object, n: int) -> np.ndarray:

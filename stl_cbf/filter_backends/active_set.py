@@ -14,18 +14,13 @@ Only numpy; meant for a handful of variables and constraints (the filter has m +
 from __future__ import annotations
 
 import math
-from functools import reduce
-from operator import add
 
 import numpy as np
 
-
-def _sum(values: list[float]) -> float:
-    """Left to right from 0.0: what ``sum`` of floats did before Python 3.12, which made it
-    compensated. One result on every supported Python (the server runs 3.10), and the order of
-    the unrolled d = 3 loop, so the two loops agree to the bit."""
-    return reduce(add, values, 0.0)
-
+# Left to right from 0.0 (what ``sum`` of floats does on Python 3.10 and 3.11, the server's; 3.12
+# made it compensated): one result on every supported Python, and the order of the unrolled d = 3
+# loop, so the two loops agree to the bit.
+from stl_cbf._sums import left_sum as _sum
 
 __all__ = ["solve_projection", "solve_projection_lists"]
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from stl_cbf._sums import left_dot
 from stl_cbf.input_sets import enumerate_active_sets
 
 __all__ = ["Backend"]
@@ -37,7 +38,7 @@ class Backend:
         if self._planar:
             gap = c - (a[0] * w[0] + a[1] * w[1])
             return w if gap <= 0.0 else (w[0] + gap * a[0], w[1] + gap * a[1])
-        gap = c - sum([ai * wi for ai, wi in zip(a, w, strict=True)])
+        gap = c - left_dot(a, w)
         if gap <= 0.0:
             return tuple(w)
         return tuple([wi + gap * ai for wi, ai in zip(w, a, strict=True)])
