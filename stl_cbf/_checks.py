@@ -34,12 +34,21 @@ def real_vector(value: Any, name: str, error: type[Exception], size: int | None 
             non-numeric entry, or a non-finite entry.
     """
     if isinstance(value, np.ndarray):
-        if value.dtype.kind not in "fiu" or value.ndim != 1:
+        kind = value.dtype.kind
+        if kind not in "fiu" or value.ndim != 1:
             raise error(
                 f"{name} = {value!r}: expected a 1-D array of real numbers "
                 f"(got dtype {value.dtype}, shape {value.shape})"
             )
         items = value.tolist()
+        if kind == "f" and value.dtype.itemsize == 8:  # already Python floats (the filters' path)
+            if not items:
+                raise error(f"{name} is empty; expected at least one entry")
+            if size is not None and len(items) != size:
+                raise error(f"{name} has {len(items)} entries; expected {size}")
+            if not all(map(math.isfinite, items)):
+                raise error(f"{name} = {items} is not finite; pass finite numbers")
+            return items
     elif isinstance(value, (str, bytes)) or not hasattr(value, "__len__"):
         raise error(f"{name} = {value!r}: expected a sequence of real numbers")
     else:

@@ -178,17 +178,6 @@ class Barrier:
         )
 
 
-_IDENTITY_COORDS: dict[int, tuple[int, ...]] = {}
-
-
-def _identity_coords(n: int) -> tuple[int, ...]:
-    """``(0, 1, ..., n - 1)``, made once per n (compared at every tube evaluation)."""
-    out = _IDENTITY_COORDS.get(n)
-    if out is None:
-        out = _IDENTITY_COORDS[n] = tuple(range(n))
-    return out
-
-
 class TubeBarrier(Barrier):
     """The expert tube of Eq. (eq:barrier_function) as a filter constraint.
 
@@ -226,6 +215,9 @@ class TubeBarrier(Barrier):
             )
         self.tube = tube
         self.t0 = float(t0)
+        # the coordinates 0, ..., n - 1 (the tube's state is the whole state when len(x) = n):
+        # kept as the very tuple, so that evaluate tests it by identity at every call
+        self._whole = self.coords if self.coords == tuple(range(tube.n)) else None
 
     def local(self, p: list[float], t: float) -> tuple[float, list[float], float]:
         h, g, h_t = self.tube.evaluate_floats(p, t - self.t0)
@@ -233,7 +225,7 @@ class TubeBarrier(Barrier):
 
     def evaluate(self, x: Sequence[float], t: float) -> tuple[float, list[float], float]:
         coords = self.coords
-        if len(x) == len(coords) and coords == _identity_coords(len(x)):
+        if coords is self._whole and len(x) == len(coords):
             h, g, h_t = self.tube.evaluate_floats(x, t - self.t0)  # the whole state: no scatter
             return h, list(g), h_t
         return super().evaluate(x, t)

@@ -251,27 +251,39 @@ class SafetyFilter:
     def _rows(self, xs: list, t: float) -> list:
         """Per barrier: (h, lf + h_t + alpha(h) =: b, lg tuple, ||lg||)."""
         out = []
-        lie = self.dynamics.lie_derivatives
-        unicycle = self._unicycle
-        if unicycle:  # Unicycle.lie_derivatives' arithmetic, with cos and sin taken once per call
+        isfinite = math.isfinite
+        if self._unicycle:  # Unicycle.lie_derivatives' arithmetic, cos and sin taken once per call
             theta = float(xs[2])
             cos_t, sin_t = math.cos(theta), math.sin(theta)
-        for barrier, name in zip(self.barriers, self.names, strict=True):
+            for i, barrier in enumerate(self.barriers):
+                h, grad, h_t = barrier.evaluate(xs, t)
+                lg0 = float(grad[0]) * cos_t + float(grad[1]) * sin_t
+                lg1 = float(grad[2])
+                gain = barrier.gain
+                base = 0.0 + h_t + (gain * h if gain is not None else barrier.alpha(h))
+                norm = math.hypot(lg0, lg1)
+                if not (isfinite(base) and isfinite(norm)):
+                    self._bad_row(i, h, 0.0, (lg0, lg1), h_t)
+                out.append((h, base, (lg0, lg1), norm))
+            return out
+        lie = self.dynamics.lie_derivatives
+        for i, barrier in enumerate(self.barriers):
             h, grad, h_t = barrier.evaluate(xs, t)
-            if unicycle:
-                lf, lg = 0.0, (float(grad[0]) * cos_t + float(grad[1]) * sin_t, float(grad[2]))
-            else:
-                lf, lg = lie(xs, grad)
+            lf, lg = lie(xs, grad)
             gain = barrier.gain
             base = lf + h_t + (gain * h if gain is not None else barrier.alpha(h))
             norm = math.hypot(*lg)
-            if not (math.isfinite(base) and math.isfinite(norm)):
-                raise FilterError(
-                    f"{name}: non-finite row data h={h}, L_f h={lf}, L_g h={lg}, dh/dt={h_t}; "
-                    "check the state and the barrier"
-                )
+            if not (isfinite(base) and isfinite(norm)):
+                self._bad_row(i, h, lf, lg, h_t)
             out.append((h, base, lg, norm))
         return out
+
+    def _bad_row(self, i: int, h: float, lf: float, lg: tuple, h_t: float) -> None:
+        """Raise the FilterError of barrier i, whose row data are not finite."""
+        raise FilterError(
+            f"{self.names[i]}: non-finite row data h={h}, L_f h={lf}, L_g h={lg}, dh/dt={h_t}; "
+            "check the state and the barrier"
+        )
 
     def _data(self, w: list, rows: list, relax: bool, with_limits: bool) -> QPData:
         """The QP of this call: unit rows a_i, levels c_i, slack coefficients sigma_i, and the
@@ -321,6 +333,12 @@ class SafetyFilter:
 
     def _inside(self, w: list) -> bool:
         """w in U, exactly as the QP's rows state it (A_n w <= b_n, no tolerance)."""
+        if len(w) == 2:
+            w0, w1 = w
+            for (a0, a1), b in zip(self._An_rows, self._bn_list, strict=True):
+                if not a0 * w0 + a1 * w1 <= b:
+                    return False
+            return True
         return all(_dot(row, w) <= b for row, b in zip(self._An_rows, self._bn_list, strict=True))
 
     def _u_of_y(self, data: QPData, y: Sequence[float]) -> np.ndarray:
@@ -331,15 +349,20 @@ class SafetyFilter:
     # ----------------------------------------------------------------------------- solving
     def _solve(self, w: np.ndarray, rows: list, with_limits: bool) -> tuple:
         """(u, relaxed, fallback) of the QP with or without U's rows."""
-        enabled = [i for i, row in enumerate(rows) if row[3] > self.degenerate_tol]
+        tol = self.degenerate_tol
+        enabled = []
+        holds = True  # u_nom satisfies every enabled row
+        for i, (_, base, lg, norm) in enumerate(rows):
+            if norm > tol:
+                enabled.append(i)
+                if holds and not base + _dot(lg, w) >= 0.0:
+                    holds = False
         if not enabled:
             if with_limits:
                 return np.array(self.input_set.project(w), dtype=float), False, False
             return np.array(w), False, False
         # u_nom itself when it satisfies every row and U: the unconstrained minimum is feasible
-        if all(rows[i][1] + _dot(rows[i][2], w) >= 0.0 for i in enabled) and (
-            not with_limits or self._inside(w)
-        ):
+        if holds and (not with_limits or self._inside(w)):
             return np.array(w), False, False
         closed = self._closed if self._backend is self._numpy else None
         if closed is not None and len(enabled) == 1 and not self._soft[enabled[0]]:
@@ -444,13 +467,22 @@ class SafetyFilter:
         so the same u_1 to the bit."""
         column = -1.0 / math.sqrt(self.relax_penalty)
         G, r, kept = [], [], []
+        planar = self.m == 2
+        if planar:
+            w0, w1 = w
         for i, (_, base, lg, norm) in enumerate(rows):
             if norm <= self.degenerate_tol:
                 continue
-            a = [v / norm for v in lg]
             ci = -base / norm
-            G.append([*(-v for v in a), column])
-            r.append(_dot(a, w) - ci)
+            if planar:  # the same operations as the general lines below, unrolled
+                a0, a1 = lg[0] / norm, lg[1] / norm
+                a = [a0, a1]
+                G.append([-a0, -a1, column])
+                r.append(a0 * w0 + a1 * w1 - ci)
+            else:
+                a = [v / norm for v in lg]
+                G.append([*(-v for v in a), column])
+                r.append(_dot(a, w) - ci)
             kept.append((i, a, ci))
         if with_limits:
             for row, b, raw in zip(self._An_scaled_rows, self._bn_list, self._An_rows, strict=True):

@@ -251,6 +251,21 @@ class ExpertTube:
                     raise TubeError(f"x = {x!r}: entry {v!r} is not a real number")
         if len(x) != self.n:
             raise TubeError(f"x has {len(x)} entries; the expert has n = {self.n}")
+        if self.n == 3:  # the unicycle's state, unrolled (the same operations as below)
+            x0, x1, x2 = x
+            r0, r1, r2 = row
+            if slope is None:
+                e = [float(x0) - r0, float(x1) - r1, float(x2) - r2]
+            else:
+                d0, d1, d2 = slope
+                e = [
+                    float(x0) - (r0 + tau * d0),
+                    float(x1) - (r1 + tau * d1),
+                    float(x2) - (r2 + tau * d2),
+                ]
+            if not (math.isfinite(e[0]) and math.isfinite(e[1]) and math.isfinite(e[2])):
+                raise TubeError(f"x = {[float(v) for v in x]} is not finite; pass a finite state")
+            return e, slope
         if slope is None:
             e = [float(xi) - r for xi, r in zip(x, row, strict=False)]
         else:
@@ -306,8 +321,19 @@ class ExpertTube:
     def evaluate_floats(self, x: Any, t: float) -> tuple[float, tuple[float, ...], float]:
         """:meth:`evaluate` with dh/dx as a tuple of floats (no numpy; the filter's fast path)."""
         e, slope = self._error(x, t)
-        qe = self._weighted(e)
         L2 = self._L2
+        qdiag = self._qdiag
+        if qdiag is not None and len(qdiag) == 3:  # unrolled: the same operations as below
+            e0, e1, e2 = e
+            q0, q1, q2 = qdiag
+            w0, w1, w2 = q0 * e0, q1 * e1, q2 * e2
+            h = self._rho2 - L2 * (0.0 + e0 * w0 + e1 * w1 + e2 * w2)
+            k = -2.0 * L2
+            if slope is None:
+                return h, (k * w0, k * w1, k * w2), 0.0
+            s0, s1, s2 = slope
+            return h, (k * w0, k * w1, k * w2), -k * (0.0 + w0 * s0 + w1 * s1 + w2 * s2)
+        qe = self._weighted(e)
         h = self._rho2 - L2 * _dot(e, qe)
         k = -2.0 * L2
         grad = tuple([k * v for v in qe])

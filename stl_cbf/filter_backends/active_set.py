@@ -171,22 +171,28 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
     """:func:`solve_projection_lists` for d = 3 (the planar filter with one slack: its best
     effort's phase 1), unrolled on plain floats: the same steps and the same floating-point
     operations in the same order, so the same answer to the bit."""
-    k = len(G)
-    rows3 = [(row[0], row[1], row[2]) for row in G]
-    if norms is None:
-        norms = [math.sqrt(_sum([v * v for v in row])) for row in G]
-    inv = [1.0 / nr for nr in norms]
-    tols = [TOL * (1.0 + abs(ri)) * iv for ri, iv in zip(r, inv, strict=True)]
+    rows3 = []
+    scan = []  # per row: g0, g1, g2, r_i, 1 / ||g_i||, TOL (1 + |r_i|) / ||g_i||
+    computed = norms is None
+    if computed:
+        norms = []
+    sqrt = math.sqrt
+    for row, nr, ri in zip(G, G if computed else norms, r, strict=True):
+        g0, g1, g2 = row
+        rows3.append((g0, g1, g2))
+        if computed:  # _sum([v * v for v in row]), unrolled
+            nr = sqrt(0.0 + g0 * g0 + g1 * g1 + g2 * g2)
+            norms.append(nr)
+        iv = 1.0 / nr
+        scan.append((g0, g1, g2, ri, iv, TOL * (1.0 + abs(ri)) * iv))
     y0 = y1 = y2 = 0.0
     active: list[int] = []
     lam: list[float] = []
     gram: list[list[float]] = []  # G_A G_A^T, kept in step with ``active``
-    rows = range(k)
     for _ in range(max_iter):
         p, worst = -1, 0.0
-        for i in rows:
-            g0, g1, g2 = rows3[i]
-            s = (r[i] - g0 * y0 - g1 * y1 - g2 * y2) * inv[i] + tols[i]
+        for i, (g0, g1, g2, ri, iv, tol) in enumerate(scan):
+            s = (ri - g0 * y0 - g1 * y1 - g2 * y2) * iv + tol
             if s < worst:
                 p, worst = i, s
         if p < 0:
@@ -197,8 +203,11 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
         rp = r[p]
         while True:
             if active:
-                N = [rows3[j] for j in active]
-                rhs = [u0 * n0 + u1 * n1 + u2 * n2 for u0, u1, u2 in N]
+                N, rhs = [], []
+                for j in active:
+                    u0, u1, u2 = u = rows3[j]
+                    N.append(u)
+                    rhs.append(u0 * n0 + u1 * n1 + u2 * n2)
                 coeff = _solve_small(gram, rhs)
                 if coeff is None:  # pragma: no cover - the active rows stay independent
                     raise RuntimeError("active-set solver: dependent active rows")
@@ -219,8 +228,8 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
             step = t1 if t1 < t2 else t2
             if t2 < math.inf:
                 y0, y1, y2 = y0 - step * z0, y1 - step * z1, y2 - step * z2
-            if coeff:
-                lam = [lj - step * cj for lj, cj in zip(lam, coeff, strict=True)]
+            for j, cj in enumerate(coeff):
+                lam[j] -= step * cj
             lam_p += step
             if t2 <= t1:
                 _add_active(active, lam, gram, p, lam_p, rhs, npnp)
@@ -337,11 +346,16 @@ def clip_polygon(polygon: list, a0: float, a1: float, c: float) -> list:
     if count == 1:
         x, y = polygon[0]
         return polygon if a0 * x + a1 * y >= c else []
-    values = [a0 * x + a1 * y - c for x, y in polygon]
-    if min(values) >= 0.0:  # the whole polygon is kept: no crossing (the pass would copy it)
+    values = []
+    cut = False
+    for x, y in polygon:
+        f = a0 * x + a1 * y - c
+        values.append(f)
+        if f < 0.0:
+            cut = True
+    if not cut:  # the whole polygon is kept: no crossing (the pass would copy it)
         return polygon
     out = []
-    edges = count if count > 2 else 1
     if count == 2:  # a segment: both ends, and the crossing point between them
         (x0, y0), (x1, y1) = polygon
         f0, f1 = values
@@ -353,17 +367,24 @@ def clip_polygon(polygon: list, a0: float, a1: float, c: float) -> list:
         if f1 >= 0.0:
             out.append(polygon[1])
         return out
-    for k in range(edges):
-        x0, y0 = polygon[k]
-        f0 = values[k]
-        j = k + 1 if k + 1 < count else 0
+    # edge k -> j = k + 1 (mod count): vertex k if kept, then the crossing if the sides differ
+    k, j = 0, 1
+    for f0 in values:
+        if j == count:
+            j = 0
         f1 = values[j]
         if f0 >= 0.0:
             out.append(polygon[k])
-        if (f0 >= 0.0) != (f1 >= 0.0):
+            crossing = f1 < 0.0
+        else:
+            crossing = f1 >= 0.0
+        if crossing:
+            x0, y0 = polygon[k]
             x1, y1 = polygon[j]
             s = f0 / (f0 - f1)
             out.append((x0 + s * (x1 - x0), y0 + s * (y1 - y0)))
+        k = j
+        j += 1
     return out
 
 
@@ -372,10 +393,11 @@ def nearest_on_boundary(polygon: list, w0: float, w1: float) -> tuple[float, flo
     count = len(polygon)
     if count == 1:
         return polygon[0]
-    best, bx, by = math.inf, polygon[0][0], polygon[0][1]
-    for k in range(count if count > 2 else 1):
-        x0, y0 = polygon[k]
-        x1, y1 = polygon[k + 1 if k + 1 < count else 0]
+    x0, y0 = polygon[0]
+    best, bx, by = math.inf, x0, y0
+    # edge k runs from vertex k to vertex k + 1 (mod count); a segment has one edge
+    ends = [*polygon[1:], polygon[0]] if count > 2 else [polygon[1]]
+    for x1, y1 in ends:
         ex, ey = x1 - x0, y1 - y0
         length2 = ex * ex + ey * ey
         s = ((w0 - x0) * ex + (w1 - y0) * ey) / length2 if length2 > 0.0 else 0.0
@@ -384,4 +406,5 @@ def nearest_on_boundary(polygon: list, w0: float, w1: float) -> tuple[float, flo
         d = (px - w0) * (px - w0) + (py - w1) * (py - w1)
         if d < best:
             best, bx, by = d, px, py
+        x0, y0 = x1, y1
     return bx, by
