@@ -328,13 +328,16 @@ class DiscBarrier(Barrier):
         if len(self.coords) != 2:
             return super().evaluate(x, t)
         i, j = self.coords  # the planar case in plain floats (the filter's hot path)
-        c = self.center_at(t)
-        e0, e1 = x[i] - c[0], x[j] - c[1]
+        c0, c1 = self.center_at(t) if self._moving else self.center
+        e0, e1 = x[i] - c0, x[j] - c1
         sign = -1.0 if self.inside else 1.0
         grad = [0.0] * len(x)
         grad[i], grad[j] = 2.0 * sign * e0, 2.0 * sign * e1
-        cv = self.velocity
-        h_t = -2.0 * sign * (e0 * cv[0] + e1 * cv[1]) if self._moving else 0.0
+        if self._moving:
+            cv = self.velocity
+            h_t = -2.0 * sign * (e0 * cv[0] + e1 * cv[1])
+        else:
+            h_t = 0.0
         return sign * (e0 * e0 + e1 * e1 - self.radius * self.radius), grad, h_t
 
     def local(self, p: list[float], t: float) -> tuple[float, list[float], float]:

@@ -526,7 +526,7 @@ class SafetyFilter:
                 barrier returns non-finite data (caller bugs; degenerate states are statuses).
         """
         xs = real_vector(x, "x", FilterError, self.n)
-        if not (is_real(t) and math.isfinite(t)):
+        if not ((type(t) is float or is_real(t)) and math.isfinite(t)):
             raise FilterError(f"t = {t!r}: the time must be a finite real number [s]")
         w = real_vector(u_nominal, "u_nominal", FilterError, self.m)
         rows = self._rows(xs, float(t))
@@ -541,9 +541,10 @@ class SafetyFilter:
         new_report = tuple.__new__  # a NamedTuple without its Python-level __new__
         names, softs, degenerate_tol = self.names, self._soft, self.degenerate_tol
         planar = self.m == 2
-        for i, (h, base, lg, norm) in enumerate(rows):
-            value = base + (lg[0] * ul[0] + lg[1] * ul[1] if planar else _dot(lg, ul))
-            soft = softs[i]
+        if planar:
+            u0, u1 = ul
+        for (h, base, lg, norm), name, soft in zip(rows, names, softs, strict=True):
+            value = base + (lg[0] * u0 + lg[1] * u1 if planar else _dot(lg, ul))
             degenerate = norm <= degenerate_tol
             if degenerate:
                 slack = max(0.0, -value)
@@ -562,7 +563,7 @@ class SafetyFilter:
                 elif gap > FEASIBILITY_TOL and not relaxed:
                     clipped = True
             reports.append(
-                new_report(ConstraintReport, (names[i], h, value, slack, active, soft, degenerate))
+                new_report(ConstraintReport, (name, h, value, slack, active, soft, degenerate))
             )
         if relaxed or violated:
             status = FilterStatus.RELAXED
