@@ -556,12 +556,15 @@ class SafetyFilter:
                     violated = violated or value < 0.0
             else:
                 gap = -value / norm  # input units the row misses by
-                slack = max(0.0, -value) if soft else (max(0.0, gap) if relaxed else 0.0)
-                active = gap >= -ACTIVE_TOL
+                # max(0.0, v) as a comparison (the same value: v if v > 0.0 else 0.0)
                 if soft:
+                    slack = -value if value < 0.0 else 0.0
                     softened = softened or gap > FEASIBILITY_TOL
-                elif gap > FEASIBILITY_TOL and not relaxed:
-                    clipped = True
+                else:
+                    slack = (gap if gap > 0.0 else 0.0) if relaxed else 0.0
+                    if gap > FEASIBILITY_TOL and not relaxed:
+                        clipped = True
+                active = gap >= -ACTIVE_TOL
             reports.append(
                 new_report(ConstraintReport, (name, h, value, slack, active, soft, degenerate))
             )

@@ -346,15 +346,12 @@ def clip_polygon(polygon: list, a0: float, a1: float, c: float) -> list:
     if count == 1:
         x, y = polygon[0]
         return polygon if a0 * x + a1 * y >= c else []
-    values = []
-    cut = False
     for x, y in polygon:
-        f = a0 * x + a1 * y - c
-        values.append(f)
-        if f < 0.0:
-            cut = True
-    if not cut:  # the whole polygon is kept: no crossing (the pass would copy it)
+        if a0 * x + a1 * y - c < 0.0:
+            break
+    else:  # the whole polygon is kept: no crossing (the pass would copy it)
         return polygon
+    values = [a0 * x + a1 * y - c for x, y in polygon]
     out = []
     if count == 2:  # a segment: both ends, and the crossing point between them
         (x0, y0), (x1, y1) = polygon
