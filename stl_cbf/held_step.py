@@ -61,6 +61,7 @@ __all__ = [
     "RPS_MAX_WHEEL_VELOCITY",
     "RPS_TIME_STEP",
     "RPS_WHEEL_RADIUS",
+    "U_TOL",
     "HeldStep",
     "HeldStepCBF",
     "HeldStepProjection",
@@ -78,6 +79,10 @@ RPS_MAX_WHEEL_VELOCITY = 12.5
 #: the projection aims at the set shrunk by this relative amount of its budget, so that rounding
 #: never puts the returned command outside the exact set
 SHRINK = 1e-9
+
+#: a nominal command within this distance of U [input units] counts as in U (e.g. a filter's
+#: command on U's wheel edge, outside it by rounding): returned unchanged, not projected
+U_TOL = 1e-12
 
 
 def _finite_number(name: str, value: Any, minimum: float | None = None, strict: bool = False):
@@ -166,7 +171,8 @@ class HeldStep:
 class HeldStepStatus(enum.IntEnum):
     """What :meth:`HeldStepSet.project` returned."""
 
-    #: the nominal command is in the set: returned unchanged
+    #: the nominal command is in the set (in U up to ``U_TOL``, h(x_{k+1}) >= level exactly):
+    #: returned unchanged
     OK = 0
     #: the nearest command of the set (the nominal one is not in it)
     PROJECTED = 1
@@ -426,8 +432,9 @@ class HeldStepSet:
     def project(self, u_nominal: Sequence[float]) -> HeldStepProjection:
         """The command of the set nearest ``u_nominal``, exact (status OK or PROJECTED).
 
-        If the set is empty: the command of U with the largest h(x_{k+1}), nearest the nominal one
-        among those (status EMPTY).
+        OK: ``u_nominal`` is within ``U_TOL`` of U and keeps h(x_{k+1}) >= level (tested
+        exactly); it is returned unchanged. If the set is empty: the command of U with the
+        largest h(x_{k+1}), nearest the nominal one among those (status EMPTY).
 
         Args:
             u_nominal: (2,) nominal command (v, omega).
@@ -436,7 +443,11 @@ class HeldStepSet:
             raise FilterError(f"u_nominal has {len(u_nominal)} entries; expected (v, omega)")
         w0 = _finite_number("u_nominal[0]", u_nominal[0])
         w1 = _finite_number("u_nominal[1]", u_nominal[1])
-        if not self.is_empty and self.contains((w0, w1), tol=0.0):
+        if (
+            not self.is_empty
+            and self.input_set.contains((w0, w1), U_TOL)
+            and self.h_next((w0, w1)) >= self.level
+        ):
             return self._result((w0, w1), HeldStepStatus.OK, w0, w1)
         if self.is_empty:
             return self._result(self._best_effort(w0, w1), HeldStepStatus.EMPTY, w0, w1)
@@ -507,11 +518,15 @@ class HeldStepCBF:
     Args:
         input_set: U, a 2-D input set inside the wheel rhombus (e.g. ``BoxInputSet.paper() &
             WheelSpeedLimit(max_wheel_speed=12.5 * 0.99)``).
-        alpha: class-K gain, alpha(h) = alpha h [1/s]; alpha dt <= 1 (the paper's 2 gives 0.066).
+        alpha: the gain of h(x_{k+1}) >= (1 - alpha dt) h(x_k) [1/s], 0 <= alpha dt <= 1 (the
+            paper's 2 gives 0.066). alpha = 0 asks that h does not decrease: a valid discrete-time
+            condition (h_k >= 0 still gives h_{k+1} >= 0), stricter than any alpha > 0;
+            :func:`~stl_cbf.trackability.trackability_bound` handles it too.
         held_step: the :class:`HeldStep` model (default rps 2.1.0's, dt = 0.033 s).
 
     Raises:
-        FilterError: for alpha < 0 or alpha dt > 1, or an input set outside the wheel rhombus.
+        FilterError: for alpha < 0 or alpha dt > 1 (naming the value and the range), or an input
+            set outside the wheel rhombus.
     """
 
     def __init__(
@@ -522,7 +537,7 @@ class HeldStepCBF:
         if self.alpha * self.held_step.dt > 1.0:
             raise FilterError(
                 f"alpha dt = {self.alpha} * {self.held_step.dt} > 1: the level (1 - alpha dt) h "
-                "would be negative; use alpha <= 1 / dt"
+                f"would be negative; use 0 <= alpha <= 1 / dt = {1.0 / self.held_step.dt:.6g}"
             )
         _input_polygon(input_set, self.held_step)  # checked (and kept) once
         self.input_set = input_set

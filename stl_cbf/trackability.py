@@ -34,7 +34,11 @@ condition is rho >= rho_min with
     rho_min^2 = max_k max(L^2 q_max g_k^2, L^2 q_max D_{k+1}^2 - (1 - alpha dt) L^2 q_min D_k^2)
                 / (alpha dt)
 
-(:attr:`TrackabilityBound.min_radius`, docs/guarantee.md §2.4).
+(:attr:`TrackabilityBound.min_radius`, docs/guarantee.md §2.4). alpha = 0 (the held-step
+condition h_{k+1} >= h_k: h may not decrease, which still keeps h >= 0) is allowed: the condition
+at every step is then max(L^2 q_max g_k^2, L^2 q_max D_{k+1}^2 - L^2 q_min D_k^2) <= 0, free of
+rho, so rho_min = 0 if it holds at every step (a centre that holds and a robot on it) and
+rho_min = inf otherwise (no radius certifies a centre that moves away).
 """
 
 from __future__ import annotations
@@ -187,7 +191,8 @@ def trackability_bound(
         expert_speed: sigma, the centre's speed bound [m/s] (Section V: 0.2).
         dt: the hold time [s] (rps: 0.033).
         period: the re-query period [s] (Section V: 0.25).
-        alpha: class-K gain [1/s], alpha dt <= 1 (Section V: 2).
+        alpha: the gain of the held-step condition h_{k+1} >= (1 - alpha dt) h_k [1/s],
+            0 <= alpha dt <= 1 (Section V: 2; 0: h may not decrease, see the module docstring).
         lipschitz: L (Section V: 1).
         Q: (3, 3) or (3,) weights blockdiag(Q_p, 0); None: diag(1, 1, 0).
         hold: the centre holds still for this long after the query [s] (turn_first).
@@ -200,7 +205,7 @@ def trackability_bound(
         a :class:`TrackabilityBound`.
 
     Raises:
-        FilterError: for a negative or non-finite argument, alpha dt outside (0, 1], a Q with a
+        FilterError: for a negative or non-finite argument, alpha dt outside [0, 1], a Q with a
             heading weight (the bound is for q_theta = 0), or a turn rate U does not allow.
     """
     values = {
@@ -218,8 +223,11 @@ def trackability_bound(
     if not math.isfinite(heading_error):
         raise FilterError(f"heading_error = {heading_error!r}: expected a finite angle [rad]")
     steps = hold_steps(period, dt)
-    if not 0.0 < alpha * dt <= 1.0:
-        raise FilterError(f"alpha dt = {alpha * dt:g}: expected 0 < alpha dt <= 1")
+    if not 0.0 <= alpha * dt <= 1.0:
+        raise FilterError(
+            f"alpha dt = {alpha} * {dt} = {alpha * dt:g}: expected 0 <= alpha dt <= 1 "
+            "(alpha <= 1 / dt)"
+        )
     q_min, q_max = _position_weights(Q)
     L2, adt = lipschitz * lipschitz, alpha * dt
     delta = abs((heading_error + math.pi) % (2.0 * math.pi) - math.pi)
@@ -242,7 +250,7 @@ def trackability_bound(
             L2 * q_max * g**2, L2 * q_max * D[1:] ** 2 - (1 - adt) * L2 * q_min * D[:-1] ** 2
         )
         k = int(np.argmax(need))
-        candidate = (math.sqrt(max(float(need[k]), 0.0) / adt), float(headings[-1]))
+        candidate = (_min_radius(float(need[k]), adt), float(headings[-1]))
         # ties (e.g. a centre that holds all period): the rate that leaves the smallest error
         if best is None or candidate < best[0]:
             best = (candidate, k, rate, D, headings)
@@ -257,6 +265,17 @@ def trackability_bound(
         distances=D,
         headings=headings,
     )
+
+
+def _min_radius(need: float, adt: float) -> float:
+    """rho_min = sqrt(need / (alpha dt)): the smallest rho with need <= alpha dt rho^2.
+
+    alpha = 0 (h may not decrease): the condition need <= 0 does not involve rho, so every rho
+    (rho_min = 0) or none (rho_min = inf) certifies the tube.
+    """
+    if adt > 0.0:
+        return math.sqrt(max(need, 0.0) / adt)
+    return 0.0 if need <= 0.0 else math.inf
 
 
 def is_trackable(rho: float, heading_error: float, **kwargs: Any) -> bool:

@@ -369,3 +369,22 @@ def test_v_interval_is_the_set_at_one_turn_rate(case, omega):
     assert S.contains((lo, omega), tol=1e-12) and S.contains((hi, omega), tol=1e-12)
     for v in inside:
         assert lo - 1e-12 <= v <= hi + 1e-12
+
+
+def test_a_command_on_the_wheel_edge_outside_u_by_rounding_is_returned_unchanged():
+    # A static tube of radius 0.1 around the robot: every command of U keeps the condition (a
+    # held step moves <= 0.198 * 0.033 = 6.5 mm: h_1 >= 0.01 - 4.3e-5 > (1 - 2 dt) 0.01).
+    tube = tube_through([0.3, -0.2, 0.0], [0.3, -0.2, 0.0], 0.1)
+    S = CBF.admissible_set(tube, [0.3, -0.2, 0.4], 0.0)
+    right, top = U.vertices[2], U.vertices[3]  # (0.198, 0), (0.1548, pi / 4): the wheel edge
+    u = right + (top - right) / 200  # on the edge; outside U by rounding (2.8e-17)
+    assert not U.contains(u, 0.0) and U.contains(u, 1e-12)
+    p = S.project(u)
+    assert p.status is HeldStepStatus.OK and p.distance == 0.0
+    assert p.u.tolist() == u.tolist()
+    # 1e-9 beyond the edge is outside U's tolerance (held_step.U_TOL = 1e-12): projected back
+    edge = top - right
+    normal = np.array([edge[1], -edge[0]]) / math.hypot(*edge)  # outward (counter-clockwise U)
+    p = S.project(u + 1e-9 * normal)
+    assert p.status is HeldStepStatus.PROJECTED
+    assert p.distance == pytest.approx(1e-9, rel=1e-6) and U.contains(p.u, 1e-12)

@@ -197,3 +197,39 @@ def test_the_switching_rule_keeps_every_held_step_feasible_across_queries(theta0
             assert result.status is HeldStepStatus.OK
             pose = STEP.next_pose(pose, result.u)
             assert tube.value(pose, (k + 1) * DT) >= max(S.level, 0.0) - 1e-15
+
+
+def test_alpha_zero_certifies_a_held_centre_and_no_moving_one():
+    # alpha = 0: h_{k+1} >= h_k. The condition need_k <= alpha dt rho^2 becomes need_k <= 0 for
+    # every rho (module docstring). A centre that holds all period with the robot on it: D = 0,
+    # g = 0, need = 0 at every step, so rho_min = 0 (even a point tube, rho = 0, is certified).
+    held = trackability_bound(0.0, 0.3, input_set=U, alpha=0.0, hold=1.0)
+    assert held.trackable and held.min_radius == 0.0 and held.bound == 0.0
+    # a centre that moves: g_0 = 0.002 dt > 0 even for an aligned robot, so need_0 > 0 = alpha dt
+    # rho^2 for every rho: rho_min = inf (docs: the robot would have to land on s(t_1) exactly)
+    moving = trackability_bound(10.0, 0.0, input_set=U, alpha=0.0)
+    assert not moving.trackable and moving.min_radius == math.inf
+    # the held-step set agrees: with alpha = 0 and the robot on the centre, level = h_0 = rho^2
+    # asks for the next pose exactly on s(t_1), which moves 0.2 dt along y, perpendicular to the
+    # heading theta = 0: the budget is -b^2 = -(0.2 dt)^2 < 0, the set is empty
+    tube = ExpertTube(np.array([[0.0, 0.0, 0.0], [0.0, SIGMA * DT, 0.0]]), DT, rho=0.05,
+                      lipschitz=1.0, Q=(1.0, 1.0, 0.0))  # fmt: skip
+    stage = HeldStepCBF(U, alpha=0.0)
+    assert stage.level(0.0025) == 0.0025
+    assert stage.admissible_set(tube, [0.0, 0.0, 0.0], 0.0).is_empty
+    # ... and on a held centre the standing command keeps h: the set is not empty
+    still = ExpertTube(np.zeros((2, 3)), DT, rho=0.05, lipschitz=1.0, Q=(1.0, 1.0, 0.0))
+    result = stage.filter(still, [0.0, 0.0, 0.4], 0.0, [0.1, 0.2])
+    assert result.status is HeldStepStatus.PROJECTED and result.u[0] == pytest.approx(0.0)
+    assert result.h_next >= result.level == 0.05 * 0.05  # h(x_0) = rho^2
+
+
+def test_alpha_outside_its_range_names_the_value_and_the_fix():
+    with pytest.raises(FilterError, match=r"alpha dt = 40.0 \* 0.033 > 1.*0 <= alpha <= 1 / dt"):
+        HeldStepCBF(U, alpha=40.0)
+    with pytest.raises(FilterError, match=r"alpha = -1\.0"):
+        HeldStepCBF(U, alpha=-1.0)
+    with pytest.raises(FilterError, match=r"alpha dt = 40 \* 0.033 = 1.32: expected 0 <="):
+        trackability_bound(0.1, 0.0, input_set=U, alpha=40)
+    with pytest.raises(FilterError, match="alpha = -1"):
+        trackability_bound(0.1, 0.0, input_set=U, alpha=-1.0)
