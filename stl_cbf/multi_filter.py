@@ -241,6 +241,7 @@ class SafetyFilter:
             self._An_rows = [tuple(row) for row in An.tolist()]
             self._bn_list = bn.tolist()
             self._An_scaled_rows = self._An_scaled.tolist()
+            self._An_scaled_rows_t = [[*row, 0.0] for row in self._An_scaled_rows]
         self._closed = ClosedForm(m, input_set) if self._identity_like else None
         self._planar = m == 2 and self._identity_like and input_set is not None
         self._U_polygon = list(input_set._verts) if self._planar else None
@@ -485,9 +486,13 @@ class SafetyFilter:
                 r.append(_dot(a, w) - ci)
             kept.append((i, a, ci))
         if with_limits:
-            for row, b, raw in zip(self._An_scaled_rows, self._bn_list, self._An_rows, strict=True):
-                G.append([*row, 0.0])
-                r.append(b - _dot(raw, w))
+            G += self._An_scaled_rows_t  # [*row, 0.0] per row of U (read only, made once)
+            if planar:
+                for (r0, r1), b in zip(self._An_rows, self._bn_list, strict=True):
+                    r.append(b - (r0 * w0 + r1 * w1))
+            else:
+                for b, raw in zip(self._bn_list, self._An_rows, strict=True):
+                    r.append(b - _dot(raw, w))
         y = self._numpy.solve_scaled(QPData(w, [], [], [], with_limits, G, r, []))
         if y is None:  # see _relaxed_rows
             u1 = self.input_set.project(w) if with_limits and self.input_set is not None else w
