@@ -222,7 +222,12 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
                 z0, z1, z2 = n0, n1, n2
                 zz = npnp
             t2 = (n0 * y0 + n1 * y1 + n2 * y2 - rp) / zz if zz > TOL * npnp else math.inf
-            t1, drop = _partial_step(lam, coeff)
+            t1, drop = math.inf, -1  # _partial_step, inline
+            for j, cj in enumerate(coeff):
+                if cj > 0.0:
+                    ratio = lam[j] / cj
+                    if ratio < t1:
+                        t1, drop = ratio, j
             if t1 == math.inf and t2 == math.inf:
                 return None
             step = t1 if t1 < t2 else t2
@@ -231,8 +236,12 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
             for j, cj in enumerate(coeff):
                 lam[j] -= step * cj
             lam_p += step
-            if t2 <= t1:
-                _add_active(active, lam, gram, p, lam_p, rhs, npnp)
+            if t2 <= t1:  # _add_active, inline
+                active.append(p)
+                lam.append(lam_p)
+                for row, value in zip(gram, rhs, strict=True):
+                    row.append(value)
+                gram.append([*rhs, npnp])
                 break
             _drop_active(active, lam, gram, drop)
     raise RuntimeError(f"active-set solver: no answer after {max_iter} steps")  # pragma: no cover
