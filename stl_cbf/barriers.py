@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from stl_cbf._checks import is_real, real_vector
+from stl_cbf._sums import left_dot, left_sum
 from stl_cbf.errors import FilterError
 
 __all__ = [
@@ -177,17 +178,6 @@ class Barrier:
         )
 
 
-_IDENTITY_COORDS: dict[int, tuple[int, ...]] = {}
-
-
-def _identity_coords(n: int) -> tuple[int, ...]:
-    """``(0, 1, ..., n - 1)``, made once per n (compared at every tube evaluation)."""
-    out = _IDENTITY_COORDS.get(n)
-    if out is None:
-        out = _IDENTITY_COORDS[n] = tuple(range(n))
-    return out
-
-
 class TubeBarrier(Barrier):
     """The expert tube of Eq. (eq:barrier_function) as a filter constraint.
 
@@ -225,6 +215,9 @@ class TubeBarrier(Barrier):
             )
         self.tube = tube
         self.t0 = float(t0)
+        # the coordinates 0, ..., n - 1 (the tube's state is the whole state when len(x) = n):
+        # kept as the very tuple, so that evaluate tests it by identity at every call
+        self._whole = self.coords if self.coords == tuple(range(tube.n)) else None
 
     def local(self, p: list[float], t: float) -> tuple[float, list[float], float]:
         h, g, h_t = self.tube.evaluate_floats(p, t - self.t0)
@@ -232,7 +225,7 @@ class TubeBarrier(Barrier):
 
     def evaluate(self, x: Sequence[float], t: float) -> tuple[float, list[float], float]:
         coords = self.coords
-        if len(x) == len(coords) and coords == _identity_coords(len(x)):
+        if coords is self._whole and len(x) == len(coords):
             h, g, h_t = self.tube.evaluate_floats(x, t - self.t0)  # the whole state: no scatter
             return h, list(g), h_t
         return super().evaluate(x, t)
@@ -321,27 +314,30 @@ class DiscBarrier(Barrier):
         e = [pi - ci for pi, ci in zip(p, self.center_at(t), strict=True)]
         cv = self.velocity
         k = len(e)
-        h = sign * (sum([v * v for v in e]) - self.radius * self.radius)
+        h = sign * (left_sum([v * v for v in e]) - self.radius * self.radius)
         return (
             h,
             [2.0 * sign * v for v in e],
-            -2.0 * sign * sum([ei * ci for ei, ci in zip(e, cv, strict=True)]),
+            -2.0 * sign * left_dot(e, cv),
             2.0 * sign * np.eye(k),
             [-2.0 * sign * v for v in cv],
-            2.0 * sign * sum([v * v for v in cv]),
+            2.0 * sign * left_sum([v * v for v in cv]),
         )
 
     def evaluate(self, x: Sequence[float], t: float) -> tuple[float, list[float], float]:
         if len(self.coords) != 2:
             return super().evaluate(x, t)
         i, j = self.coords  # the planar case in plain floats (the filter's hot path)
-        c = self.center_at(t)
-        e0, e1 = x[i] - c[0], x[j] - c[1]
+        c0, c1 = self.center_at(t) if self._moving else self.center
+        e0, e1 = x[i] - c0, x[j] - c1
         sign = -1.0 if self.inside else 1.0
         grad = [0.0] * len(x)
         grad[i], grad[j] = 2.0 * sign * e0, 2.0 * sign * e1
-        cv = self.velocity
-        h_t = -2.0 * sign * (e0 * cv[0] + e1 * cv[1]) if self._moving else 0.0
+        if self._moving:
+            cv = self.velocity
+            h_t = -2.0 * sign * (e0 * cv[0] + e1 * cv[1])
+        else:
+            h_t = 0.0
         return sign * (e0 * e0 + e1 * e1 - self.radius * self.radius), grad, h_t
 
     def local(self, p: list[float], t: float) -> tuple[float, list[float], float]:
@@ -388,7 +384,7 @@ class HalfspaceBarrier(Barrier):
         self.offset = float(offset)
 
     def local(self, p: list[float], t: float) -> tuple[float, list[float], float]:
-        h = sum([ni * pi for ni, pi in zip(self.normal, p, strict=True)]) - self.offset
+        h = left_dot(self.normal, p) - self.offset
         return h, list(self.normal), 0.0
 
     def second_order(self, p: list[float], t: float) -> tuple:
@@ -441,7 +437,7 @@ class PairwiseDistanceBarrier(Barrier):
         e = [p[i] - p[k + i] for i in range(k)]
         eye = np.eye(k)
         return (
-            sum([v * v for v in e]) - self.distance**2,
+            left_sum([v * v for v in e]) - self.distance**2,
             [2.0 * v for v in e] + [-2.0 * v for v in e],
             0.0,
             2.0 * np.block([[eye, -eye], [-eye, eye]]),

@@ -50,6 +50,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from stl_cbf._checks import is_real, real_vector
+from stl_cbf._sums import left_sum
+from stl_cbf._sums import pair_dot as _dot
 from stl_cbf.barriers import Barrier
 from stl_cbf.dynamics import ControlAffine, Unicycle
 from stl_cbf.errors import FilterError
@@ -123,12 +125,6 @@ class SafetyResult:
     def satisfied(self) -> bool:
         """True iff status is OK."""
         return self.status is FilterStatus.OK
-
-
-def _dot(a: Sequence[float], b: Sequence[float]) -> float:
-    if len(a) == 2:
-        return a[0] * b[0] + a[1] * b[1]
-    return sum([x * y for x, y in zip(a, b, strict=True)])
 
 
 def _weight(R: Any, m: int) -> np.ndarray:
@@ -245,6 +241,7 @@ class SafetyFilter:
             self._An_rows = [tuple(row) for row in An.tolist()]
             self._bn_list = bn.tolist()
             self._An_scaled_rows = self._An_scaled.tolist()
+            self._An_scaled_rows_t = [[*row, 0.0] for row in self._An_scaled_rows]
         self._closed = ClosedForm(m, input_set) if self._identity_like else None
         self._planar = m == 2 and self._identity_like and input_set is not None
         self._U_polygon = list(input_set._verts) if self._planar else None
@@ -255,27 +252,39 @@ class SafetyFilter:
     def _rows(self, xs: list, t: float) -> list:
         """Per barrier: (h, lf + h_t + alpha(h) =: b, lg tuple, ||lg||)."""
         out = []
-        lie = self.dynamics.lie_derivatives
-        unicycle = self._unicycle
-        if unicycle:  # Unicycle.lie_derivatives' arithmetic, with cos and sin taken once per call
+        isfinite = math.isfinite
+        if self._unicycle:  # Unicycle.lie_derivatives' arithmetic, cos and sin taken once per call
             theta = float(xs[2])
             cos_t, sin_t = math.cos(theta), math.sin(theta)
-        for barrier, name in zip(self.barriers, self.names, strict=True):
+            for i, barrier in enumerate(self.barriers):
+                h, grad, h_t = barrier.evaluate(xs, t)
+                lg0 = float(grad[0]) * cos_t + float(grad[1]) * sin_t
+                lg1 = float(grad[2])
+                gain = barrier.gain
+                base = 0.0 + h_t + (gain * h if gain is not None else barrier.alpha(h))
+                norm = math.hypot(lg0, lg1)
+                if not (isfinite(base) and isfinite(norm)):
+                    self._bad_row(i, h, 0.0, (lg0, lg1), h_t)
+                out.append((h, base, (lg0, lg1), norm))
+            return out
+        lie = self.dynamics.lie_derivatives
+        for i, barrier in enumerate(self.barriers):
             h, grad, h_t = barrier.evaluate(xs, t)
-            if unicycle:
-                lf, lg = 0.0, (float(grad[0]) * cos_t + float(grad[1]) * sin_t, float(grad[2]))
-            else:
-                lf, lg = lie(xs, grad)
+            lf, lg = lie(xs, grad)
             gain = barrier.gain
             base = lf + h_t + (gain * h if gain is not None else barrier.alpha(h))
             norm = math.hypot(*lg)
-            if not (math.isfinite(base) and math.isfinite(norm)):
-                raise FilterError(
-                    f"{name}: non-finite row data h={h}, L_f h={lf}, L_g h={lg}, dh/dt={h_t}; "
-                    "check the state and the barrier"
-                )
+            if not (isfinite(base) and isfinite(norm)):
+                self._bad_row(i, h, lf, lg, h_t)
             out.append((h, base, lg, norm))
         return out
+
+    def _bad_row(self, i: int, h: float, lf: float, lg: tuple, h_t: float) -> None:
+        """Raise the FilterError of barrier i, whose row data are not finite."""
+        raise FilterError(
+            f"{self.names[i]}: non-finite row data h={h}, L_f h={lf}, L_g h={lg}, dh/dt={h_t}; "
+            "check the state and the barrier"
+        )
 
     def _data(self, w: list, rows: list, relax: bool, with_limits: bool) -> QPData:
         """The QP of this call: unit rows a_i, levels c_i, slack coefficients sigma_i, and the
@@ -303,7 +312,7 @@ class SafetyFilter:
             if LinvT is None:
                 row = [-v for v in a]
             else:
-                row = [-sum([a[k] * LinvT[k][j] for k in range(m)]) for j in range(m)]
+                row = [-left_sum([a[k] * LinvT[k][j] for k in range(m)]) for j in range(m)]
             if slack_rows:
                 tail = extra[:]
                 if sigma[i] > 0.0:
@@ -325,6 +334,12 @@ class SafetyFilter:
 
     def _inside(self, w: list) -> bool:
         """w in U, exactly as the QP's rows state it (A_n w <= b_n, no tolerance)."""
+        if len(w) == 2:
+            w0, w1 = w
+            for (a0, a1), b in zip(self._An_rows, self._bn_list, strict=True):
+                if not a0 * w0 + a1 * w1 <= b:
+                    return False
+            return True
         return all(_dot(row, w) <= b for row, b in zip(self._An_rows, self._bn_list, strict=True))
 
     def _u_of_y(self, data: QPData, y: Sequence[float]) -> np.ndarray:
@@ -335,15 +350,20 @@ class SafetyFilter:
     # ----------------------------------------------------------------------------- solving
     def _solve(self, w: np.ndarray, rows: list, with_limits: bool) -> tuple:
         """(u, relaxed, fallback) of the QP with or without U's rows."""
-        enabled = [i for i, row in enumerate(rows) if row[3] > self.degenerate_tol]
+        tol = self.degenerate_tol
+        enabled = []
+        holds = True  # u_nom satisfies every enabled row
+        for i, (_, base, lg, norm) in enumerate(rows):
+            if norm > tol:
+                enabled.append(i)
+                if holds and not base + _dot(lg, w) >= 0.0:
+                    holds = False
         if not enabled:
             if with_limits:
                 return np.array(self.input_set.project(w), dtype=float), False, False
             return np.array(w), False, False
         # u_nom itself when it satisfies every row and U: the unconstrained minimum is feasible
-        if all(rows[i][1] + _dot(rows[i][2], w) >= 0.0 for i in enabled) and (
-            not with_limits or self._inside(w)
-        ):
+        if holds and (not with_limits or self._inside(w)):
             return np.array(w), False, False
         closed = self._closed if self._backend is self._numpy else None
         if closed is not None and len(enabled) == 1 and not self._soft[enabled[0]]:
@@ -448,18 +468,31 @@ class SafetyFilter:
         so the same u_1 to the bit."""
         column = -1.0 / math.sqrt(self.relax_penalty)
         G, r, kept = [], [], []
+        planar = self.m == 2
+        if planar:
+            w0, w1 = w
         for i, (_, base, lg, norm) in enumerate(rows):
             if norm <= self.degenerate_tol:
                 continue
-            a = [v / norm for v in lg]
             ci = -base / norm
-            G.append([*(-v for v in a), column])
-            r.append(_dot(a, w) - ci)
+            if planar:  # the same operations as the general lines below, unrolled
+                a0, a1 = lg[0] / norm, lg[1] / norm
+                a = [a0, a1]
+                G.append([-a0, -a1, column])
+                r.append(a0 * w0 + a1 * w1 - ci)
+            else:
+                a = [v / norm for v in lg]
+                G.append([*(-v for v in a), column])
+                r.append(_dot(a, w) - ci)
             kept.append((i, a, ci))
         if with_limits:
-            for row, b, raw in zip(self._An_scaled_rows, self._bn_list, self._An_rows, strict=True):
-                G.append([*row, 0.0])
-                r.append(b - _dot(raw, w))
+            G += self._An_scaled_rows_t  # [*row, 0.0] per row of U (read only, made once)
+            if planar:
+                for (r0, r1), b in zip(self._An_rows, self._bn_list, strict=True):
+                    r.append(b - (r0 * w0 + r1 * w1))
+            else:
+                for b, raw in zip(self._bn_list, self._An_rows, strict=True):
+                    r.append(b - _dot(raw, w))
         y = self._numpy.solve_scaled(QPData(w, [], [], [], with_limits, G, r, []))
         if y is None:  # see _relaxed_rows
             u1 = self.input_set.project(w) if with_limits and self.input_set is not None else w
@@ -498,7 +531,7 @@ class SafetyFilter:
                 barrier returns non-finite data (caller bugs; degenerate states are statuses).
         """
         xs = real_vector(x, "x", FilterError, self.n)
-        if not (is_real(t) and math.isfinite(t)):
+        if not ((type(t) is float or is_real(t)) and math.isfinite(t)):
             raise FilterError(f"t = {t!r}: the time must be a finite real number [s]")
         w = real_vector(u_nominal, "u_nominal", FilterError, self.m)
         rows = self._rows(xs, float(t))
@@ -513,9 +546,10 @@ class SafetyFilter:
         new_report = tuple.__new__  # a NamedTuple without its Python-level __new__
         names, softs, degenerate_tol = self.names, self._soft, self.degenerate_tol
         planar = self.m == 2
-        for i, (h, base, lg, norm) in enumerate(rows):
-            value = base + (lg[0] * ul[0] + lg[1] * ul[1] if planar else _dot(lg, ul))
-            soft = softs[i]
+        if planar:
+            u0, u1 = ul
+        for (h, base, lg, norm), name, soft in zip(rows, names, softs, strict=True):
+            value = base + (lg[0] * u0 + lg[1] * u1 if planar else _dot(lg, ul))
             degenerate = norm <= degenerate_tol
             if degenerate:
                 slack = max(0.0, -value)
@@ -527,14 +561,17 @@ class SafetyFilter:
                     violated = violated or value < 0.0
             else:
                 gap = -value / norm  # input units the row misses by
-                slack = max(0.0, -value) if soft else (max(0.0, gap) if relaxed else 0.0)
-                active = gap >= -ACTIVE_TOL
+                # max(0.0, v) as a comparison (the same value: v if v > 0.0 else 0.0)
                 if soft:
+                    slack = -value if value < 0.0 else 0.0
                     softened = softened or gap > FEASIBILITY_TOL
-                elif gap > FEASIBILITY_TOL and not relaxed:
-                    clipped = True
+                else:
+                    slack = (gap if gap > 0.0 else 0.0) if relaxed else 0.0
+                    if gap > FEASIBILITY_TOL and not relaxed:
+                        clipped = True
+                active = gap >= -ACTIVE_TOL
             reports.append(
-                new_report(ConstraintReport, (names[i], h, value, slack, active, soft, degenerate))
+                new_report(ConstraintReport, (name, h, value, slack, active, soft, degenerate))
             )
         if relaxed or violated:
             status = FilterStatus.RELAXED
