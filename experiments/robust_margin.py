@@ -30,7 +30,11 @@ VARIANTS: dict[str, tuple[bool, bool]] = {
     "margin": (True, False),
     "predictor": (False, True),
     "both": (True, True),
+    "reach": (False, True),  # the predictor with the reachable hold (REACHABLE_HOLD)
 }
+#: The variants that switch on ``reachable_hold`` (docs/hardware_like.md, "Reachable hold tubes").
+REACHABLE_HOLD = frozenset({"reach"})
+HOLD_RADIUS_FLOOR = 0.01  # [m] the reachable hold's rho without noise (chosen, docs)
 
 __all__ = [
     "COVERAGE",
@@ -139,7 +143,25 @@ def compensation_overrides(
     if margin:
         nu, phi = noise_bounds(params, coverage)
         out.update(robust_margin=True, pose_error_bound=nu, heading_error_bound=phi)
+    if variant in REACHABLE_HOLD:
+        out.update(reachable_hold=True, hold_radius=hold_radius(params, coverage))
     return out
+
+
+def hold_radius(params: HardwareLikeParams, coverage: float = COVERAGE,
+                v_max: float = V_MAX, dt: float = TIME_STEP) -> float:  # fmt: skip
+    """The rho the reachable hold creeps for, Eq. (H6): ``HOLD_RADIUS_FLOOR`` + 2 ν̄ + D φ̄
+    (the measured h >= 0 needs rho > ||x_meas - s|| <= ν̄ (this measurement) + ν̄ (the one the
+    reference started from) + D φ̄ (its heading error over the reference's length D: the
+    coast-down of v_max and the longest creep); the floor leaves room for the model's own
+    mismatch (dead zone, rounding) without noise."""
+    from stl_cbf.maze.latency import lag_blend
+    from stl_cbf.maze.reachable_hold import MAX_CREEP, coast_distance
+
+    nu, phi = noise_bounds(params, coverage)
+    length = coast_distance(v_max, lag_blend(dt, params.time_constant), dt) + MAX_CREEP
+    length += params.latency_steps * dt * v_max
+    return HOLD_RADIUS_FLOOR + 2.0 * nu + length * phi
 
 
 def min_query_radius(margin: float, alpha: float = 2.0, dt: float = TIME_STEP,

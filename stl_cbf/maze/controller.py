@@ -181,6 +181,9 @@ class MazeController:
         self._slot = -1  # the last step's re-query slot floor(t / expert_period)
         self._window: int | None = None  # samples of each expert signal the tube is built on
         self.tube: Any = None
+        self._hold: np.ndarray | None = None  # the reachable hold's commands (reachable_hold.py)
+        if p.reachable_hold:
+            self.counts.update(reachable_hold=0, reachable_hold_none=0)
         self._t_reset = 0.0
         self._plan: np.ndarray | None = None  # the last continuable expert signal
         self._t_plan = 0.0
@@ -329,20 +332,26 @@ class MazeController:
         if old is not None and tau_old <= old.horizon:  # the state after the old tube's last step
             rec.h_outgoing[k] = old.value(ego, tau_old)
         if rho >= 0.0:  # a tube (rho = 0: the expert holds, the ego stays put with h = 0)
+            self._hold = None
             if rho == 0.0:
                 counts["hold_queries"] += 1
             if self._window is None:
                 self._window = math.ceil(p.tube_window / query.dt - 1e-9) + 1
+            hold = self._reachable_hold(query, ego) if rho == 0.0 and p.reachable_hold else None
+            if hold is not None:  # the model's own trajectory, rho > 0 (reachable_hold.py)
+                self._hold = hold.commands
+                values, rho = hold.values, hold.rho
+                rec.rho[k] = rho
             self.tube = ExpertTube(
-                values[: self._window],
-                query.dt,
+                values if hold is not None else values[: self._window],
+                query.dt if hold is None else hold.dt,
                 rho=rho,
                 lipschitz=self.lipschitz,
                 Q=Q_MAZE,
                 degenerate=rho == 0.0,  # the hold tube is deliberate (DegenerateTubeWarning)
             )
             self._t_reset = t
-            moving = continuable(values, rho, query.kind)
+            moving = hold is None and continuable(values, rho, query.kind)
             self._plan, self._t_plan = (values, t) if moving else (None, t)
             if self.artist is not None:
                 self.artist.update(expert=values)
@@ -357,6 +366,15 @@ class MazeController:
             else:
                 self.tube = None
 
+    def _reachable_hold(self, query: Any, ego: list[float]) -> Any:
+        """The reachable hold reference of a holding query (reachable_hold.py), or None."""
+        samples = math.ceil(self.params.tube_window / self.dt - 1e-9) + 1
+        hold = self.compensation.hold(
+            query, ego, self.params.hold_radius, self.env.static_centers, samples
+        )
+        self.counts["reachable_hold" if hold is not None else "reachable_hold_none"] += 1
+        return hold
+
     def _ego_command(self, ego: list[float], t: float) -> tuple[float, float]:
         """Step 4: u_v -> CBF filter (Eq. (eq:example_controller)) -> sampled-data step."""
         p, rec, k, tube = self.params, self.record, self._k, self.tube
@@ -370,7 +388,13 @@ class MazeController:
         if self.compensation is not None:  # the state at which the command acts (latency.py)
             ego, tau = self.compensation.state(ego, tau)
         s, s_dot = tube.reference(tau)
-        v_nom, w_nom = self.tracker.command(ego, s, s_dot)
+        if (
+            self._hold is not None
+        ):  # the reachable hold's own command, as applied (its feed-forward)
+            j = min(round(measured[1] / self.dt), len(self._hold) - 1)
+            v_nom, w_nom = self.compensation.applied(*self._hold[j])
+        else:
+            v_nom, w_nom = self.tracker.command(ego, s, s_dot)
         h, dh_dx, dh_dt = tube.evaluate_floats(ego, tau)
         res = self.ego_filter.filter(ego, (v_nom, w_nom), h, dh_dx, dh_dt)
         v, w = float(res.u[0]), float(res.u[1])

@@ -130,6 +130,23 @@ class HoldCompensation:
             )
         self._speed = [0.0, 0.0]  # w_{k+d-1} of the last prediction
 
+    def hold(self, query: Any, pose: list[float], target: float, static_centers: Any,
+             samples: int) -> Any:  # fmt: skip
+        """The reachable hold reference of a holding query from the measured ``pose``
+        (``reachable_hold.hold_reference``, the predictor's speed and pending commands), or None."""
+        from stl_cbf.maze.reachable_hold import hold_reference
+
+        pr = self.predictor
+        return hold_reference(
+            query, pose, pr.speed, list(pr._pending), beta=pr.beta, dt=self.dt, target=target,
+            static_centers=static_centers, samples=samples,
+        )  # fmt: skip
+
+    def applied(self, v: float, omega: float) -> tuple[float, float]:
+        """(1 - beta) w_{k+d-1} + beta u: the applied speed over the hold of the command u."""
+        b, (wv, ww) = self.predictor.beta, self._speed
+        return (1.0 - b) * wv + b * v, (1.0 - b) * ww + b * omega
+
     def state(self, pose: list[float], tau: float) -> tuple[list[float], float]:
         """The pose and tube time to filter for: predicted d steps ahead, or as measured."""
         if self.predictor is None:
@@ -206,7 +223,12 @@ def check_parameters(params: Any) -> None:
         ScenarioError: naming the bad value and the fix.
     """
     p = params
-    for name in ("pose_error_bound", "heading_error_bound", "actuation_time_constant"):
+    for name in (
+        "pose_error_bound",
+        "heading_error_bound",
+        "actuation_time_constant",
+        "hold_radius",
+    ):
         value = getattr(p, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ScenarioError(f"{name} must be a number, got {value!r}")
@@ -220,6 +242,21 @@ def check_parameters(params: Any) -> None:
     if p.robust_margin and not p.sampled_data:
         raise ScenarioError(
             "robust_margin shrinks the sampled-data step's ball: it needs sampled_data = true"
+        )
+    if p.reachable_hold and not p.latency_predictor:
+        raise ScenarioError(
+            "reachable_hold follows the latency predictor's model and command history: it needs "
+            "latency_predictor = true"
+        )
+    if p.reachable_hold and not p.hold_radius > 0:
+        raise ScenarioError(
+            "reachable_hold needs hold_radius > 0 [m] (the rho it creeps for), "
+            f"got {p.hold_radius!r}"
+        )
+    if p.hold_radius and not p.reachable_hold:
+        raise ScenarioError(
+            f"hold_radius = {p.hold_radius!r} is used only by reachable_hold, which is off: switch "
+            "it on or leave the value at 0"
         )
     used = {
         "pose_error_bound": p.robust_margin,

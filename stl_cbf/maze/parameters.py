@@ -8,9 +8,9 @@ Two kinds of fields:
   tolerance, basing schedule);
 * the switches of our additions, listed in :data:`ADDITIONS`: on by default (the ``paper_fig3``
   config) except those of :data:`OFF_BY_DEFAULT`: the three of :data:`GUARANTEE`
-  (docs/guarantee.md; on in the ``guarantee`` config) and ``robust_margin`` and
-  ``latency_predictor`` (for the hardware-like mode, docs/hardware_like.md: they need bounds and an
-  actuation model); all off is the paper's method as it states it
+  (docs/guarantee.md; on in the ``guarantee`` config) and ``robust_margin``,
+  ``latency_predictor`` and ``reachable_hold`` (for the hardware-like mode, docs/hardware_like.md:
+  they need bounds and an actuation model); all off is the paper's method as it states it
   (:meth:`TrialParameters.paper_literal`, the ``paper_literal`` config). Each switch names the
   function that implements it, whose docstring says what it does, why, and its derivation.
 """
@@ -56,6 +56,7 @@ ADDITIONS: dict[str, str] = {
     "obstacles_keep_clear": "stl_cbf.maze.moving_obstacles.keep_clear",
     "robust_margin": "stl_cbf.maze.robust_margin.robust_sampled_data_step",  # off by default
     "latency_predictor": "stl_cbf.maze.latency.LatencyPredictor",  # off by default
+    "reachable_hold": "stl_cbf.maze.reachable_hold.hold_reference",  # off by default
 }
 #: The guarantee stage (docs/guarantee.md): off by default (the maze's default results stay
 #: those of the stage before it), on in experiments/configs/guarantee.toml.
@@ -63,7 +64,7 @@ GUARANTEE = ("held_step", "trackable_switch", "obstacles_keep_clear")
 
 #: The compensations of the hardware-like mode (docs/hardware_like.md; they need bounds and an
 #: actuation model).
-HARDWARE_COMPENSATION = ("robust_margin", "latency_predictor")
+HARDWARE_COMPENSATION = ("robust_margin", "latency_predictor", "reachable_hold")
 
 #: The additions that are off by default: "ours" (paper_fig3) runs without them.
 OFF_BY_DEFAULT = frozenset(GUARANTEE + HARDWARE_COMPENSATION)
@@ -140,6 +141,10 @@ class TrialParameters:
         heading_error_bound: bound on the heading measurement error [rad] (robust_margin).
         actuation_latency: whole steps between sending a command and its acting.
         actuation_time_constant: first-order lag of the applied speeds [s] (0: none).
+        reachable_hold: (off by default) when the expert holds, the tube follows the actuation
+            model's own trajectory: the coast-down of the current speed, then a creep that makes
+            rho > 0 (reachable_hold.py); needs ``latency_predictor``.
+        hold_radius: the rho the reachable hold creeps for [m] (reachable_hold).
 
     The guarantee stage (:data:`GUARANTEE`, docs/guarantee.md; off by default):
 
@@ -195,6 +200,8 @@ class TrialParameters:
     heading_error_bound: float = 0.0  # [rad]
     actuation_latency: int = 0  # [steps]
     actuation_time_constant: float = 0.0  # [s]
+    reachable_hold: bool = False
+    hold_radius: float = 0.0  # [m]
     number_of_robots: int = 5
     show_figure: bool = False
     sim_in_real_time: bool = False

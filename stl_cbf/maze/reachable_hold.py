@@ -1,0 +1,186 @@
+"""Hold tubes that start where the lagged robot can be (``TrialParameters.reachable_hold``).
+
+When the expert holds (rho(s, 0) = 0: no signal from x0 does better than staying at x0), the
+paper's tube is the point x0 and h = -L^2 ||x - x0||^2 <= 0, = 0 only at x0. Under a command
+latency of d steps and a first-order lag (latency.py's model) the robot cannot stay there: the
+d commands already sent act first, and the applied speed then decays by (1 - beta) per step
+whatever is sent, so from 0.2 m/s it coasts dt v (1 - beta) / beta = 17 mm (tau = 0.1 s). No
+command keeps a point tube (docs/hardware_like.md, "Reachable hold tubes", Eq. (H1)-(H6)).
+
+The reachable hold instead takes as reference the actuation model's own trajectory under an
+open-loop command sequence, from the measured pose, the applied speed and the pending commands:
+
+    u_j = (sigma v_c, 0) for j < N,  u_j = 0 for j >= N      (j = 0: the command of this step)
+
+i.e. the coast-down of the current speed followed by a creep of N steps at v_c along the heading
+(sigma = +1 forward, -1 backward), and the coast-down of the creep. Its states are the model's
+predicted states x_hat_{k+j}, so with the model exact the robot that receives u_j lies on the
+reference at every step (h = rho^2): the tube contains every state the lagged robot reaches under
+these commands, and it is trackable by construction. The creep exists to make rho(s, 0) > 0: psi
+reads Delta P = P(x0) - ||s(10) - c|| and OA, so a reference that ends ``target`` closer to the
+goal centre c, with OA >= target along the way, has rho = target > 0 (Theorem 3's tube is then a
+real tube, and measurement errors up to about rho are tolerated). Among sigma in {+1, -1} and
+N = 0, 1, ..., the first (smallest N, forward first) reaching ``target`` is taken, else the
+largest rho; if no candidate has rho > 0 the paper's point tube is kept.
+
+rho is the formula's own robustness (``spec.robustness``) of the reference resampled at the
+expert's 0.05 s, taken min with OA at every control-step state (so no state between samples is
+less safe than rho says).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
+
+CREEP_SPEED = 0.05  # [m/s] v_c: the creep's command (a quarter of U's speed: lag ~ 5 mm)
+MAX_CREEP = 0.1  # [m] the longest creep tried (half a cell side)
+SETTLE_FRACTION = 1e-12  # a candidate is scored once the lag keeps less than this of a speed
+
+
+@dataclass(frozen=True)
+class HoldReference:
+    """A reachable hold reference.
+
+    Attributes:
+        values: (n, 3) the model's poses x_hat_{k+j}, j = 0..n-1, one per control step dt.
+        dt: the control step [s].
+        commands: (n, 2) the open-loop commands u_j (v, omega) that produce ``values``.
+        rho: rho(s, 0) of the reference (> 0), the tube radius.
+        creep_steps: N; ``direction``: sigma (+1 forward, -1 backward).
+    """
+
+    values: np.ndarray
+    dt: float
+    commands: np.ndarray
+    rho: float
+    creep_steps: int
+    direction: int
+
+
+def open_loop_poses(
+    pose, speed, pending, commands, beta: float, dt: float
+) -> np.ndarray:  # fmt: skip
+    """The actuation model's poses under pending then new commands (latency.py's model).
+
+    Args:
+        pose: (3,) the measured pose x_k [x, y, theta].
+        speed: (2,) the applied speed w_{k-1} [v, omega].
+        pending: the d commands (v, omega) sent before step k that act at k, ..., k + d - 1.
+        commands: (m, 2) the commands u_0, u_1, ... sent from step k on.
+        beta: the lag's blend per step (``latency.lag_blend``).
+        dt: the step [s].
+
+    Returns:
+        (d + m + 1, 3) poses x_k, x_{k+1}, ..., x_{k+d+m} (theta wrapped to (-pi, pi]).
+    """
+    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+    wv, ww = float(speed[0]), float(speed[1])
+    out = [(x, y, th)]
+    for uv, uw in [*pending, *np.asarray(commands, dtype=float).tolist()]:
+        wv += beta * (uv - wv)
+        ww += beta * (uw - ww)
+        x += dt * wv * math.cos(th)
+        y += dt * wv * math.sin(th)
+        th = math.atan2(math.sin(th + dt * ww), math.cos(th + dt * ww))
+        out.append((x, y, th))
+    return np.array(out)
+
+
+def coast_distance(v: float, beta: float, dt: float) -> float:
+    """D = dt |v| (1 - beta) / beta: how far the lag carries speed v once zero is sent [m]
+    (Eq. (H2); the geometric series dt v sum_{j>=1} (1 - beta)^j)."""
+    return 0.0 if beta >= 1.0 else dt * abs(v) * (1.0 - beta) / beta
+
+
+def hold_reference(
+    query,
+    pose,
+    speed,
+    pending,
+    *,
+    beta: float,
+    dt: float,
+    target: float,
+    static_centers: np.ndarray,
+    samples: int,
+    creep_speed: float = CREEP_SPEED,
+) -> HoldReference | None:
+    """The reachable hold reference of a query whose expert holds (module docstring).
+
+    Args:
+        query: the ``ExpertQuery`` (its spec, signal's exogenous data, path distance, obstacles).
+        pose: (3,) the measured ego pose at the query.
+        speed: (2,) the model's applied speed w_{k-1}.
+        pending: the d pending commands (oldest first).
+        beta: the lag's blend per step; dt: the control step [s].
+        target: the rho wanted [m] (> 0): the creep stops at the first N reaching it.
+        static_centers: (S, 2) static obstacle centres (OA).
+        samples: rows of the tube's reference (the tube window in control steps).
+        creep_speed: v_c [m/s].
+
+    Returns:
+        The :class:`HoldReference` with rho > 0, or None when no candidate has rho > 0.
+    """
+    pending = [tuple(map(float, u)) for u in pending]
+    horizon = query.dt * (query.values.shape[0] - 1)  # 10 s: psi's F[10,10]
+    total = max(samples, math.ceil(horizon / dt - 1e-9) + 1)
+    m = total - 1 - len(pending)  # commands from step k on, so that d + m + 1 = total poses
+    pd = query.path_distance
+    obstacles = query.obstacles
+    max_n = max(1, math.ceil(MAX_CREEP / (creep_speed * dt)))
+    settle = 1 if beta >= 1.0 else math.ceil(math.log(SETTLE_FRACTION) / math.log1p(-beta))
+    best = None
+    for n in range(max_n + 1):
+        for sigma in (1, -1) if n else (1,):
+            # scored on the first d + n + settle steps: after ``settle`` steps of zero the lag
+            # keeps < 1e-12 of any speed, so the end point is the 10 s one to below a nanometre
+            cmd = np.zeros((min(m, n + settle), 2))
+            cmd[:n, 0] = sigma * creep_speed
+            poses = open_loop_poses(pose, speed, pending, cmd, beta, dt)
+            oa = float(np.min(obstacle_avoidance(poses, static_centers, obstacles)))
+            score = min(float(pd.difference(poses[-1, :2])), oa)
+            if best is None or score > best[0] + 1e-12:
+                best = (score, n, sigma)
+            if score >= target:
+                break
+        if best[0] >= target:
+            break
+    if best[0] <= 0.0:
+        return None
+    _, n, sigma = best
+    cmd = np.zeros((m, 2))
+    cmd[:n, 0] = sigma * creep_speed
+    poses = open_loop_poses(pose, speed, pending, cmd, beta, dt)
+    return _finish(query, poses, cmd, n, sigma, dt, samples, static_centers)
+
+
+def _finish(query, poses, cmd, n, sigma, dt, samples, static_centers) -> HoldReference | None:
+    """rho of the chosen reference from the formula itself, min OA at every control step."""
+    from stl_cbf.signal import Signal
+
+    times = np.arange(query.values.shape[0]) * query.dt
+    grid = np.arange(poses.shape[0]) * dt
+    resampled = np.column_stack(
+        [np.interp(times, grid, poses[:, i]) for i in range(2)]
+        + [np.interp(times, grid, np.unwrap(poses[:, 2]))]
+    )
+    signal = Signal(resampled, query.dt, exogenous=query.signal.exogenous)
+    rho = float(query.spec.robustness(signal, 0))
+    rho = min(rho, float(np.min(obstacle_avoidance(poses, static_centers, query.obstacles))))
+    if not rho > 0.0:
+        return None
+    d = poses.shape[0] - 1 - cmd.shape[0]
+    commands = np.vstack([cmd, np.zeros((d, 2))])[:samples]
+    return HoldReference(
+        values=poses[:samples].copy(),
+        dt=float(dt),
+        commands=commands,
+        rho=rho,
+        creep_steps=int(n),
+        direction=int(sigma),
+    )
