@@ -160,11 +160,11 @@ def run_sweep(
     out = Path(out)
     todo = []
     for run in plan:
-        folder = out / "records" / run["name"]
-        folder.mkdir(parents=True, exist_ok=True)
-        for k in range(trials):
+        (out / "records" / run["name"]).mkdir(parents=True, exist_ok=True)
+    for k in range(trials):  # trial-major: a sweep cut short holds the first trials of every run
+        for run in plan:
             t = task(run, seed, k)
-            path = _path(folder, k)
+            path = _path(out / "records" / run["name"], k)
             if not (path.exists() and _matches(TrialRecord.load(path), t)):
                 todo.append((run["name"], t))
     failures: dict[tuple[str, int], str] = {}

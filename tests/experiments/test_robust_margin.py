@@ -124,3 +124,22 @@ def test_compensation_overrides_of_each_variant() -> None:
     TrialParameters(**both)  # valid trial parameters
     with pytest.raises(ValueError, match="variant 'all'"):
         compensation_overrides(params, "all")
+
+
+def test_reach_variant_and_the_hold_radius_by_hand() -> None:
+    """Eq. (H6) at the defaults (1 mm, 0.01 rad, 1 step, tau = 0.1 s): nu_bar = 1 mm
+    sqrt(-2 ln 0.003) = 3.4086 mm, phi_bar = 0.01 * 2.9677 = 0.029677 rad, D = dt v_max +
+    dt v_max e^(-0.33) / (1 - e^(-0.33)) + 0.1 = 6.6 + 16.882 + 100 mm = 0.123482 m, so
+    0.01 + 2 * 0.0034086 + 0.123482 * 0.029677 = 0.020482 m."""
+    from experiments.robust_margin import hold_radius
+    from stl_cbf.maze.parameters import TrialParameters
+
+    params = HardwareLikeParams()
+    assert hold_radius(params) == pytest.approx(0.020482, abs=2e-6)
+    noiseless = HardwareLikeParams(position_noise=0.0, heading_noise=0.0)
+    assert hold_radius(noiseless) == 0.01  # the floor alone
+    reach = compensation_overrides(params, "reach")
+    assert reach == {"actuation_latency": 1, "actuation_time_constant": 0.1,
+                     "latency_predictor": True, "reachable_hold": True,
+                     "hold_radius": hold_radius(params)}  # fmt: skip
+    TrialParameters(**reach)  # valid trial parameters
