@@ -87,6 +87,14 @@ GUARANTEE_COUNTS = (
     "obstacle_steps_cut",
 )
 
+#: Counts of the reachable hold (reachable_hold.py; only with ``reachable_hold`` on).
+REACHABLE_HOLD_COUNTS = (
+    "reachable_hold",
+    "reachable_hold_none",
+    "untrackable_tube",
+    "untrackable_replaced",
+)
+
 #: The yield rule holds until the ego's expert has found paths for this long [s] (its
 #: feasibility can alternate between consecutive queries while an obstacle leaves).
 YIELD_RELEASE = 4.0
@@ -183,7 +191,7 @@ class MazeController:
         self.tube: Any = None
         self._hold: np.ndarray | None = None  # the reachable hold's commands (reachable_hold.py)
         if p.reachable_hold:
-            self.counts.update(reachable_hold=0, reachable_hold_none=0)
+            self.counts.update(dict.fromkeys(REACHABLE_HOLD_COUNTS, 0))
         self._t_reset = 0.0
         self._plan: np.ndarray | None = None  # the last continuable expert signal
         self._t_plan = 0.0
@@ -337,19 +345,20 @@ class MazeController:
                 counts["hold_queries"] += 1
             if self._window is None:
                 self._window = math.ceil(p.tube_window / query.dt - 1e-9) + 1
-            hold = self._reachable_hold(query, ego) if rho == 0.0 and p.reachable_hold else None
-            if hold is not None:  # the model's own trajectory, rho > 0 (reachable_hold.py)
-                self._hold = hold.commands
-                values, rho = hold.values, hold.rho
-                rec.rho[k] = rho
             self.tube = ExpertTube(
-                values if hold is not None else values[: self._window],
-                query.dt if hold is None else hold.dt,
+                values[: self._window],
+                query.dt,
                 rho=rho,
                 lipschitz=self.lipschitz,
                 Q=Q_MAZE,
                 degenerate=rho == 0.0,  # the hold tube is deliberate (DegenerateTubeWarning)
             )
+            hold = self._reachable_hold(query, rho, ego) if p.reachable_hold else None
+            if hold is not None:  # the model's own trajectory, rho > 0 (reachable_hold.py)
+                self._hold = hold.commands
+                values, rho = hold.values, hold.rho
+                rec.rho[k] = rho
+                self.tube = ExpertTube(values, hold.dt, rho=rho, lipschitz=self.lipschitz, Q=Q_MAZE)
             self._t_reset = t
             moving = hold is None and continuable(values, rho, query.kind)
             self._plan, self._t_plan = (values, t) if moving else (None, t)
@@ -366,13 +375,22 @@ class MazeController:
             else:
                 self.tube = None
 
-    def _reachable_hold(self, query: Any, ego: list[float]) -> Any:
-        """The reachable hold reference of a holding query (reachable_hold.py), or None."""
-        samples = math.ceil(self.params.tube_window / self.dt - 1e-9) + 1
-        hold = self.compensation.hold(
-            query, ego, self.params.hold_radius, self.env.static_centers, samples
-        )
-        self.counts["reachable_hold" if hold is not None else "reachable_hold_none"] += 1
+    def _reachable_hold(self, query: Any, rho: float, ego: list[float]) -> Any:
+        """The reachable hold reference (reachable_hold.py) that replaces the new tube: when the
+        expert holds (rho = 0), or when the new tube's first query period is not certifiable
+        under the lag (Eq. (H1), ``lag_trackable``) and the hold has rho > 0; else None."""
+        p, comp = self.params, self.compensation
+        steps = math.ceil(p.expert_period / self.dt - 1e-9)
+        if rho > 0.0:
+            if comp.trackable(self.tube, ego, p.alpha, steps):
+                return None
+            self.counts["untrackable_tube"] += 1
+        samples = math.ceil(p.tube_window / self.dt - 1e-9) + 1
+        hold = comp.hold(query, ego, p.hold_radius, self.env.static_centers, samples)
+        if rho > 0.0:
+            self.counts["untrackable_replaced"] += hold is not None
+        else:
+            self.counts["reachable_hold" if hold is not None else "reachable_hold_none"] += 1
         return hold
 
     def _ego_command(self, ego: list[float], t: float) -> tuple[float, float]:

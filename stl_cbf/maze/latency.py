@@ -142,6 +142,17 @@ class HoldCompensation:
             static_centers=static_centers, samples=samples,
         )  # fmt: skip
 
+    def trackable(self, tube: Any, pose: list[float], alpha: float, steps: int) -> bool:
+        """Whether the tube's first ``steps`` held steps are certifiable under the lag from the
+        measured ``pose`` (``reachable_hold.lag_trackable``, Eq. (H1))."""
+        from stl_cbf.maze.reachable_hold import lag_trackable
+
+        pr = self.predictor
+        return lag_trackable(
+            tube, pose, pr.speed, list(pr._pending), beta=pr.beta, dt=self.dt, alpha=alpha,
+            v_max=self.v_max, omega_max=self.omega_max, steps=steps,
+        )  # fmt: skip
+
     def applied(self, v: float, omega: float) -> tuple[float, float]:
         """(1 - beta) w_{k+d-1} + beta u: the applied speed over the hold of the command u."""
         b, (wv, ww) = self.predictor.beta, self._speed

@@ -184,3 +184,62 @@ def _finish(query, poses, cmd, n, sigma, dt, samples, static_centers) -> HoldRef
         creep_steps=int(n),
         direction=int(sigma),
     )
+
+
+def lag_trackable(
+    tube,
+    pose,
+    speed,
+    pending,
+    *,
+    beta: float,
+    dt: float,
+    alpha: float,
+    v_max: float,
+    omega_max: float,
+    steps: int,
+) -> bool:
+    """Whether a new tube's first ``steps`` held steps are certifiable under the lag, Eq. (H1):
+    h(x_{j+1}) >= (1 - alpha dt) h(x_j) along the model's states from the measured ``pose``.
+
+    The d pending commands move the ego regardless of the tube (their steps are checked as they
+    are); from then on each step is given the command whose applied speed (1 - beta) w + beta u,
+    u in [-v_max, v_max], lands nearest the reference's next position (the ball of Eq. (1) is
+    reached iff this nearest point is in it), the turn rate steering towards the reference's
+    heading. True proves a certifiable sequence exists (a sufficient test: a False may be
+    pessimistic).
+
+    Args:
+        tube: the new ``ExpertTube`` (tube time 0 at ``pose``).
+        pose: (3,) the measured pose; ``speed``: (2,) the applied speed w_{k-1}; ``pending``:
+            the d pending commands.
+        beta, dt, alpha: the lag's blend, the step [s], the class-K gain (alpha(h) = alpha h).
+        v_max, omega_max: U's bounds (the wheel cap is not applied here); ``steps``: how
+            many steps to check.
+    """
+    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+    wv, ww = float(speed[0]), float(speed[1])
+    h = tube.value([x, y, th], 0.0)
+    queue = [tuple(map(float, u)) for u in pending]
+    decay = 1.0 - alpha * dt
+    for j in range(steps):
+        s_next = tube.reference((j + 1) * dt)[0]
+        c, s = math.cos(th), math.sin(th)
+        if j < len(queue):
+            uv, uw = queue[j]
+        else:  # the speed command nearest the next reference position, then the turn rate
+            free = (1.0 - beta) * wv
+            along = ((s_next[0] - x) * c + (s_next[1] - y) * s) / dt
+            uv = min(max((along - free) / beta, -v_max), v_max)
+            err = math.atan2(math.sin(s_next[2] - th), math.cos(s_next[2] - th))
+            uw = min(max(err / dt, -omega_max), omega_max)
+        wv += beta * (uv - wv)
+        ww += beta * (uw - ww)
+        x += dt * wv * c
+        y += dt * wv * s
+        th = math.atan2(math.sin(th + dt * ww), math.cos(th + dt * ww))
+        h_next = tube.value([x, y, th], (j + 1) * dt)
+        if h_next < decay * h or h_next < 0.0:
+            return False
+        h = h_next
+    return True

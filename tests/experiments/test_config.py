@@ -56,6 +56,7 @@ def test_every_shipped_config_file_is_covered():
         "paper_literal",
         "stress",
         "hardware_like",
+        "hardware_like_reach",
         "patrol",
         "guarantee",
     }

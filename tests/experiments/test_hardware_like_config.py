@@ -50,6 +50,19 @@ def test_shipped_config_is_the_paper_campaign_under_the_documented_defaults():
     assert config.campaign.trials == 145 and config.campaign.seed == 12
 
 
+def test_reach_config_is_the_reach_variant_at_the_documented_defaults():
+    from experiments.robust_margin import compensation_overrides
+
+    config = load_config("hardware_like_reach")
+    base = load_config("hardware_like")
+    assert dict(config.hardware_like) == dict(base.hardware_like)
+    assert (config.campaign.trials, config.campaign.seed) == (145, 12)
+    want = compensation_overrides(HardwareLikeParams(), "reach")  # Eq. (H6): 0.020482 m
+    got = config.trial.parameters(env_seed=0)
+    for name, value in want.items():
+        assert getattr(got, name) == pytest.approx(value, abs=5e-5), name
+
+
 @pytest.mark.parametrize(
     ("override", "fragments"),
     [
