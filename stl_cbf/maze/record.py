@@ -48,7 +48,9 @@ plus ``metadata``: a JSON-serializable dict: ``params`` (TrialParameters.to_dict
 ``steps`` K, ``time_step``, ``counts`` (queries, infeasible_queries, negative_rho, kept_tube,
 hold_queries, turn_first, keep_course, sampled_data, sampled_data_infeasible, and the guarantee
 stage's held_step_ok / _projected / _empty, candidate_new / _retimed / _held / _none,
-policy_fallback, obstacle_steps_cut),
+policy_fallback, obstacle_steps_cut; with ``reachable_hold`` on also reachable_hold /
+_none (hold queries given the reachable hold or not), untrackable_tube / untrackable_replaced
+(new tubes failing the lag check, and those replaced by the reachable hold)),
 ``final_state`` (the state after the last step, or the state at which the final goal was
 reached: ``t`` [s], ``pose`` (3,) of the ego, ``h`` of the tube in force then (null if none),
 ``oa``, ``path_distance``), ``robotarium`` (collisions, boundary, actuator counts; -1 unknown),
