@@ -5,7 +5,7 @@ paper's tube is the point x0 and h = -L^2 ||x - x0||^2 <= 0, = 0 only at x0. Und
 latency of d steps and a first-order lag (latency.py's model) the robot cannot stay there: the
 d commands already sent act first, and the applied speed then decays by (1 - beta) per step
 whatever is sent, so from 0.2 m/s it coasts dt v (1 - beta) / beta = 17 mm (tau = 0.1 s). No
-command keeps a point tube (docs/hardware_like.md, "Reachable hold tubes", Eq. (H1)-(H6)).
+command keeps a point tube (docs/hardware_like.md, "Reachable hold tubes", Eq. (H1)-(H7)).
 
 The reachable hold instead takes as reference the actuation model's own trajectory under an
 open-loop command sequence, from the measured pose, the applied speed and the pending commands:
@@ -26,6 +26,10 @@ largest rho; if no candidate has rho > 0 the paper's point tube is kept.
 rho is the formula's own robustness (``spec.robustness``) of the reference resampled at the
 expert's 0.05 s, taken min with OA at every control-step state (so no state between samples is
 less safe than rho says).
+
+:func:`lag_trackable` is the same model's check of any new tube (Eq. (H1)): whether its first
+query period is certifiable from the state the lagged robot is in; the controller replaces a
+tube that fails it by the reachable hold (when that has rho > 0).
 """
 
 from __future__ import annotations
