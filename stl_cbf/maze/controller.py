@@ -83,6 +83,14 @@ GUARANTEE_COUNTS = (
     "obstacle_steps_cut",
 )
 
+#: Counts of the reachable hold (reachable_hold.py; only with ``reachable_hold`` on).
+REACHABLE_HOLD_COUNTS = (
+    "reachable_hold",
+    "reachable_hold_none",
+    "untrackable_tube",
+    "untrackable_replaced",
+)
+
 #: The yield rule holds until the ego's expert has found paths for this long [s] (its
 #: feasibility can alternate between consecutive queries while an obstacle leaves).
 YIELD_RELEASE = 4.0
@@ -177,6 +185,9 @@ class MazeController:
         self._slot = -1  # the last step's re-query slot floor(t / expert_period)
         self._window: int | None = None  # samples of each expert signal the tube is built on
         self.tube: Any = None
+        self._hold: np.ndarray | None = None  # the reachable hold's commands (reachable_hold.py)
+        if p.reachable_hold:
+            self.counts.update(dict.fromkeys(REACHABLE_HOLD_COUNTS, 0))
         self._t_reset = 0.0
         self._plan: np.ndarray | None = None  # the last continuable expert signal
         self._t_plan = 0.0
@@ -325,6 +336,7 @@ class MazeController:
         if old is not None and tau_old <= old.horizon:  # the state after the old tube's last step
             rec.h_outgoing[k] = old.value(ego, tau_old)
         if rho >= 0.0:  # a tube (rho = 0: the expert holds, the ego stays put with h = 0)
+            self._hold = None
             if rho == 0.0:
                 counts["hold_queries"] += 1
             if self._window is None:
@@ -337,8 +349,14 @@ class MazeController:
                 Q=Q_MAZE,
                 degenerate=rho == 0.0,  # the hold tube is deliberate (DegenerateTubeWarning)
             )
+            hold = self._reachable_hold(query, rho, ego) if p.reachable_hold else None
+            if hold is not None:  # the model's own trajectory, rho > 0 (reachable_hold.py)
+                self._hold = hold.commands
+                values, rho = hold.values, hold.rho
+                rec.rho[k] = rho
+                self.tube = ExpertTube(values, hold.dt, rho=rho, lipschitz=self.lipschitz, Q=Q_MAZE)
             self._t_reset = t
-            moving = continuable(values, rho, query.kind)
+            moving = hold is None and continuable(values, rho, query.kind)
             self._plan, self._t_plan = (values, t) if moving else (None, t)
             if self.artist is not None:
                 self.artist.update(expert=values)
@@ -353,6 +371,24 @@ class MazeController:
             else:
                 self.tube = None
 
+    def _reachable_hold(self, query: Any, rho: float, ego: list[float]) -> Any:
+        """The reachable hold reference (reachable_hold.py) that replaces the new tube: when the
+        expert holds (rho = 0), or when the new tube's first query period is not certifiable
+        under the lag (Eq. (H1), ``lag_trackable``) and the hold has rho > 0; else None."""
+        p, comp = self.params, self.compensation
+        steps = math.ceil(p.expert_period / self.dt - 1e-9)
+        if rho > 0.0:
+            if comp.trackable(self.tube, ego, p.alpha, steps):
+                return None
+            self.counts["untrackable_tube"] += 1
+        samples = math.ceil(p.tube_window / self.dt - 1e-9) + 1
+        hold = comp.hold(query, ego, p.hold_radius, self.env.static_centers, samples)
+        if rho > 0.0:
+            self.counts["untrackable_replaced"] += hold is not None
+        else:
+            self.counts["reachable_hold" if hold is not None else "reachable_hold_none"] += 1
+        return hold
+
     def _ego_command(self, ego: list[float], t: float) -> tuple[float, float]:
         """Step 4: u_v -> CBF filter (Eq. (eq:example_controller)) -> sampled-data step."""
         p, rec, k, tube = self.params, self.record, self._k, self.tube
@@ -366,7 +402,13 @@ class MazeController:
         if self.compensation is not None:  # the state at which the command acts (latency.py)
             ego, tau = self.compensation.state(ego, tau)
         s, s_dot = tube.reference(tau)
-        v_nom, w_nom = self.tracker.command(ego, s, s_dot)
+        if (
+            self._hold is not None
+        ):  # the reachable hold's own command, as applied (its feed-forward)
+            j = min(round(measured[1] / self.dt), len(self._hold) - 1)
+            v_nom, w_nom = self.compensation.applied(*self._hold[j])
+        else:
+            v_nom, w_nom = self.tracker.command(ego, s, s_dot)
         h, dh_dx, dh_dt = tube.evaluate_floats(ego, tau)
         res = self.ego_filter.filter(ego, (v_nom, w_nom), h, dh_dx, dh_dt)
         v, w = float(res.u[0]), float(res.u[1])
