@@ -54,6 +54,7 @@ class LatencyPredictor:
     Attributes:
         beta: the lag's blend per step (:func:`lag_blend`).
         speed: [v, omega], the applied speed w_{k-1} of the last step (model estimate).
+        pending: the d commands sent and not yet acting, oldest first (:meth:`pending`).
     """
 
     def __init__(self, latency_steps: int, time_constant: float, dt: float) -> None:
@@ -64,6 +65,11 @@ class LatencyPredictor:
             (0.0, 0.0) for _ in range(self.latency_steps)
         )
         self.speed = [0.0, 0.0]
+
+    @property
+    def pending(self) -> list[tuple[float, float]]:
+        """The d commands (v, omega) sent and not yet acting, oldest first (a copy)."""
+        return list(self._pending)
 
     def predict(self, pose: list[float]) -> tuple[list[float], list[float]]:
         """(x_{k+d}, w_{k+d-1}): the pose at which the next command acts and the applied speed
@@ -138,7 +144,7 @@ class HoldCompensation:
 
         pr = self.predictor
         return hold_reference(
-            query, pose, pr.speed, list(pr._pending), beta=pr.beta, dt=self.dt, target=target,
+            query, pose, pr.speed, pr.pending, beta=pr.beta, dt=self.dt, target=target,
             static_centers=static_centers, samples=samples,
         )  # fmt: skip
 
@@ -149,7 +155,7 @@ class HoldCompensation:
 
         pr = self.predictor
         return lag_trackable(
-            tube, pose, pr.speed, list(pr._pending), beta=pr.beta, dt=self.dt, alpha=alpha,
+            tube, pose, pr.speed, pr.pending, beta=pr.beta, dt=self.dt, alpha=alpha,
             v_max=self.v_max, omega_max=self.omega_max, steps=steps,
         )  # fmt: skip
 
