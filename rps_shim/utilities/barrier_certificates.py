@@ -35,6 +35,7 @@ import warnings
 
 import numpy as np
 
+from rps_shim import _libm
 from rps_shim._errors import require
 from rps_shim._qp import solve_least_distance_qp
 from rps_shim.utilities.transformations import (  # noqa: F401  (rps's `import *` surface)
@@ -171,7 +172,7 @@ class _SingleIntegratorQP:
             h = dx * dx
             h += dy * dy
             h -= self.r**2
-            np.power(h, 3, out=h)
+            h = _libm.cube(h)  # C pow: the same last bit on every CPU (_libm)
             np.multiply(h, self.gain, out=b[:P])
         if self.with_boundary:
             half = self.r / 2
@@ -180,7 +181,7 @@ class _SingleIntegratorQP:
             np.subtract(py, boundary[2] + half, out=walls[:, 1])
             np.subtract(boundary[1] - half, px, out=walls[:, 2])
             np.subtract(px, boundary[0] + half, out=walls[:, 3])
-            np.power(walls, 3, out=walls)
+            walls[:] = _libm.cube(walls)
             walls *= 0.4 * self.gain
         return solve_least_distance_qp(A, b, vhat)
 
@@ -322,8 +323,8 @@ def _uni_filter(solver, dxu, x, d, boundary, obstacles):
             vy += [0.0] * M
         if solver.nominal_is_feasible(vx, vy, px, py, boundary):
             return np.array(dxu, dtype=float)  # = the map back of the unchanged nominal
-    c = np.cos(x[2])
-    s = np.sin(x[2])
+    c = _libm.cos(x[2])  # as the list path above, on every CPU (_libm)
+    s = _libm.sin(x[2])
     if M:
         px = np.concatenate((x[0] + d * c, obstacles[0]))
         py = np.concatenate((x[1] + d * s, obstacles[1]))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rps_shim import _libm
 from rps_shim._errors import require
 
 _HALF_PI = np.pi / 2
@@ -68,13 +69,14 @@ def create_si_to_uni_dynamics(linear_velocity_gain=1, angular_velocity_limit=np.
 
     def si_to_uni(dxi, states):
         _check_pair(dxi, 2, "dxi", states, 3, "states")
-        c = np.cos(states[2])
-        s = np.sin(states[2])
+        # the C library's cos, sin, atan2 on every CPU: numpy's AVX512 kernels round otherwise
+        c = _libm.cos(states[2])
+        s = _libm.sin(states[2])
         along = _dot(c, dxi[0], s, dxi[1])
         across = _dot(c, dxi[1], -s, dxi[0])
         dxu = np.empty((2, dxi.shape[1]))
         dxu[0] = lvg * along
-        dxu[1] = scale * np.arctan2(across, along)
+        dxu[1] = scale * _libm.arctan2(across, along)
         return dxu
 
     return si_to_uni

@@ -132,7 +132,9 @@ def headings(w: np.ndarray, theta0: float) -> np.ndarray:
     d = np.diff(w, axis=0)
     moving = np.sum(d * d, axis=1) > _STILL**2
     out = np.empty(w.shape[0])
-    th = np.arctan2(d[:, 1], d[:, 0])
+    # math.atan2 (the C library), not np.arctan2: numpy's AVX512 kernel rounds some headings
+    # differently, and the signal must be the same on every machine (maze reference digests)
+    th = np.array([math.atan2(dy, dx) for dx, dy in d.tolist()], dtype=float)
     idx = np.where(moving, np.arange(d.shape[0]), -1)
     idx = np.maximum.accumulate(idx)  # last moving segment at or before each sample
     out[:-1] = np.where(idx >= 0, th[np.maximum(idx, 0)], theta0)

@@ -1,22 +1,35 @@
-"""SHA-256 digests of the paper_fig3 campaign's trials: the bit-identity reference.
+"""SHA-256 digests of the paper_fig3 campaign's trials: the bit-identity reference, per platform.
 
 ``tests/stl_cbf/maze/data/paper_fig3_digests.json`` pins, per trial of
 ``experiments/configs/paper_fig3.toml``, the digest of every recorded array that the controller
 computes (poses, commands, h, rho, ...; not the wall-time fields). ``test_reference_digests.py``
 reruns trials through the campaign worker (``experiments.worker.execute_trial``) and compares.
-A change that is meant to alter trajectories (e.g. a simulator fix) regenerates the fixture:
 
-    python -m tests.stl_cbf.maze.reference_digests --write          # all 145 trials, ~1 min
+Bit identity is a property of a platform, not of the code alone: the numpy build and the SIMD
+kernels it dispatches to on this CPU (``numpy.lib.introspect.opt_func_info``: on an AVX512 CPU,
+float64 sin/cos/arctan2/power are SVML kernels that round differently from the C library). The
+fixture therefore holds entries, each with its trials' digests and the platforms
+(:func:`platform`: numpy version and SIMD level, :data:`KEY`) it was verified on; the test
+compares with the entry listing this platform and skips where none does. A change that is meant
+to alter trajectories (e.g. a simulator fix) regenerates the entry, and the commit says why:
 
-and the commit says why. ``--check`` compares without writing (exit 1 on any difference).
+    python -m tests.stl_cbf.maze.reference_digests --write   # this platform's entry, ~4 min
+    python -m tests.stl_cbf.maze.reference_digests --check   # compare, exit 1 on a change
+
+``--write`` adds this platform to the entry with the same digests if there is one, else writes
+a new entry for it (replacing this platform's old one); other platforms' entries stay.
+``--check`` compares with this platform's entry, or without one, reports how many trials agree
+with each entry on poses, commands and the other fields.
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import hashlib
 import io
 import json
+import platform as _platform
 import sys
 from pathlib import Path
 
@@ -78,7 +91,12 @@ def trial_digests(task) -> dict[str, object]:
     outcome = execute_trial(task)
     if not outcome.ok:
         raise RuntimeError(f"trial {task.index} failed: {outcome.error}")
-    with np.load(io.BytesIO(outcome.npz), allow_pickle=False) as data:
+    return record_digests(task, outcome.npz)
+
+
+def record_digests(task, npz: bytes) -> dict[str, object]:
+    """A trial's fixture row from its saved record (the .npz bytes the campaign writes)."""
+    with np.load(io.BytesIO(npz), allow_pickle=False) as data:
         meta = json.loads(str(data["metadata"][()]))
         out: dict[str, object] = {
             "index": task.index,
@@ -111,16 +129,122 @@ def same(want: dict | None, got: dict) -> bool:
     )
 
 
+#: What a platform's bit identity is keyed on (:func:`platform`); the other fields it records
+#: (libc, OpenBLAS core) are for the reader: the 145 trials are identical with OpenBLAS's
+#: Haswell and Nehalem kernels on the X86_V3 machine (docs/design.md).
+KEY = ("numpy", "simd")
+
+
+def _simd_found() -> str:
+    """numpy's dispatch targets this CPU supports: ``np.show_runtime()``'s "found" list."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:  # numpy 1.x
+        from numpy.core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    return " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f)) or "none"
+
+
+def _openblas_core() -> str:
+    """The OpenBLAS kernel family in use (``OPENBLAS_CORETYPE`` overrides it), or "unknown"."""
+    libs = Path(np.__file__).resolve().parent.parent / "numpy.libs"
+    for path in sorted(libs.glob("libscipy_openblas*.so*")):
+        lib = ctypes.CDLL(str(path))
+        for name in ("scipy_openblas_get_corename64_", "scipy_openblas_get_corename"):
+            if hasattr(lib, name):
+                getter = getattr(lib, name)
+                getter.restype = ctypes.c_char_p
+                return getter().decode()
+    return "unknown"
+
+
+def platform() -> dict[str, str]:
+    """This machine's platform record; bit identity is keyed on its :data:`KEY` fields."""
+    libc = " ".join(_platform.libc_ver()).strip()
+    return {
+        "numpy": np.__version__,
+        "simd": _simd_found(),
+        "libc": libc or "unknown",
+        "openblas_core": _openblas_core(),
+    }
+
+
+def key(record: dict[str, str]) -> dict[str, str]:
+    """The fields of a platform record that bit identity is keyed on."""
+    return {name: record.get(name) for name in KEY}
+
+
 def load_fixture() -> dict[str, object]:
     """The saved reference."""
     return json.loads(FIXTURE.read_text(encoding="utf-8"))
 
 
+def entry_for(fixture: dict[str, object], record: dict[str, str]) -> dict[str, object] | None:
+    """The entry verified on the platform ``record`` (same :data:`KEY`), or None."""
+    for entry in fixture["entries"]:
+        if any(key(p) == key(record) for p in entry["platforms"]):
+            return entry
+    return None
+
+
+def how_to_add(record: dict[str, str]) -> str:
+    """The sentence that says how to give the platform ``record`` its own entry."""
+    return (
+        f"no reference digests for this platform {key(record)}: run "
+        "`python -m tests.stl_cbf.maze.reference_digests --check` (how many trials agree with "
+        "each saved entry), then `--write` to add this platform's entry (or this platform to "
+        "an entry with the same digests) and commit it with the --check output"
+    )
+
+
+def agreement(entry: dict[str, object], results: list[dict]) -> dict[str, int]:
+    """Per field (steps, each digest), how many of ``results`` agree with ``entry``'s trials."""
+    saved = {t["index"]: t for t in entry["trials"]}
+    counts = dict.fromkeys(["steps", *FIELDS, "others"], 0)
+    for got in results:
+        want = saved.get(got["index"])
+        if want is None:
+            continue
+        counts["steps"] += want["steps"] == got["steps"]
+        for name in (*FIELDS, "others"):
+            counts[name] += want["digests"][name] == got["digests"][name]
+    return counts
+
+
+def _write(fixture: dict[str, object], results: list[dict], record: dict[str, str]) -> str:
+    """Put ``results`` into ``fixture`` for the platform ``record``; returns what was done.
+
+    The platform leaves the entry it was listed in; it joins an entry whose trials all agree
+    with ``results`` (:func:`same`), else gets a new one. An entry left with no platform is
+    dropped unless it is marked ``"keep"`` (a record of a platform that cannot rerun it).
+    """
+    for entry in fixture["entries"]:
+        entry["platforms"] = [p for p in entry["platforms"] if key(p) != key(record)]
+    twin = next(
+        (
+            e
+            for e in fixture["entries"]
+            if len(e["trials"]) == len(results) and all(map(same, e["trials"], results))
+        ),
+        None,
+    )
+    if twin is not None:
+        twin["platforms"].append(record)
+        done = f"added this platform to entry {twin['label']!r} (the same digests)"
+    else:
+        label = f"numpy {record['numpy']}, SIMD {record['simd']}"
+        fixture["entries"].append({"label": label, "platforms": [record], "trials": results})
+        done = f"wrote the entry {label!r}"
+    fixture["entries"] = [e for e in fixture["entries"] if e["platforms"] or e.get("keep")]
+    FIXTURE.parent.mkdir(parents=True, exist_ok=True)
+    FIXTURE.write_text(json.dumps(fixture, indent=1) + "\n", encoding="utf-8")
+    return done
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Regenerate (``--write``) or check (``--check``) the fixture; ``--trials N`` for a prefix."""
+    """Regenerate (``--write``) or check (``--check``) this platform's entry; ``--trials N``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     mode = parser.add_mutually_exclusive_group(required=True)
-    mode.add_argument("--write", action="store_true", help="rerun all trials, rewrite the file")
+    mode.add_argument("--write", action="store_true", help="rerun all trials, write the entry")
     mode.add_argument("--check", action="store_true", help="rerun, compare, exit 1 on a change")
     parser.add_argument("--trials", type=int, default=None, help="only the first N (--check)")
     args = parser.parse_args(argv)
@@ -129,21 +253,22 @@ def main(argv: list[str] | None = None) -> int:
         if args.write:
             parser.error("--trials is for --check only: the fixture always holds every trial")
         todo = todo[: args.trials]
+    record = platform()
+    print(f"platform: {record}")
     results = [trial_digests(t) for t in todo]
+    fixture = load_fixture()
     if args.write:
-        FIXTURE.parent.mkdir(parents=True, exist_ok=True)
-        payload = {
-            "config": CONFIG,
-            "numpy": np.__version__,  # bit identity holds for this numpy (libm, SIMD paths)
-            "fields": list(FIELDS),
-            "others": list(OTHER_FIELDS),
-            "trials": results,
-        }
-        FIXTURE.write_text(json.dumps(payload, indent=1) + "\n", encoding="utf-8")
-        print(f"wrote {len(results)} trials to {FIXTURE}")
+        print(f"{_write(fixture, results, record)} in {FIXTURE} ({len(results)} trials)")
         return 0
-    saved = {t["index"]: t for t in load_fixture()["trials"]}
+    entry = entry_for(fixture, record)
+    if entry is None:
+        for other in fixture["entries"]:
+            print(f"entry {other['label']!r}: {agreement(other, results)} of {len(results)}")
+        print(how_to_add(record))
+        return 1
+    saved = {t["index"]: t for t in entry["trials"]}
     bad = [r["index"] for r in results if not same(saved.get(r["index"]), r)]
+    print(f"entry {entry['label']!r}: {agreement(entry, results)} of {len(results)} agree")
     print(f"{len(results) - len(bad)}/{len(results)} trials identical; differing: {bad}")
     return 1 if bad else 0
 

@@ -1,13 +1,20 @@
-"""Bit identity: the paper_fig3 campaign reproduces the saved per-trial digests.
+"""Bit identity: the paper_fig3 campaign reproduces the saved per-trial digests of this platform.
 
-The fixture (``data/paper_fig3_digests.json``) was written by
-``python -m tests.stl_cbf.maze.reference_digests --write`` before the maze pipeline was split into
-the controller and its stages; with every addition on, the trials must give the same poses,
-commands and every other computed array bit for bit. Four fast trials always run; all 145 are
-marked ``slow``.
+The fixture (``data/paper_fig3_digests.json``, written by
+``python -m tests.stl_cbf.maze.reference_digests --write``) holds one entry per set of digests,
+each listing the platforms (numpy version, numpy's SIMD level) it was verified on: one ulp of a
+SIMD kernel can flip a later branch of a trial, so the trajectories are compared on the
+platforms an entry names and the test skips elsewhere, saying how to add one. With every
+addition on, the trials must give the same poses, commands and every other computed array bit
+for bit. Four fast trials always run; all 145 are marked ``slow``.
 """
 
 from __future__ import annotations
+
+import contextlib
+import io
+import re
+import warnings
 
 import numpy as np
 import pytest
@@ -15,16 +22,10 @@ import pytest
 from tests.stl_cbf.maze import reference_digests as ref
 
 FIXTURE = ref.load_fixture()
-SAVED = {t["index"]: t for t in FIXTURE["trials"]}
-#: Bit identity is a property of one numpy build: another numpy (e.g. 2.2 on Python 3.10) may
-#: round a few operations differently, and one ulp can flip a later branch of a trial. The
-#: trajectories are then compared where the fixture was written (CI's main interpreter).
-SAME_NUMPY = pytest.mark.skipif(
-    np.__version__ != FIXTURE["numpy"],
-    reason=f"the reference was written with numpy {FIXTURE['numpy']}, this is {np.__version__}: "
-    "bit identity is not expected across numpy versions (regenerate with "
-    "python -m tests.stl_cbf.maze.reference_digests --write to compare here)",
-)
+PLATFORM = ref.platform()
+ENTRY = ref.entry_for(FIXTURE, PLATFORM)
+SAVED = {t["index"]: t for t in ENTRY["trials"]} if ENTRY is not None else {}
+THIS_PLATFORM = pytest.mark.skipif(ENTRY is None, reason=ref.how_to_add(PLATFORM))
 TASKS = ref.tasks()
 #: Short trials that exercise the stages (from the trials' ``counts`` metadata): 28 (92 steps),
 #: 43 (keep-course twice), 8 (turn-first three times), 97 (an infeasible query, a hold, the
@@ -32,9 +33,35 @@ TASKS = ref.tasks()
 FAST = (28, 43, 8, 97)
 
 
-def test_fixture_covers_the_campaign():
-    assert sorted(SAVED) == list(range(len(TASKS))) == list(range(145))
-    assert all(SAVED[t.index]["env_seed"] == t.env_seed for t in TASKS)
+@pytest.mark.parametrize("entry", FIXTURE["entries"], ids=lambda e: e["label"])
+def test_every_entry_covers_the_campaign(entry):
+    saved = {t["index"]: t for t in entry["trials"]}
+    assert sorted(saved) == list(range(len(TASKS))) == list(range(145))
+    assert all(saved[t.index]["env_seed"] == t.env_seed for t in TASKS)
+
+
+def test_entries_name_their_platforms():
+    """Each platform is listed once, with every key field; an entry without one is kept on
+    purpose (a record of a platform that cannot rerun it) and says where it came from."""
+    keys = [ref.key(p) for e in FIXTURE["entries"] for p in e["platforms"]]
+    assert all(None not in k.values() for k in keys)
+    assert len({tuple(k.items()) for k in keys}) == len(keys)
+    for entry in FIXTURE["entries"]:
+        assert entry["platforms"] or (entry.get("keep") and entry.get("recorded_on"))
+
+
+def test_platform_record_is_what_numpy_reports():
+    """The key's SIMD level is np.show_runtime()'s "found" list, the numpy its version."""
+    buffer = io.StringIO()
+    with contextlib.redirect_stdout(buffer), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # show_runtime warns when threadpoolctl is missing
+        np.show_runtime()
+    found = re.search(r"'found': \[([^\]]*)\]", buffer.getvalue())
+    assert found is not None, buffer.getvalue()
+    names = re.findall(r"'([^']+)'", found.group(1))
+    assert PLATFORM["simd"] == (" ".join(names) or "none")
+    assert PLATFORM["numpy"] == np.__version__
+    assert set(ref.KEY) <= set(PLATFORM)
 
 
 def _check(index: int) -> None:
@@ -47,13 +74,13 @@ def _check(index: int) -> None:
     assert ref.same(want, got), f"trial {index}: OA changed by more than 1e-12 m"
 
 
-@SAME_NUMPY
+@THIS_PLATFORM
 @pytest.mark.parametrize("index", FAST)
 def test_fast_trials_bit_identical(index):
     _check(index)
 
 
-@SAME_NUMPY
+@THIS_PLATFORM
 @pytest.mark.slow
 @pytest.mark.parametrize("index", range(145))
 def test_every_trial_bit_identical(index):
