@@ -5,12 +5,12 @@
 computes (poses, commands, h, rho, ...; not the wall-time fields). ``test_reference_digests.py``
 reruns trials through the campaign worker (``experiments.worker.execute_trial``) and compares.
 
-Bit identity is a property of a platform, not of the code alone: the numpy build and the SIMD
+Bit identity is a property of a platform, not of the code alone: the numpy build, the SIMD
 kernels it dispatches to on this CPU (``numpy.lib.introspect.opt_func_info``: on an AVX512 CPU,
-float64 sin/cos/arctan2/power are SVML kernels that round differently from the C library). The
-fixture therefore holds entries, each with its trials' digests and the platforms
-(:func:`platform`: numpy version and SIMD level, :data:`KEY`) it was verified on; the test
-compares with the entry listing this platform and skips where none does. A change that is meant
+float64 sin/cos/arctan2/power are SVML kernels that round differently from the C library) and
+OpenBLAS's kernels. The fixture therefore holds entries, each with its trials' digests and the
+platforms it was verified on (:func:`platform`, keyed on :data:`KEY`); the test compares with
+the entry listing this platform and skips where none does. A change that is meant
 to alter trajectories (e.g. a simulator fix) regenerates the entry, and the commit says why:
 
     python -m tests.stl_cbf.maze.reference_digests --write   # this platform's entry, ~4 min
@@ -129,10 +129,11 @@ def same(want: dict | None, got: dict) -> bool:
     )
 
 
-#: What a platform's bit identity is keyed on (:func:`platform`); the other fields it records
-#: (libc, OpenBLAS core) are for the reader: the 145 trials are identical with OpenBLAS's
-#: Haswell and Nehalem kernels on the X86_V3 machine (docs/design.md).
-KEY = ("numpy", "simd")
+#: What a platform's bit identity is keyed on (:func:`platform`): the numpy version, numpy's
+#: SIMD level and the OpenBLAS kernels (small matrix products round differently with FMA:
+#: ``OPENBLAS_CORETYPE=Nehalem`` changes trial 97's poses on a Haswell-kernel machine). The
+#: libc it records is for the reader.
+KEY = ("numpy", "simd", "openblas_core")
 
 
 def _simd_found() -> str:
