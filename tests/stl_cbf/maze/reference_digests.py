@@ -232,7 +232,9 @@ def _write(fixture: dict[str, object], results: list[dict], record: dict[str, st
         twin["platforms"].append(record)
         done = f"added this platform to entry {twin['label']!r} (the same digests)"
     else:
-        label = f"numpy {record['numpy']}, SIMD {record['simd']}"
+        label = (
+            f"numpy {record['numpy']}, SIMD {record['simd']}, OpenBLAS {record['openblas_core']}"
+        )
         fixture["entries"].append({"label": label, "platforms": [record], "trials": results})
         done = f"wrote the entry {label!r}"
     fixture["entries"] = [e for e in fixture["entries"] if e["platforms"] or e.get("keep")]

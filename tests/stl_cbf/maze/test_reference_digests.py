@@ -85,3 +85,38 @@ def test_fast_trials_bit_identical(index):
 @pytest.mark.parametrize("index", range(145))
 def test_every_trial_bit_identical(index):
     _check(index)
+
+
+def _row(index: int, poses: str) -> dict:
+    return {
+        "index": index,
+        "env_seed": index,
+        "steps": 10,
+        "goal_reached": True,
+        "digests": {"poses": poses, "commands": "c", "others": "o"},
+        "oa": [0.1, 1.0],
+    }
+
+
+def test_write_lists_a_platform_once_and_joins_an_entry_with_the_same_digests(
+    tmp_path, monkeypatch
+):
+    monkeypatch.setattr(ref, "FIXTURE", tmp_path / "digests.json")
+    a = {"numpy": "9.9", "simd": "X86_V3", "openblas_core": "Haswell", "libc": "glibc 2.36"}
+    b = {**a, "simd": "X86_V3 X86_V4", "openblas_core": "SkylakeX"}
+    kept = {"label": "old", "keep": True, "recorded_on": {}, "platforms": [], "trials": []}
+    fixture = {"entries": [kept]}
+    ref._write(fixture, [_row(0, "p"), _row(1, "q")], a)
+    # the same digests on b: one entry for both platforms
+    ref._write(fixture, [_row(0, "p"), _row(1, "q")], b)
+    assert [len(e["platforms"]) for e in fixture["entries"]] == [0, 2]
+    assert ref.entry_for(fixture, b) is fixture["entries"][1]
+    # b's trajectories change: b moves to a new entry, a keeps the old one
+    ref._write(fixture, [_row(0, "p"), _row(1, "r")], b)
+    assert [e["platforms"] for e in fixture["entries"]] == [[], [a], [b]]
+    # a changes the same way: a joins b's entry, the entry no platform lists is dropped,
+    # the one marked "keep" stays; the file holds what the dict holds
+    ref._write(fixture, [_row(0, "p"), _row(1, "r")], a)
+    assert [e["platforms"] for e in fixture["entries"]] == [[], [b, a]]
+    assert ref.json.loads(ref.FIXTURE.read_text()) == fixture
+    assert ref.entry_for(fixture, {**a, "openblas_core": "Nehalem"}) is None
