@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from experiments.__main__ import main
@@ -42,26 +44,26 @@ def test_run_with_a_bad_option_exits_2_and_creates_nothing(args, fragment, capsy
     assert not (tmp_path / "c").exists()
 
 
+def _shipped() -> list[str]:
+    """Every config file in experiments/configs, by name (what `configs` must list)."""
+    folder = Path(__file__).resolve().parents[2] / "experiments" / "configs"
+    return sorted(p.stem for p in folder.glob("*.toml"))
+
+
 def test_run_with_a_missing_config_exits_2(capsys):
     assert main(["run", "no_such_config"]) == 2
     err = capsys.readouterr().err
-    shipped = "guarantee, hardware_like, paper_fig3, paper_literal, patrol, quick, stress"
-    assert f"shipped configs: {shipped}" in err
+    shipped = ", ".join(_shipped())
+    assert "paper_fig3" in shipped
+    assert f"shipped configs: {shipped}\n" in err
 
 
 def test_configs_lists_what_each_reproduces(capsys):
     assert main(["configs"]) == 0
     out = capsys.readouterr().out.splitlines()
     names = [line.split()[0] for line in out]
-    assert names == [
-        "guarantee",
-        "hardware_like",
-        "paper_fig3",
-        "paper_literal",
-        "patrol",
-        "quick",
-        "stress",
-    ]
+    assert names == _shipped()
+    assert {"paper_fig3", "paper_literal", "quick", "guarantee", "hardware_like"} <= set(names)
     fig3 = out[names.index("paper_fig3")]
     assert "145 trials" in fig3 and "Figure 3" in fig3
 
