@@ -35,6 +35,7 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -58,6 +59,7 @@ from stl_cbf.patrol.instance import Disc, PatrolInstance
 from stl_cbf.patrol.parameters import ARENA, TIME_STEP, PatrolParameters
 from stl_cbf.patrol.planner import Demonstration, plan_all, plan_robot
 from stl_cbf.patrol.record import PatrolRecord
+from stl_cbf.patrol.spacetime import replan_spacetime
 
 Q = np.array([1.0, 1.0, 0.0])  # the tube weights the position only (the paper's Q)
 TUBE_PENALTY = 1e4  # cost of the tube row's slack: it gives way only to a robot or a wall
@@ -119,6 +121,11 @@ class PatrolController:
         self.rho_history: list[list[float]] = []
         self.replans_failed = 0
         self.solver_failures: list[str] = []
+        # a re-plan starts near the robots that blocked it: it keeps their barrier's distance
+        # plus 5 cm from their demonstrations, not the plan's full separation
+        self._replan_params = dataclasses.replace(
+            params, separation=min(params.separation, params.robot_distance + 0.05)
+        )
         self._start = time.perf_counter()
 
     def initial_poses(self) -> np.ndarray:
@@ -178,10 +185,18 @@ class PatrolController:
         # barrier's distance + 5 cm), so that it does not lead into the robot that blocked it
         radius = max(1e-3, self.params.robot_distance + 0.05 - self.params.clearance)
         rests = [Disc(float(x[0, j]), float(x[1, j]), radius) for j in range(self.N) if j != i]
-        demo = plan_robot(
-            i, self.instance, self.params, self.specs[i], x[:, i], others, k_now=k,
-            prefix=prefix, min_rho=1e-3, rests=rests, strict=False,
-        )  # fmt: skip
+        demo = None
+        if self.params.coordination == "spacetime":
+            moving = [self.demos[j].values[k:, :2] for j in range(self.N) if j != i]
+            demo = replan_spacetime(
+                i, self.instance, self._replan_params, self.specs[i], x[:, i], moving, k,
+                prefix, rests,
+            )  # fmt: skip
+        if demo is None:
+            demo = plan_robot(
+                i, self.instance, self.params, self.specs[i], x[:, i], others, k_now=k,
+                prefix=prefix, min_rho=1e-3, rests=rests, strict=False,
+            )  # fmt: skip
         self._last_replan[i] = k * self.dt
         if demo is None:
             self.replans_failed += 1

@@ -271,9 +271,13 @@ def generate(params: PatrolParameters, attempt: int = 0) -> PatrolInstance:
     Points are drawn uniformly from the arena shrunk by ``arena_margin + clearance`` m and
     rejected until every start, region centre and disc keeps its distance: discs apart by their
     radii + 2 clearance + 0.1 m, points from discs by radius + region radius + clearance; starts
-    and B centres (where robots rest) of different robots ``separation`` + 0.05 m apart, other
-    points of different robots 0.2 m, the start, A_i and B_i of one robot 0.6 m. Headings are
-    uniform in [-pi, pi).
+    of different robots ``start_spacing`` apart (the Robotarium's initialization phase stalls
+    when they are much closer, docs/patrol.md); starts and B centres (where robots rest) of two
+    robots ``separation`` + 0.05 m apart, an A centre ``separation`` from another robot's start
+    or B centre, the A centres of two robots 0.2 m; the
+    start, A_i and B_i of one robot 0.6 m; start -> A_i and A_i -> B_i at most ``max_leg``
+    (slack in the windows to wait for the other robots). A point that finds no place in 1000
+    draws starts the robots' points again. Headings are uniform in [-pi, pi).
 
     Args:
         params: n_robots, n_discs, disc_radius, region_radius, arena_margin, clearance, windows.
@@ -281,7 +285,7 @@ def generate(params: PatrolParameters, attempt: int = 0) -> PatrolInstance:
             finds no demonstration for a draw): ``default_rng([instance_seed, attempt])``.
 
     Raises:
-        ScenarioError: If 2000 draws cannot place everything (too many robots or discs).
+        ScenarioError: If 40000 draws cannot place everything (too many robots or discs).
     """
     rng = np.random.default_rng([params.instance_seed, attempt])
     inner = params.arena_margin + params.clearance
@@ -298,23 +302,38 @@ def generate(params: PatrolParameters, attempt: int = 0) -> PatrolInstance:
             discs.append(Disc(float(c[0]), float(c[1]), r))
     points: list[tuple[int, np.ndarray]] = []  # (robot, point): 3 per robot, start, A, B
     rest = params.separation + 0.05  # starts and B's: two robots may rest on them at once
-    for _ in range(20000):
+    tries = 0  # draws for the current point: a point that finds no place restarts the robots
+    for _ in range(40000):
         if len(points) == 3 * params.n_robots:
             break
+        tries += 1
+        if tries > 1000:
+            points, tries = [], 0
         p = rng.uniform(lo, hi)
         robot, kind = divmod(len(points), 3)  # kind 0: start, 1: A, 2: B
         clear = params.region_radius + params.clearance
         if any(d.distance(p) < clear for d in discs):
             continue
+        if kind and math.hypot(*(p - points[-1][1])) > params.max_leg:
+            continue  # start -> A_i and A_i -> B_i at most max_leg: time to wait for others
         ok = True
         for k, (other, q) in enumerate(points):
-            resting = kind != 1 and k % 3 != 1
-            need = 0.6 if other == robot else (rest if resting else 0.2)
+            if other == robot:
+                need = 0.6
+            elif kind == 0 and k % 3 == 0:
+                need = params.start_spacing
+            elif kind != 1 and k % 3 != 1:  # two places where robots rest
+                need = rest
+            elif kind != 1 or k % 3 != 1:  # one robot rests, the other passes
+                need = params.separation
+            else:
+                need = 0.2
             if math.hypot(*(p - q)) < need:
                 ok = False
                 break
         if ok:
             points.append((robot, p))
+            tries = 0
     if len(discs) < params.n_discs or len(points) < 3 * params.n_robots:
         raise ScenarioError(
             f"instance seed {params.instance_seed}: cannot place {params.n_robots} robots and "

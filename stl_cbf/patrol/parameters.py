@@ -16,6 +16,7 @@ ARENA = (-1.6, 1.6, -1.0, 1.0)  # [m] x_min, x_max, y_min, y_max (rps BOUNDARIES
 TIME_STEP = 0.033  # [s] rps ARobotarium.TIME_STEP
 MAX_ROBOTS = 10
 MAX_HORIZON = 600.0  # [s] longest spec horizon (and window end) of a trial
+COORDINATIONS = ("spacetime", "delays")  # PatrolParameters.coordination
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,6 +30,11 @@ class PatrolParameters:
         window_b: [c, d] s: then visit B_i at some time in it; d is the spec's horizon.
         n_discs: Keep-out discs of a generated instance.
         disc_radius: [min, max] radius of a generated disc [m].
+        start_spacing: Starts of a generated instance keep this distance [m] (rps 2.1.0 spaces
+            its own random initial conditions 0.5 m apart; its initialization phase can stall
+            for starts 0.3-0.4 m apart).
+        max_leg: Longest straight distance start -> A_i and A_i -> B_i of a generated
+            instance [m].
         region_radius: Radius of the regions A_i, B_i [m].
         arena_margin: The spec's ``arena`` box is the arena shrunk by this [m].
         clearance: The planner keeps its paths this far from discs and from the ``arena`` box,
@@ -43,6 +49,10 @@ class PatrolParameters:
             collision at 0.135 m between points 0.025 m ahead of the centres: >= 0.185 m
             between centres is safe).
         max_delay: Longest start or dwell delay the planner tries [s].
+        coordination: How the planner keeps demonstrations ``separation`` apart:
+            ``"spacetime"`` (prioritized planning, each robot's path timed sample by sample
+            against the robots planned before it, ``stl_cbf.patrol.spacetime``) or ``"delays"``
+            (a start delay and a dwell at A_i only, ``stl_cbf.patrol.planner.plan_robot``).
         strict_separation: The generator keeps only draws whose demonstrations keep
             ``separation`` (False: every robot has a demonstration with rho > 0; at run time the
             barriers and re-planning keep the robots apart). The controller's own plan always
@@ -67,6 +77,8 @@ class PatrolParameters:
     window_b: tuple[float, float] = (20.0, 40.0)
     n_discs: int = 3
     disc_radius: tuple[float, float] = (0.12, 0.2)
+    start_spacing: float = 0.5
+    max_leg: float = 1.5
     region_radius: float = 0.12
     arena_margin: float = 0.12
     clearance: float = 0.12
@@ -76,6 +88,7 @@ class PatrolParameters:
     separation: float = 0.3
     robot_distance: float = 0.2
     max_delay: float = 10.0
+    coordination: str = "spacetime"
     strict_separation: bool = True
     tube_alpha: float = 2.0
     robot_alpha: float = 1.0
@@ -114,7 +127,7 @@ class PatrolParameters:
         if self.window_b[1] > MAX_HORIZON:
             raise bad("window_b", f"within {MAX_HORIZON:g} s")
         positive = (
-            "region_radius", "arena_margin", "clearance", "grid", "plan_speed", "turn_rate",
+            "start_spacing", "max_leg", "region_radius", "arena_margin", "clearance", "grid", "plan_speed", "turn_rate",
             "separation", "robot_distance", "tube_alpha", "robot_alpha", "tube_shrink",
             "tracking_gain", "heading_gain", "omega_max", "replan_period",
         )  # fmt: skip
@@ -123,6 +136,8 @@ class PatrolParameters:
                 raise bad(name, "a finite number > 0")
         if not _real(self.max_delay) or self.max_delay < 0:
             raise bad("max_delay", "a finite number >= 0")
+        if self.coordination not in COORDINATIONS:
+            raise bad("coordination", f"one of {', '.join(map(repr, COORDINATIONS))}")
         if self.tube_shrink > 1:
             raise bad("tube_shrink", "in (0, 1]")
         if self.plan_speed > 0.2:

@@ -381,6 +381,8 @@ def plan_all(
         PlanningError: A robot has no demonstration with rho >= min_rho (strict: that keeps
             ``separation`` from the robots planned before it; the message names it).
     """
+    if params.coordination == "spacetime":
+        return _plan_spacetime(instance, params, specs, poses, min_rho, strict)
     demos: list[Demonstration] = []
     for i in range(instance.n_robots):
         others = [d.values for d in demos]
@@ -402,6 +404,43 @@ def plan_all(
                 f"{params.max_delay} s tried); move its regions or widen its windows"
             )
         demos.append(demo)
+    return demos
+
+
+def _plan_spacetime(
+    instance: PatrolInstance,
+    params: PatrolParameters,
+    specs: Sequence[Formula],
+    poses: np.ndarray,
+    min_rho: float,
+    strict: bool,
+) -> list[Demonstration]:
+    """``plan_all`` with ``coordination = "spacetime"`` (``stl_cbf.patrol.spacetime``).
+
+    A robot the prioritized planner leaves without a demonstration raises (``strict``) or gets
+    the delay planner's demonstration that comes closest to ``separation`` from the others.
+    """
+    from stl_cbf.patrol.spacetime import plan_prioritized  # it imports this module
+
+    demos, order = plan_prioritized(instance, params, specs, poses, min_rho)
+    for i in order:
+        if demos[i] is not None:
+            continue
+        if strict:
+            raise PlanningError(
+                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m that keeps "
+                f"{params.separation} m from the other robots at every sample (space-time "
+                f"planning, priority order {order}); move its regions or widen its windows"
+            )
+        others = [d.values for d in demos if d is not None]
+        demos[i] = plan_robot(
+            i, instance, params, specs[i], poses[:, i], others, min_rho=min_rho, strict=False
+        )
+        if demos[i] is None:
+            raise PlanningError(
+                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m (delays up to "
+                f"{params.max_delay} s tried); move its regions or widen its windows"
+            )
     return demos
 
 
