@@ -127,7 +127,8 @@ class PatrolParameters:
         if self.window_b[1] > MAX_HORIZON:
             raise bad("window_b", f"within {MAX_HORIZON:g} s")
         positive = (
-            "start_spacing", "max_leg", "region_radius", "arena_margin", "clearance", "grid", "plan_speed", "turn_rate",
+            "start_spacing", "max_leg", "region_radius", "arena_margin", "clearance", "grid",
+            "plan_speed", "turn_rate",
             "separation", "robot_distance", "tube_alpha", "robot_alpha", "tube_shrink",
             "tracking_gain", "heading_gain", "omega_max", "replan_period",
         )  # fmt: skip

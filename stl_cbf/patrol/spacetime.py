@@ -27,8 +27,8 @@ nominal travel time (least slack first; ties by index). For each robot up to fiv
 tried: around the starts of the robots not planned yet (so that it does not run over them), the
 shortest, around every other robot's start and B centre (where robots rest), and around the
 swept path of the one, then the two, planned robots that block its shortest path most (a robot
-met head-on in a corridor cannot be waited for). A robot with neither gets priority 0 and planning restarts (at
-most N restarts). Every accepted demonstration has rho(s, 0) >= ``min_rho``.
+met head-on in a corridor cannot be waited for). A robot with none gets priority 0 and
+planning restarts (at most N restarts). Every accepted demonstration has rho(s, 0) >= ``min_rho``.
 
 Re-planning (:func:`replan_spacetime`) times a path from the robot's pose now against the other
 robots' remaining demonstrations, with the executed samples as the past.

@@ -92,8 +92,22 @@ def test_generator_is_seeded_and_keeps_its_distances():
             assert d.distance(p) >= params.region_radius + params.clearance
         for j, m, q in points:
             if (i, k) < (j, m):
-                need = 0.6 if i == j else (params.separation + 0.05 if 1 not in (k, m) else 0.2)
+                # the generator's rules (its docstring): one robot's points 0.6 m apart; two
+                # starts start_spacing; two resting places (starts, B's) separation + 0.05; an A
+                # and another robot's resting place separation; two A's 0.2
+                if i == j:
+                    need = 0.6
+                elif k == m == 0:
+                    need = params.start_spacing
+                elif 1 not in (k, m):
+                    need = params.separation + 0.05
+                elif (k, m) != (1, 1):
+                    need = params.separation
+                else:
+                    need = 0.2
                 assert np.hypot(*(p - q)) >= need
+            if i == j and m == k + 1:
+                assert np.hypot(*(p - q)) <= params.max_leg  # start -> A, A -> B
 
 
 def test_parameters_reject_bad_values():
