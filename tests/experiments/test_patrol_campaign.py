@@ -34,6 +34,24 @@ def test_shipped_config_is_the_reported_one():
     assert config.results_key()["trial"]["scenario"] == "patrol"
 
 
+def test_ten_robot_config_is_a_reported_patrol_campaign():
+    config = load_config("patrol_ten")
+    assert config.campaign.scenario == "patrol" and config.campaign.trials >= 200
+    assert config.campaign.seed == 15  # never used for tuning (docs/patrol.md)
+    trial = config.results_key()["trial"]
+    assert trial["n_robots"] == 10 and trial["coordination"] == "spacetime"
+    assert trial["strict_separation"] is False and trial["start_spacing"] == 0.5
+
+
+@pytest.mark.parametrize(
+    ("trial", "words"),
+    [({"coordination": "joint"}, "coordination"), ({"start_spacing": -1}, "start_spacing")],
+)
+def test_bad_planner_keys_are_config_errors(trial, words):
+    with pytest.raises(ConfigError, match=words):
+        tiny(**trial)
+
+
 def test_maze_configs_keep_their_results_key():
     key = load_config("quick").results_key()
     assert "scenario" not in key["trial"] and load_config("quick").campaign.scenario == "maze"
