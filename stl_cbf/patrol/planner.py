@@ -13,12 +13,15 @@ Robotarium's step, so the executed trajectory is judged on the same grid), built
    while s rests, its heading column already the next segment's); it waits at A_i's centre until
    ``a`` (the window's start; plus a delay of step 3) and at B_i's centre for ever (the tube
    holds its last sample).
-3. **Delays** (:func:`plan_all`): robots are planned in index order; robot j gets the first
-   (start delay, dwell at A) pair, by total delay, whose demonstration has rho(s, 0) >=
-   ``min_rho`` and keeps ``separation`` m from every demonstration planned before it at every
-   sample. If none does, the positions where the earlier robots rest (starts and B centres) are
-   added as obstacles and the delays tried again; if none does then either, ``strict=False``
-   takes the demonstration that comes closest (the barriers and re-planning act at run time).
+3. **Coordination** (:func:`plan_all`): with ``coordination = "spacetime"`` (the default)
+   prioritized space-time planning, ``stl_cbf.patrol.spacetime`` (a path timed sample by sample
+   against the robots planned before it). With ``"delays"``: robots are planned in index
+   order; robot j gets the first (start delay, dwell at A) pair, by total delay, whose
+   demonstration has rho(s, 0) >= ``min_rho`` and keeps ``separation`` m from every
+   demonstration planned before it at every sample. If none does, the positions where the
+   earlier robots rest (starts and B centres) are added as obstacles and the delays tried
+   again; if none does then either, ``strict=False`` takes the demonstration that comes
+   closest (the barriers and re-planning act at run time).
 
 Re-planning (:func:`replan`) keeps the executed samples as the new demonstration's past and plans
 the future from the robot's current position, so the new tube is centred on the robot now.
