@@ -26,16 +26,19 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
    2N variables (the numpy backend's limit is 12: N <= 6) and couples robots the testbed runs
    side by side anyway.
 4. **Re-planning**: if a robot's QP cannot keep every row (status ``RELAXED``, or ``SOFTENED``:
-   the tube gave way) and ``replan`` is
-   on, its demonstration is re-planned from its current pose (``planner.plan_robot`` with the
-   executed samples as the past, the other robots' current positions as obstacles of its path,
-   and the other robots' demonstrations to keep apart from, else the closest), at most
-   once per ``replan_period``; the new tube is centred on the robot now (h = rho^2), and the
-   command is filtered again against it. A failed re-plan keeps the old tube.
+   the tube gave way) and ``replan`` is on, its demonstration is re-planned from its current
+   pose, at most once per ``replan_period``, by the planner of ``coordination``: with
+   ``"spacetime"`` ``spacetime.replan_spacetime`` times a path around the other robots' current
+   positions against their remaining demonstrations (``robot_distance`` + 0.05 m apart), and if
+   that finds none, or with ``"delays"``, ``planner.plan_robot`` tries start delays (else the
+   closest); the executed samples are the past. The new tube is centred on the robot now
+   (h = rho^2), and the command is filtered again against it. A failed re-plan keeps the old
+   tube.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Any
@@ -59,6 +62,7 @@ from stl_cbf.patrol.instance import Disc, PatrolInstance
 from stl_cbf.patrol.parameters import ARENA, TIME_STEP, PatrolParameters
 from stl_cbf.patrol.planner import Demonstration, plan_all, plan_robot
 from stl_cbf.patrol.record import PatrolRecord
+from stl_cbf.patrol.spacetime import replan_spacetime
 from stl_cbf.robotarium import robotarium_error_counts, robotarium_iterations
 from stl_cbf.tracking import LyapunovTracker
 
@@ -99,6 +103,11 @@ class PatrolController:
         self.rho_history: list[list[float]] = []
         self.replans_failed = 0
         self.solver_failures: list[str] = []
+        # a re-plan starts near the robots that blocked it: it keeps their barrier's distance
+        # plus 5 cm from their demonstrations, not the plan's full separation
+        self._replan_params = dataclasses.replace(
+            params, separation=min(params.separation, params.robot_distance + 0.05)
+        )
         self._start = time.perf_counter()
 
     def initial_poses(self) -> np.ndarray:
@@ -158,10 +167,18 @@ class PatrolController:
         # barrier's distance + 5 cm), so that it does not lead into the robot that blocked it
         radius = max(1e-3, self.params.robot_distance + 0.05 - self.params.clearance)
         rests = [Disc(float(x[0, j]), float(x[1, j]), radius) for j in range(self.N) if j != i]
-        demo = plan_robot(
-            i, self.instance, self.params, self.specs[i], x[:, i], others, k_now=k,
-            prefix=prefix, min_rho=1e-3, rests=rests, strict=False,
-        )  # fmt: skip
+        demo = None
+        if self.params.coordination == "spacetime":
+            moving = [self.demos[j].values[k:, :2] for j in range(self.N) if j != i]
+            demo = replan_spacetime(
+                i, self.instance, self._replan_params, self.specs[i], x[:, i], moving, k,
+                prefix, rests,
+            )  # fmt: skip
+        if demo is None:
+            demo = plan_robot(
+                i, self.instance, self.params, self.specs[i], x[:, i], others, k_now=k,
+                prefix=prefix, min_rho=1e-3, rests=rests, strict=False,
+            )  # fmt: skip
         self._last_replan[i] = k * self.dt
         if demo is None:
             self.replans_failed += 1

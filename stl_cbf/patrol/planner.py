@@ -13,12 +13,15 @@ Robotarium's step, so the executed trajectory is judged on the same grid), built
    while s rests, its heading column already the next segment's); it waits at A_i's centre until
    ``a`` (the window's start; plus a delay of step 3) and at B_i's centre for ever (the tube
    holds its last sample).
-3. **Delays** (:func:`plan_all`): robots are planned in index order; robot j gets the first
-   (start delay, dwell at A) pair, by total delay, whose demonstration has rho(s, 0) >=
-   ``min_rho`` and keeps ``separation`` m from every demonstration planned before it at every
-   sample. If none does, the positions where the earlier robots rest (starts and B centres) are
-   added as obstacles and the delays tried again; if none does then either, ``strict=False``
-   takes the demonstration that comes closest (the barriers and re-planning act at run time).
+3. **Coordination** (:func:`plan_all`): with ``coordination = "spacetime"`` (the default)
+   prioritized space-time planning, ``stl_cbf.patrol.spacetime`` (a path timed sample by sample
+   against the robots planned before it). With ``"delays"``: robots are planned in index
+   order; robot j gets the first (start delay, dwell at A) pair, by total delay, whose
+   demonstration has rho(s, 0) >= ``min_rho`` and keeps ``separation`` m from every
+   demonstration planned before it at every sample. If none does, the positions where the
+   earlier robots rest (starts and B centres) are added as obstacles and the delays tried
+   again; if none does then either, ``strict=False`` takes the demonstration that comes
+   closest (the barriers and re-planning act at run time).
 
 Re-planning (:func:`replan`) keeps the executed samples as the new demonstration's past and plans
 the future from the robot's current position, so the new tube is centred on the robot now.
@@ -381,6 +384,8 @@ def plan_all(
         PlanningError: A robot has no demonstration with rho >= min_rho (strict: that keeps
             ``separation`` from the robots planned before it; the message names it).
     """
+    if params.coordination == "spacetime":
+        return _plan_spacetime(instance, params, specs, poses, min_rho, strict)
     demos: list[Demonstration] = []
     for i in range(instance.n_robots):
         others = [d.values for d in demos]
@@ -402,6 +407,43 @@ def plan_all(
                 f"{params.max_delay} s tried); move its regions or widen its windows"
             )
         demos.append(demo)
+    return demos
+
+
+def _plan_spacetime(
+    instance: PatrolInstance,
+    params: PatrolParameters,
+    specs: Sequence[Formula],
+    poses: np.ndarray,
+    min_rho: float,
+    strict: bool,
+) -> list[Demonstration]:
+    """``plan_all`` with ``coordination = "spacetime"`` (``stl_cbf.patrol.spacetime``).
+
+    A robot the prioritized planner leaves without a demonstration raises (``strict``) or gets
+    the delay planner's demonstration that comes closest to ``separation`` from the others.
+    """
+    from stl_cbf.patrol.spacetime import plan_prioritized  # it imports this module
+
+    demos, order = plan_prioritized(instance, params, specs, poses, min_rho)
+    for i in order:
+        if demos[i] is not None:
+            continue
+        if strict:
+            raise PlanningError(
+                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m that keeps "
+                f"{params.separation} m from the other robots at every sample (space-time "
+                f"planning, priority order {order}); move its regions or widen its windows"
+            )
+        others = [d.values for d in demos if d is not None]
+        demos[i] = plan_robot(
+            i, instance, params, specs[i], poses[:, i], others, min_rho=min_rho, strict=False
+        )
+        if demos[i] is None:
+            raise PlanningError(
+                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m (delays up to "
+                f"{params.max_delay} s tried); move its regions or widen its windows"
+            )
     return demos
 
 
