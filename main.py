@@ -3,10 +3,10 @@
 A unicycle (robot 0) drives through an 8 x 5 maze of 0.4 m cells with 8 static obstacle cells and
 4 moving obstacles (robots 1-4, real Robotarium robots), first to the nearest reachable goal of G,
 then -- once the basing signal B turns true -- to the nearest home (corner) cell of H, Eq.
-(eq:example_spec). Every 0.25 s a single-integrator expert plans a 10 s signal s with robustness
+(23). Every 0.25 s a single-integrator expert plans a 10 s signal s with robustness
 rho(s, 0) >= 0; the ego tracks s with a Lyapunov controller filtered by the CBF
 h(x, t) = rho^2 - (x - s(t))^T Q (x - s(t)), Q = diag(1, 1, 0), alpha(h) = 2 h
-(Eq. (eq:example_barrier_filter), Eq. (eq:example_controller)), limited to
+(Eq. (29), Eq. (30)), limited to
 U = [-0.2, 0.2] x [-pi/4, pi/4], held for 0.033 s. Our additions to the paper's method are on
 (stl_cbf/maze/parameters.py lists them; docs/maze.md measures each).
 

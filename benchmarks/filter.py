@@ -1,7 +1,7 @@
 """Microseconds per call of each CBF-filter backend: the unicycle tube CBF, and tube + 4 discs.
 
 Cases: a unicycle near a straight-line expert (0.1 m/s, 41 samples at 0.25 s), rho = 0.1, L = 1,
-Q = diag(1, 1, 0) (Eq. (eq:example_barrier_filter)), random offsets (up to 1.5 tube radii), random
+Q = diag(1, 1, 0) (Eq. (29)), random offsets (up to 1.5 tube radii), random
 headings and random nominal commands; alpha(h) = 2 h; input set = the paper's box & the GRITSbot
 wheel limit. One call = ``CBFFilter.filter_tube`` (tube evaluation + filter), as the trial loop
 does.

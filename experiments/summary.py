@@ -2,16 +2,16 @@
 
 Per trial (``TrialMetrics``), from its TrialRecord:
 
-* rho_ok: rho(s, 0) >= 0 at every expert query, Eq. (eq:example_robustness). An infeasible
+* rho_ok: rho(s, 0) >= 0 at every expert query, Eq. (28). An infeasible
   expert (no path to a goal) holds at x0 with rho = 0 (stl_cbf/maze/expert.py), which counts as
   rho >= 0; a NaN rho would count as not ok;
 * h_ok: h(x(t), t) >= 0 at every post-step state under the tube in force, Eq.
-  (eq:example_barrier_filter): each step's ``h_post`` (the state it reached, under the tube that
+  (29): each step's ``h_post`` (the state it reached, under the tube that
   commanded it, also the last step before a query replaces the tube), every row's h, the outgoing
   tube's h at each query that replaced it, and the final state's (``TrialRecord.post_step_h``;
   h is NaN while the ego holds without a tube);
 * oa_ok: OA(x(t), t) > 0 at every recorded state, every post-step state (``oa_post``) and the
-  final one included, Eq. (eq:obstacle_avoidance);
+  final one included, Eq. (25);
 * goal_reached: the trial's own flag (final goal reached before ``duration``);
 * final_path_ok: P(x) <= 0.2 m at the final state (half a cell side, Section V); for a record
   without ``final_state`` (hand-built), at its last row, or if it stopped at its final goal with

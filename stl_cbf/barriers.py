@@ -3,7 +3,7 @@
 Each barrier answers ``evaluate(x, t) -> (h, dh/dx (n,), dh/dt)`` and carries its own constraint
 settings: the class-K gain ``alpha`` (a gain k > 0 for alpha(h) = k h, or a callable class-K
 function), ``soft`` with its slack ``penalty``, and a ``name`` for the result. The filter turns
-each into one row of its QP (Eq. (eq:tv_cbf_criteria)):
+each into one row of its QP (Eq. (2)):
 
     L_f h + L_g h . u + dh/dt >= -alpha(h).
 
@@ -11,7 +11,7 @@ Built-ins (each reads the coordinates ``coords`` of the state, e.g. (0, 1) = the
 position; e = p - c):
 
 * :class:`TubeBarrier`: the expert tube h = rho^2 - L^2 ||p - s(t - t0)||_Q^2 of
-  Eq. (eq:barrier_function), an :class:`~stl_cbf.tube.ExpertTube` started at time t0;
+  Eq. (18), an :class:`~stl_cbf.tube.ExpertTube` started at time t0;
 * :class:`DiscBarrier`: stay outside (h = ||e||^2 - r^2) or inside (h = r^2 - ||e||^2) of a disc
   (a ball in any dimension; r = 0 is a point) whose centre may move, c(t) = c + c_dot (t - t_c)
   (:meth:`DiscBarrier.move`; dh/dt = -2 e . c_dot outside);
@@ -179,7 +179,7 @@ class Barrier:
 
 
 class TubeBarrier(Barrier):
-    """The expert tube of Eq. (eq:barrier_function) as a filter constraint.
+    """The expert tube of Eq. (18) as a filter constraint.
 
     h(x, t) = tube.value(x[coords], t - t0): the tube's own time starts at ``t0`` (the query time;
     :meth:`reset` installs a new tube at each re-query, as the paper's Section V does).

@@ -1,9 +1,9 @@
-"""Control-affine dynamics x_dot = f(x) + g(x) u (Eq. (eq:base_system)).
+"""Control-affine dynamics x_dot = f(x) + g(x) u (Eq. (1)).
 
 Four models share one interface:
 
 * :class:`ControlAffine` wraps any pair of callables ``f(x) -> (n,)`` and ``g(x) -> (n, m)``;
-* :class:`Unicycle` is the paper's robot model, Eq. (eq:unicyle_model): x = (p_x, p_y, theta),
+* :class:`Unicycle` is the paper's robot model, Eq. (22): x = (p_x, p_y, theta),
   u = (v, omega), f = 0, g = [[cos theta, 0], [sin theta, 0], [0, 1]];
 * :class:`SingleIntegrator` is x_dot = u in R^n;
 * :class:`DoubleIntegrator` is p_ddot = u in R^d with x = (p, v): relative degree 2 for any
@@ -44,7 +44,7 @@ def _vector(value: object, size: int, name: str) -> np.ndarray:
 
 
 class ControlAffine:
-    """A generic control-affine system x_dot = f(x) + g(x) u, Eq. (eq:base_system).
+    """A generic control-affine system x_dot = f(x) + g(x) u, Eq. (1).
 
     Args:
         f: drift, ``f(x) -> (n,)`` for a state ``x`` of shape (n,).
@@ -149,7 +149,7 @@ class ControlAffine:
 
 
 class Unicycle(ControlAffine):
-    """The unicycle of Eq. (eq:unicyle_model): x = (p_x [m], p_y [m], theta [rad]), u = (v, omega).
+    """The unicycle of Eq. (22): x = (p_x [m], p_y [m], theta [rad]), u = (v, omega).
 
     f(x) = 0 and g(x) = [[cos theta, 0], [sin theta, 0], [0, 1]]; v in [m/s], omega in [rad/s].
 

@@ -1,6 +1,6 @@
 """STL formulas as immutable trees: robustness, Boolean satisfaction, horizon and Lipschitz bound.
 
-Syntax (Eq. (eq:spec)): ``phi ::= mu | ~phi | phi & phi | phi | phi | phi U[a,b] phi`` with
+Syntax (Eq. (6)): ``phi ::= mu | ~phi | phi & phi | phi | phi | phi U[a,b] phi`` with
 ``F[a,b] phi`` and ``G[a,b] phi``; ``0 <= a <= b``, ``b = inf`` allowed. Predicates live in
 :mod:`stl_cbf.predicates`.
 
@@ -22,7 +22,7 @@ therefore defined for every ``0 <= t < T`` and equals ``robustness_trace(s)[t]``
 which is what Theorem 2's bound assumes of a finite expert.
 
 **Satisfaction.** :meth:`Formula.satisfies` is the Boolean semantics (``mu`` holds iff
-``h_mu >= 0``, Eq. (eq:propos_def)), computed with the same kernels on +-1 values. Robustness is
+``h_mu >= 0``, Eq. (7)), computed with the same kernels on +-1 values. Robustness is
 sound for it: ``rho > 0`` implies satisfied, ``rho < 0`` implies violated; ``rho = 0`` is the
 boundary, where either can hold (e.g. ``h_mu = 0``: ``mu`` and ``~mu`` both have ``rho = 0``).
 

@@ -1,6 +1,6 @@
 """The discrete-time CBF condition of the Robotarium's held step, exactly (docs/guarantee.md §1).
 
-The filter of Eq. (eq:example_controller) enforces dh/dt >= -alpha h at the start of each
+The filter of Eq. (30) enforces dh/dt >= -alpha h at the start of each
 0.033 s step; the command is then held (Section V) and rps moves the unicycle by one forward-Euler
 step with the heading before the step (robotarium.md §4):
 
@@ -8,9 +8,9 @@ step with the heading before the step (robotarium.md §4):
             +-w_max, back to (v, omega);
     p_{k+1} = p_k + dt v (cos theta_k, sin theta_k),  theta_{k+1} = wrap(theta_k + dt omega).
 
-For the tube h(x, t) = rho^2 - L^2 (x - s(t))^T Q (x - s(t)) (Eq. (eq:barrier_function)) with
+For the tube h(x, t) = rho^2 - L^2 (x - s(t))^T Q (x - s(t)) (Eq. (18)) with
 Q = blockdiag(Q_p, q_theta) (the maze: L = 1, Q_p = I, q_theta = 0, Eq.
-(eq:example_barrier_filter)) the discrete-time condition
+(29)) the discrete-time condition
 
     h(x_{k+1}, t_{k+1}) >= level,   level = (1 - alpha dt) h(x_k, t_k)
 

@@ -1,7 +1,7 @@
 """Input sets U = {u : A u <= b} for the safety filter, with exact projection and support function.
 
 * :class:`BoxInputSet` — lower <= u <= upper; the paper's U = [-0.2, 0.2] x [-pi/4, pi/4]
-  (Section V, after Eq. (eq:example_controller)) is ``BoxInputSet.paper()``.
+  (Section V, after Eq. (30)) is ``BoxInputSet.paper()``.
 * :class:`WheelSpeedLimit` — the GRITSbot's per-wheel limit on a unicycle command (v, omega):
   |v +- omega * d / 2| <= r * w_max, i.e. |v +- 0.055 omega| <= 0.2 m/s for w_max = 12.5 rad/s,
   r = 0.016 m, d = 0.11 m. The paper's box breaks it at its corners (v = 0.2, omega = pi/4 needs

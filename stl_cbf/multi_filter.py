@@ -1,6 +1,6 @@
 """A safety filter with several CBFs, an input weighting R and soft constraints.
 
-For x_dot = f(x) + g(x) u (Eq. (eq:base_system)) and barriers h_1..h_K
+For x_dot = f(x) + g(x) u (Eq. (1)) and barriers h_1..h_K
 (:mod:`stl_cbf.barriers`: the expert tube, discs, halfspaces, agent distances, user functions,
 high-order CBFs), each with its class-K gain alpha_i, the filter solves at (x, t)
 
@@ -8,7 +8,7 @@ high-order CBFs), each with its class-K gain alpha_i, the filter solves at (x, t
     s.t.  L_f h_i + L_g h_i . u + dh_i/dt + alpha_i(h_i) + delta_i >= 0   (delta_i = 0 if hard)
           u in U                                           (mode "qp"; "project": u = proj_U(u*))
 
-(Eq. (eq:example_controller) with K constraints). A soft constraint's slack delta_i is in units of
+(Eq. (30) with K constraints). A soft constraint's slack delta_i is in units of
 h_dot and costs pi_i delta_i^2 (``Barrier(soft=True, penalty=pi_i)``, default
 :data:`~stl_cbf.barriers.DEFAULT_PENALTY`).
 

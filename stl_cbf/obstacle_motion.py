@@ -2,7 +2,7 @@
 
 The spec freezes each moving obstacle at its position o_i(t_r) at the query (Section V, psi_odot
 item 2), and the tube then keeps ||x(t) - o_i(t_r)|| >= m (m = 0.18 m in Eq.
-(eq:obstacle_avoidance)) for every post-step state x(t) under that tube. The real obstacle moves on
+(25)) for every post-step state x(t) under that tube. The real obstacle moves on
 for up to N = ceil(period / dt) held steps (:func:`~stl_cbf.trackability.hold_steps`), so
 
     ||x(t) - o_i(t)|| >= m - ||o_i(t) - o_i(t_r)|| >= m - v_o N dt.
@@ -63,7 +63,7 @@ def grown_margin(margin: float, obstacle_speed: float, period: float, dt: float)
     """Option (a): the moving-obstacle margin of the spec that keeps the true one, m + v_o N dt.
 
     Args:
-        margin: m, the clearance to keep [m] (Eq. (eq:obstacle_avoidance): 0.18).
+        margin: m, the clearance to keep [m] (Eq. (25): 0.18).
         obstacle_speed: v_o, a true bound on every obstacle's speed [m/s].
         period: the re-query period [s] (0.25).
         dt: the hold time [s] (0.033).

@@ -1,4 +1,4 @@
-"""Atomic propositions ``mu`` and their robustness ``h_mu`` (Eq. (eq:propos_def): mu iff h_mu >= 0).
+"""Atomic propositions ``mu`` and their robustness ``h_mu`` (Eq. (7): mu iff h_mu >= 0).
 
 Lemma 1 (lem:predicate) takes ``h_mu`` to be a distance to the satisfying set; the paper writes
 ``h_mu = -l_mu``, which is never positive, so here every distance predicate is the SIGNED

@@ -1,8 +1,8 @@
-"""The CBF safety filter: the QP of Eq. (eq:example_controller) with input limits, three backends.
+"""The CBF safety filter: the QP of Eq. (30) with input limits, three backends.
 
-For x_dot = f(x) + g(x) u (Eq. (eq:base_system)), a time-varying CBF h (e.g. an
+For x_dot = f(x) + g(x) u (Eq. (1)), a time-varying CBF h (e.g. an
 :class:`~stl_cbf.tube.ExpertTube`) and a class-K function alpha (default alpha(h) = 2 h, the
-paper's), the CBF inequality (Eq. (eq:tv_cbf_criteria)) at (x, t) is
+paper's), the CBF inequality (Eq. (2)) at (x, t) is
 
     L_f h + L_g h . u + dh/dt >= -alpha(h),     i.e.  a . u >= c  with  a = L_g h,
                                                        c = -alpha(h) - L_f h - dh/dt.
@@ -137,7 +137,7 @@ class CBFFilter:
     Args:
         dynamics: a :class:`~stl_cbf.dynamics.ControlAffine` model (e.g. ``Unicycle()``).
         alpha: class-K function, a gain k > 0 (alpha(h) = k h) or a callable float -> float with
-            alpha(0) = 0, increasing. Default 2.0, the paper's (Eq. (eq:example_controller)).
+            alpha(0) = 0, increasing. Default 2.0, the paper's (Eq. (30)).
         input_set: an :class:`~stl_cbf.input_sets.InputSet` of dimension m, or None (no limits).
         mode: ``"project"`` (paper's order) or ``"qp"`` (limits inside the QP).
         backend: ``"closed_form"`` (exact, fastest), ``"cvxopt"`` or ``"cvxpy"`` (Clarabel).

@@ -1,12 +1,12 @@
 """The unicycle's Lyapunov tracking command u_v for a reference s(t) (paper Section V).
 
 The paper ("Implementation") asks for a nominal input u_v such that V(t) = ||x(t) - s(t)||
-(planar part) decays as dV/dt = -2 V; the CBF filter (Eq. (eq:example_controller)) then
+(planar part) decays as dV/dt = -2 V; the CBF filter (Eq. (30)) then
 projects u_v onto the input set U. A single integrator x_dot = d achieves it exactly with
 
     d = ds_xy/dt - lambda (x_xy - s_xy),  lambda = 2 [1/s]          (dV/dt = -lambda V)
 
-The unicycle (Eq. (eq:unicyle_model): p_x_dot = v cos(theta), p_y_dot = v sin(theta),
+The unicycle (Eq. (22): p_x_dot = v cos(theta), p_y_dot = v sin(theta),
 theta_dot = omega) can only move along its heading h(theta) = (cos, sin), so d is realized as
 far as the heading allows and the robot turns towards it (the form of rps's
 ``create_si_to_uni_dynamics``, with our gains):
@@ -83,7 +83,7 @@ class LyapunovTracker:
 
     dV/dt = -gain V for V = ||x_xy - s_xy|| whenever the heading points along
     d = ds_xy/dt - gain (x_xy - s_xy) (Section V, "Implementation"), for the unicycle of
-    Eq. (eq:unicyle_model).
+    Eq. (22).
 
     Args:
         gain: decay rate lambda > 0 [1/s] (paper: 2).

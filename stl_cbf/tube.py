@@ -3,10 +3,10 @@
 For a spec psi with Lipschitz constant L (Theorem 2, w.r.t. ||.||_Q on the norm window [0, T]) and
 an expert signal s with robustness rho = rho_psi(s, 0) >= 0,
 
-    h(x, t) = rho^2 - L^2 (x - s(t))^T Q (x - s(t))                  Eq. (eq:barrier_function)
+    h(x, t) = rho^2 - L^2 (x - s(t))^T Q (x - s(t))                  Eq. (18)
 
 is a time-varying CBF, and any z with h(z(t), t) >= 0 on [0, T] satisfies psi (Theorem 3,
-thm:valid_tvcbf). The paper's example, Eq. (eq:example_barrier_filter), has L = 1 and
+thm:valid_tvcbf). The paper's example, Eq. (29), has L = 1 and
 Q = diag(1, 1, 0).
 
 Conventions (this module's, the paper is silent):
@@ -63,7 +63,7 @@ def _weight_matrix(Q: object, n: int) -> np.ndarray:
 
 
 class ExpertTube:
-    """h(x, t) = rho^2 - L^2 ||x - s(t)||_Q^2 around an expert signal, Eq. (eq:barrier_function).
+    """h(x, t) = rho^2 - L^2 ||x - s(t)||_Q^2 around an expert signal, Eq. (18).
 
     Args:
         expert_values: expert samples s_k = s(k dt), shape (T, n), T >= 1.
@@ -280,7 +280,7 @@ class ExpertTube:
         return [float(v) for v in self.Q @ np.array(e)]
 
     def value(self, x: Any, t: float) -> float:
-        """h(x, t) = rho^2 - L^2 (x - s(t))^T Q (x - s(t)), Eq. (eq:barrier_function).
+        """h(x, t) = rho^2 - L^2 (x - s(t))^T Q (x - s(t)), Eq. (18).
 
         Args:
             x: state, shape (n,).

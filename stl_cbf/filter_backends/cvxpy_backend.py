@@ -1,6 +1,6 @@
 """cvxpy backend: the filter's QPs defined ONCE with Parameters (DPP), solved by Clarabel.
 
-    u* = argmin_u ||u - w||^2  s.t.  a . u >= c  [and A_n u <= b_n]   (Eq. (eq:example_controller))
+    u* = argmin_u ||u - w||^2  s.t.  a . u >= c  [and A_n u <= b_n]   (Eq. (30))
     proj_U(w) = argmin_u ||u - w||^2  s.t.  A_n u <= b_n
 
 w, a, c are ``cp.Parameter``s. cvxpy canonicalizes each problem once, at construction, into

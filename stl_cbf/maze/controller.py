@@ -17,7 +17,7 @@ Each step, top to bottom (the paper's pipeline, with our additions where switche
 
 1. **Goal and basing signal B(t).** The ego has reached a goal within ``goal_tolerance`` of its
    centre. B follows ``TrialParameters.basing`` (``"on_goal"``: true once a goal of G is
-   reached); it selects the goal set of psi, Eq. (eq:example_spec). At the final goal the run
+   reached); it selects the goal set of psi, Eq. (23). At the final goal the run
    ends (``step`` returns None).
 2. **Expert query** every ``expert_period`` = 0.25 s (the first step at or after each multiple,
    so the mean period is exactly 0.25 s) and when B switches: the expert plans from x(t_r)
@@ -26,12 +26,12 @@ Each step, top to bottom (the paper's pipeline, with our additions where switche
    with ``trackable_switch`` the first trackable candidate tube (guarantee.py, §2.5 of
    docs/guarantee.md); with ``obstacles_keep_clear`` the obstacles' keep-clear reference.
 3. **Tube.** rho(s, 0) >= 0 gives the tube h = rho^2 - L^2 (x - s(tau))^T Q (x - s(tau)),
-   tau = t - t_r, Eq. (eq:example_barrier_filter) (rho = 0: the expert holds at x0, h = 0). The
+   tau = t - t_r, Eq. (29) (rho = 0: the expert holds at x0, h = 0). The
    outgoing tube's h at the current state is recorded (``h_outgoing``). rho < 0 (the ego is
    already inside OA's margin, so no signal from x0 satisfies psi): the previous tube stays while
    it still holds (h >= 0, within its window); otherwise the ego holds still (v = omega = 0).
 4. **Ego command.** The Lyapunov tracker's u_v (tracking.py), the CBF filter with alpha(h) = 2 h,
-   Eq. (eq:example_controller), in ``filter_mode`` (paper: ``project``, the unbounded QP then the
+   Eq. (30), in ``filter_mode`` (paper: ``project``, the unbounded QP then the
    projection onto U; U = the paper's box, with the wheel cap if ``wheel_limit``), then, ours,
    the sampled-data step (``sampled_data.sampled_data_step``) or, with ``held_step``, the exact
    held-step set (``guarantee.held_step_command``); with ``trackable_switch`` the command that
@@ -135,7 +135,7 @@ class MazeController:
         self.tracker = LyapunovTracker(gain=p.lyapunov_gain, heading_gain=p.heading_gain)
         self.ego_filter = CBFFilter(
             dynamics=Unicycle(),
-            alpha=p.alpha,  # alpha(h) = 2 h, Eq. (eq:example_controller)
+            alpha=p.alpha,  # alpha(h) = 2 h, Eq. (30)
             input_set=ego_input_set(p.v_max, p.omega_max, wheels=p.wheel_limit),
             mode=p.filter_mode,
             backend=p.filter_backend,
@@ -390,7 +390,7 @@ class MazeController:
         return hold
 
     def _ego_command(self, ego: list[float], t: float) -> tuple[float, float]:
-        """Step 4: u_v -> CBF filter (Eq. (eq:example_controller)) -> sampled-data step."""
+        """Step 4: u_v -> CBF filter (Eq. (30)) -> sampled-data step."""
         p, rec, k, tube = self.params, self.record, self._k, self.tube
         if tube is None:  # no valid tube: hold position until a query succeeds
             self._post = None
@@ -513,7 +513,7 @@ class MazeController:
             self.record.h_post[row] = tube.value(ego, t - t_reset)
 
     def _oa(self, poses: np.ndarray) -> float:
-        """OA(x, t) of the ego, Eq. (eq:obstacle_avoidance)."""
+        """OA(x, t) of the ego, Eq. (25)."""
         return float(obstacle_avoidance(poses[:, 0], self.env.static_centers, poses[:2, 1:].T))
 
     def _path_distance(self, ego: list[float]) -> float:

@@ -7,7 +7,7 @@ This module imports matplotlib; ``import stl_cbf`` / ``import stl_cbf.maze`` nev
 
 Colours: static obstacle cells dark grey, goal cells G green, home cells H blue (the active goal
 set drawn solid, the other hatched/faint), moving obstacles red discs of radius 0.18 m (their OA
-margin, Eq. (eq:obstacle_avoidance)), expert waypoint signal orange, tube (disc of radius
+margin, Eq. (25)), expert waypoint signal orange, tube (disc of radius
 rho(s, 0) around s(t)) translucent orange, ego path black.
 """
 
@@ -20,7 +20,7 @@ import numpy as np
 
 from stl_cbf.maze.grid import CELL_SIZE, COLUMNS, ROWS, X_MAX, X_MIN, Y_MAX, Y_MIN, cell_center
 
-OBSTACLE_MARGIN = 0.18  # [m] OA's moving-obstacle clearance, Eq. (eq:obstacle_avoidance)
+OBSTACLE_MARGIN = 0.18  # [m] OA's moving-obstacle clearance, Eq. (25)
 STATIC_COLOR = "0.25"
 GOAL_COLOR = "tab:green"
 HOME_COLOR = "tab:blue"

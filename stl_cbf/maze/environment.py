@@ -142,7 +142,7 @@ class MazeEnvironment:
         return tuple(index_cell(i) for i in range(NUM_CELLS) if not self.static_blocked[i])
 
     def goal_set(self, basing: bool) -> tuple[tuple[int, int], ...]:
-        """The active goal set: H if the basing signal B is true, else G (Eq. (eq:example_spec))."""
+        """The active goal set: H if the basing signal B is true, else G (Eq. (23))."""
         return self.home_cells if basing else self.goal_cells
 
     def initial_poses(self, headings: np.ndarray | None = None) -> np.ndarray:

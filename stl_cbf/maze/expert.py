@@ -28,7 +28,7 @@ Planner (one :meth:`ExpertPlanner.query`):
 
    The candidates are ranked by their margin ``min(ΔP_⊙(end), min_t OA(w(t)))`` computed directly;
    the reported ``rho`` is always the STL formula's robustness ``spec.robustness(signal, 0)``
-   (Eq. (eq:example_robustness)), which equals that margin for the active goal set.
+   (Eq. (28)), which equals that margin for the active goal set.
 
 Heading ``s[:, 2]``: the direction of the segment leaving each sample, ``atan2`` in (-pi, pi];
 where ``w`` does not move the previous heading is held, and before the first motion (or when the
@@ -58,7 +58,7 @@ from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
 from stl_cbf.maze.path_distance import OBSTACLE_CELL_CLEARANCE, PathDistance, path_distances
 
 EXPERT_SPEED = 0.2  # [m/s] single-integrator speed (Section V: <= 0.2 m/s, the unicycle's limit)
-EXPERT_HORIZON = 10.0  # [s] the 10 s of psi_⊙ (Eq. (eq:example_spec))
+EXPERT_HORIZON = 10.0  # [s] the 10 s of psi_⊙ (Eq. (23))
 EXPERT_DT = 0.05  # [s] sampling period of the expert signal
 QUERY_PERIOD = 0.25  # [s] the expert is re-queried this often (Section V, Implementation)
 _STILL = 1e-12  # [m] a sample-to-sample displacement below this counts as "not moving"
@@ -71,9 +71,9 @@ class ExpertQuery:
     Attributes:
         values: (T, 3) expert signal ``s``: rows ``[x, y, theta]`` at times ``k * dt`` [m, m, rad].
         dt: sampling period [s].
-        rho: ``rho_psi(s, 0)`` from the STL formula (Eq. (eq:example_robustness)); the tube radius.
+        rho: ``rho_psi(s, 0)`` from the STL formula (Eq. (28)); the tube radius.
         margin: the planner's own ranking value (equals ``rho`` up to rounding).
-        spec: the formula psi (Eq. (eq:example_spec)) that ``rho`` was computed with.
+        spec: the formula psi (Eq. (23)) that ``rho`` was computed with.
         signal: the :class:`stl_cbf.Signal` of ``values`` with its exogenous data.
         feasible: False if no goal of the active set was reachable (the expert holds).
         basing: the basing signal B at the query.

@@ -4,7 +4,7 @@ A *cell* is a ``(column, row)`` tuple of ints: column 0 spans x in [-1.6, -1.2),
 y in [-1.0, -0.6). Cells are also numbered by a flat *index* ``column * ROWS + row`` (0..39), which
 the breadth-first searches use for speed; :func:`cell_index` and :func:`index_cell` convert.
 
-The four corner cells are the home set H of Eq. (eq:example_spec); they are never obstacles.
+The four corner cells are the home set H of Eq. (23); they are never obstacles.
 """
 
 from __future__ import annotations

@@ -546,7 +546,7 @@ def give_way(dxu: np.ndarray, g: _Geometry) -> None:
     What: its forward speed becomes ``GIVE_WAY_SPEED`` = 0.05 m/s along its heading, away from
     the ego (``dxu`` changed in place, before the certificate).
 
-    Why: inside OA's 0.18 m margin of Eq. (eq:obstacle_avoidance) (almost reached at 0.19 m)
+    Why: inside OA's 0.18 m margin of Eq. (25) (almost reached at 0.19 m)
     OA(x0) < 0, so no expert signal has rho(s, 0) >= 0 and the ego holds; a rule-4-halted
     obstacle would then wait for the ego to move away forever.
     """

@@ -1,4 +1,4 @@
-"""The obstacle avoidance function OA of Eq. (eq:obstacle_avoidance).
+"""The obstacle avoidance function OA of Eq. (25).
 
     OA(x, t) = min( min_{o in SO} ||x - o||_inf - 0.2,  min_{i=1..4} ||x - o_i(t)|| - 0.18 )
 
@@ -15,7 +15,7 @@ import numpy as np
 from stl_cbf.errors import ScenarioError
 
 STATIC_MARGIN = 0.2  # [m] half a cell: ||x - o||_inf >= 0.2 keeps x out of the static cell
-MOVING_MARGIN = 0.18  # [m] clearance to a moving obstacle's centre (Eq. (eq:obstacle_avoidance))
+MOVING_MARGIN = 0.18  # [m] clearance to a moving obstacle's centre (Eq. (25))
 
 
 def obstacle_avoidance(
@@ -26,7 +26,7 @@ def obstacle_avoidance(
     static_margin: float = STATIC_MARGIN,
     moving_margin: float = MOVING_MARGIN,
 ) -> np.ndarray:
-    """OA of Eq. (eq:obstacle_avoidance) at many points, vectorized.
+    """OA of Eq. (25) at many points, vectorized.
 
     Args:
         points: (..., d) points with d >= 2 (poses ``[x, y, theta]`` are fine; only ``Π x`` = the
@@ -35,8 +35,8 @@ def obstacle_avoidance(
         obstacles: (M, 2) moving-obstacle positions ``o_i(t)`` [m] ((2,) for one), or None /
             (0, 2) for none; or (..., M, 2) with the leading axes of ``points`` (one obstacle
             set per point, e.g. the per-sample exogenous array of a Signal).
-        static_margin: the 0.2 of Eq. (eq:obstacle_avoidance) [m].
-        moving_margin: the 0.18 of Eq. (eq:obstacle_avoidance) [m].
+        static_margin: the 0.2 of Eq. (25) [m].
+        moving_margin: the 0.18 of Eq. (25) [m].
 
     Returns:
         (...) array of OA values [m] (+inf if there are no obstacles at all).

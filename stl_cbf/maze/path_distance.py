@@ -1,6 +1,6 @@
 """Breadth-first search over free cells and the path distance P_⊙ of Section V.
 
-P_⊙ (Section V, Eq. (eq:lyapunov_difference)):
+P_⊙ (Section V, Eq. (26)):
 
 1. find the shortest feasible path (in number of cells, 4-connected, through free cells) from the
    cell of the reference start ``Π x0`` to a goal cell of the set ⊙ (G or H);
@@ -206,7 +206,7 @@ class PathDistance:
         return np.sqrt(dx * dx + dy * dy)  # the same expression as the spec's predicate
 
     def difference(self, w_end: np.ndarray) -> np.ndarray:
-        """``ΔP_⊙ = P_⊙(Π x0) - P_⊙(w_end)`` (Eq. (eq:lyapunov_difference)), (..., 2) ``w_end``."""
+        """``ΔP_⊙ = P_⊙(Π x0) - P_⊙(w_end)`` (Eq. (26)), (..., 2) ``w_end``."""
         return self.p0 - self.value(w_end)
 
 

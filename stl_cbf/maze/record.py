@@ -12,12 +12,12 @@ t              (K,) f8      experiment time [s] = k * 0.033 (the Robotarium's TI
 poses          (K, 3, N) f8 poses x, y [m], theta [rad] of all robots read by ``get_poses()``
 commands       (K, 2, N) f8 velocities v [m/s], omega [rad/s] sent by ``set_velocities()``
 u_nominal      (K, 2) f8    the ego's Lyapunov tracking input u_v before the CBF filter
-h              (K,) f8      h^s_psi(x, t) of the active tube, Eq. (eq:example_barrier_filter);
+h              (K,) f8      h^s_psi(x, t) of the active tube, Eq. (29);
                             NaN while no valid tube exists (ego holds position)
 h_outgoing     (K,) f8      at a query step that replaces (or drops) the tube in force: the
                             outgoing tube's h at x_k, i.e. the state after its last held step;
                             NaN elsewhere (there ``h`` is that value already)
-oa             (K,) f8      OA(x, t) of the ego, Eq. (eq:obstacle_avoidance) [m]
+oa             (K,) f8      OA(x, t) of the ego, Eq. (25) [m]
 path_distance  (K,) f8      P_odot of the ego's position for the current goal set [m]
 filter_status  (K,) i1      ``FilterStatus`` of the ego's filter; -1 = held (no filter call)
 basing         (K,) bool    the basing signal B(t) (True: goal set H, the home cells)

@@ -66,7 +66,7 @@ def hold_margin(
         reference_speed: bound on the tube reference's speed [m/s] (the expert's speed).
 
     Returns:
-        (w_bar [m], eps [m]); gamma of Eq. (3) is :func:`h_error` (rho, eps).
+        (w_bar [m], eps [m]); gamma of docs/hardware_like.md Eq. (3) is :func:`h_error` (rho, eps).
 
     Examples:
         >>> w, eps = hold_margin(0.003, 0.03, dt=0.033, v_max=0.2)

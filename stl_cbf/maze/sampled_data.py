@@ -34,7 +34,7 @@ def sampled_data_step(
     each 0.033 s step, and the command is then held (Section V). Over the held step the Robotarium
     moves the ego by forward Euler with the pre-step heading (rps ``step()``; the shim too):
     p_{k+1} = p_k + dt v c, c = (cos theta_k, sin theta_k) -- omega does not move p in one step.
-    With L = 1 and Q = diag(1, 1, 0) (Eq. (eq:example_barrier_filter)) the exact next value is
+    With L = 1 and Q = diag(1, 1, 0) (Eq. (29)) the exact next value is
 
         h_{k+1} = rho^2 - L^2 |p_{k+1} - s(t + dt)|^2
                 = h_k - 2 L^2 dt e^T (v c - s_bar) - L^2 dt^2 |v c - s_bar|^2,

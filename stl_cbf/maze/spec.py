@@ -1,16 +1,16 @@
-"""The maze specification psi of Eq. (eq:example_spec), built from the stl_cbf formula tree.
+"""The maze specification psi of Eq. (23), built from the stl_cbf formula tree.
 
-    psi     = (B | psi_G) & (~B | psi_H)                                    Eq. (eq:example_spec)
+    psi     = (B | psi_G) & (~B | psi_H)                                    Eq. (23)
     psi_⊙   = F[10,10](ΔP_⊙ >= 0) & G[0,10](OA >= 0)
 
-* ``ΔP_⊙ >= 0`` at sample k reads ``P_⊙(Π x0) - ||Π s_k - c_⊙||`` (Eq. (eq:lyapunov_difference));
+* ``ΔP_⊙ >= 0`` at sample k reads ``P_⊙(Π x0) - ||Π s_k - c_⊙||`` (Eq. (26));
   under ``F[10,10]`` it is read at t + 10 s. ``P_⊙(Π x0)`` and the goal centre ``c_⊙`` come from the
   BFS at the query (:mod:`stl_cbf.maze.path_distance`) and travel in the signal's exogenous data.
-* ``OA >= 0`` is Eq. (eq:obstacle_avoidance) with the moving obstacles frozen at the evaluation
+* ``OA >= 0`` is Eq. (25) with the moving obstacles frozen at the evaluation
   (query) time: the exogenous ``obstacles`` array holds the same frozen positions at every sample.
 * ``B`` reads the exogenous basing signal: robustness ``+BASING_ROBUSTNESS`` if true, else
   ``-BASING_ROBUSTNESS``. That bound exceeds any ``|Φ|`` on W (``|ΔP| <= 3.8 m``, ``|OA| < 4 m``),
-  so the formula's robustness equals the case split of Eq. (eq:example_robustness):
+  so the formula's robustness equals the case split of Eq. (28):
   ``rho_psi(s, t) = Φ(s, t, H)`` if ``B(t)`` else ``Φ(s, t, G)``.
 
 Lipschitz bookkeeping (Section V): ``ΔP_⊙`` and ``OA`` are 1-Lipschitz in ``Π x`` for the Euclidean
@@ -65,7 +65,7 @@ class _ProgressFn:
 
 
 class _OAFn:
-    """OA (Eq. (eq:obstacle_avoidance)) at every row, obstacles from the exogenous data.
+    """OA (Eq. (25)) at every row, obstacles from the exogenous data.
 
     psi reads OA in both branches (psi_G and psi_H) of one evaluation, on the same read-only
     arrays: a one-entry cache keyed on the array objects (kept alive here, so ``is`` is safe)
@@ -102,14 +102,14 @@ def basing_predicate() -> Predicate:
 
 
 def progress_predicate(label: str) -> Predicate:
-    """``ΔP_⊙ >= 0`` for ⊙ = ``label`` ("G" or "H"), Eq. (eq:lyapunov_difference); 1-Lipschitz."""
+    """``ΔP_⊙ >= 0`` for ⊙ = ``label`` ("G" or "H"), Eq. (26); 1-Lipschitz."""
     if label not in ("G", "H"):
         raise ScenarioError(f"goal set label {label!r}: expected 'G' or 'H'")
     return Predicate(_ProgressFn(label), lipschitz=1.0, name=f"dP_{label} >= 0", Q=Q_MAZE)
 
 
 def oa_predicate(env: MazeEnvironment) -> Predicate:
-    """``OA >= 0`` (Eq. (eq:obstacle_avoidance)) for the static cells of ``env``; 1-Lipschitz."""
+    """``OA >= 0`` (Eq. (25)) for the static cells of ``env``; 1-Lipschitz."""
     return Predicate(_OAFn(env.static_centers), lipschitz=1.0, name="OA >= 0", Q=Q_MAZE)
 
 
@@ -123,7 +123,7 @@ def build_goal_spec(env: MazeEnvironment, label: str, horizon: float = SPEC_HORI
 
 
 def build_spec(env: MazeEnvironment, horizon: float = SPEC_HORIZON):
-    """``psi = (B | psi_G) & (~B | psi_H)`` of Eq. (eq:example_spec) for ``env``.
+    """``psi = (B | psi_G) & (~B | psi_H)`` of Eq. (23) for ``env``.
 
     The formula depends only on the static cells; everything query-dependent (x0, goals, frozen
     obstacles, B) is read from the signal's exogenous data, so one formula serves every query.

@@ -5,7 +5,7 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
 1. At k = 0: one demonstration per robot from the poses (``planner.plan_all``, falling back to
    the demonstration that comes closest to ``separation`` when none keeps it) and its tube
    h_i(x, t) = rho_i^2 - ||x - s_i(t)||^2_Q, Q = diag(1, 1, 0), L = 1 (``ExpertTube.from_spec``,
-   Eq. (eq:barrier_function)). Otherwise: h_i of the tube in force at x_k is logged (the verdict
+   Eq. (18)). Otherwise: h_i of the tube in force at x_k is logged (the verdict
    of the state after the previous step).
 2. Each robot's nominal command tracks its s_i (``stl_cbf.LyapunovTracker``, the maze's law:
    d = ds/dt - lambda (p - s), v = heading . d, omega = k_theta wrap(atan2 d - theta), fading to

@@ -1,4 +1,4 @@
-"""Dynamics: Eq. (eq:unicyle_model), the single integrator, the generic control-affine model."""
+"""Dynamics: Eq. (22), the single integrator, the generic control-affine model."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ finite = st.floats(-10, 10, allow_nan=False, allow_infinity=False)
 
 
 def test_unicycle_f_and_g_match_the_paper():
-    # Eq. (eq:unicyle_model) at theta = pi/3: g = [[cos, 0], [sin, 0], [0, 1]], f = 0.
+    # Eq. (22) at theta = pi/3: g = [[cos, 0], [sin, 0], [0, 1]], f = 0.
     model = Unicycle()
     x = np.array([0.3, -0.2, math.pi / 3])
     np.testing.assert_allclose(model.f(x), [0.0, 0.0, 0.0])

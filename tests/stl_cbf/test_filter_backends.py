@@ -129,7 +129,7 @@ def test_status_ok_means_the_cbf_inequality_holds_for_solvers(backend, set_name,
 
 
 def _check_status_claims(backend, set_name, mode, case):
-    # Recompute L_f h + L_g h u + dh/dt + alpha(h) from the matrices of Eq. (eq:unicyle_model),
+    # Recompute L_f h + L_g h u + dh/dt + alpha(h) from the matrices of Eq. (22),
     # independently of the filter's own bookkeeping.
     x, t, u_nominal, tube = case
     filt = FILTERS[(set_name, mode, backend)]

@@ -67,7 +67,7 @@ def test_recursion_hand_values(phi: Formula, L: float, window: tuple[float, floa
 
 def test_maze_spec_bookkeeping_is_L1_window_0_10() -> None:
     # psi = (B | psi_G) & (~B | psi_H), psi_o = F[10,10](progress_o >= 0) & G[0,10](OA >= 0)
-    # (Eq. (eq:example_spec)); progress and OA are 1-Lipschitz in ||.||_Q, B ignores the state.
+    # (Eq. (23)); progress and OA are 1-Lipschitz in ||.||_Q, B ignores the state.
     def pred(name: str) -> Predicate:
         return Predicate(lambda x, k, exo: x[:, 0], lipschitz=1.0, name=name, Q=QXY)
 

@@ -34,7 +34,7 @@ from stl_cbf.multi_filter import RELAX_MARGIN
 
 BACKENDS = ("numpy", "cvxopt", "cvxpy")
 HEXAGON = BoxInputSet.paper() & WheelSpeedLimit()
-Q_PAPER = np.diag([1.0, 1.0, 0.0])  # Eq. (eq:example_barrier_filter)
+Q_PAPER = np.diag([1.0, 1.0, 0.0])  # Eq. (29)
 
 
 def halfspace(normal, offset, **kwargs):

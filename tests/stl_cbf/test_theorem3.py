@@ -1,7 +1,7 @@
 """Theorem 3 (thm:valid_tvcbf): h(z(t), t) >= 0 on the norm window implies rho(z, 0) >= 0.
 
 Over a catalogue of specs built with the STL helper's formulas: an expert s with rho(s, 0) >= 0
-gives the tube h of Eq. (eq:barrier_function) (:meth:`ExpertTube.from_spec`); every signal z that
+gives the tube h of Eq. (18) (:meth:`ExpertTube.from_spec`); every signal z that
 stays in the tube at the window's samples — anywhere inside, on the boundary, arbitrary in the
 components Q ignores and outside the window — satisfies the spec.
 """

@@ -144,7 +144,7 @@ def test_the_patrol_robots_cases_by_hand():
 def test_lyapunov_rate_is_the_projection_and_exactly_minus_two_v_when_aligned(
     px, py, theta, sx, sy, vx, vy
 ):
-    """Along the unicycle (Eq. (eq:unicyle_model): p_dot = v h(theta)) under u_v, with
+    """Along the unicycle (Eq. (22): p_dot = v h(theta)) under u_v, with
     e = p - s and V = ||e||: dV/dt = e^T (v h - ds/dt) / V = e^T (h h^T d - ds/dt) / V (module
     docstring); with the heading along d, v h = d, so dV/dt = e^T (-gain e) / V = -2 V exactly
     (Section V's dV/dt = -2 V)."""

@@ -1,4 +1,4 @@
-"""ExpertTube: h of Eq. (eq:barrier_function), its derivatives, interpolation and horizon rules."""
+"""ExpertTube: h of Eq. (18), its derivatives, interpolation and horizon rules."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from stl_cbf import ExpertTube, TubeError
 from stl_cbf.tube import DegenerateTubeWarning
 
-Q_PAPER = np.diag([1.0, 1.0, 0.0])  # Eq. (eq:example_barrier_filter)
+Q_PAPER = np.diag([1.0, 1.0, 0.0])  # Eq. (29)
 
 # A 3-sample expert, dt = 0.5 s: s(0) = (0, 0, 0), s(0.5) = (1, 0, 0.3), s(1) = (1, 2, -0.3).
 EXPERT = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.3], [1.0, 2.0, -0.3]])

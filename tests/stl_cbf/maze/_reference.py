@@ -1,4 +1,4 @@
-"""Hand-coded case split of Eq. (eq:example_robustness), used ONLY by the tests.
+"""Hand-coded case split of Eq. (28), used ONLY by the tests.
 
     Φ(s, 0, ⊙) = min( P_⊙(Π x0) - P_⊙(Π s(10)),  min_{t' in [0, 10]} OA(Π s(t'), 0) )
     rho_psi(s, 0) = Φ(s, 0, H) if B(0) else Φ(s, 0, G)
@@ -16,7 +16,7 @@ from stl_cbf.maze.path_distance import path_distances
 
 
 def oa_point(p, static_centers, obstacles) -> float:
-    """Eq. (eq:obstacle_avoidance) at one point, with Python loops."""
+    """Eq. (25) at one point, with Python loops."""
     best = math.inf
     for o in static_centers:
         best = min(best, max(abs(p[0] - o[0]), abs(p[1] - o[1])) - 0.2)
@@ -26,7 +26,7 @@ def oa_point(p, static_centers, obstacles) -> float:
 
 
 def case_split_robustness(env, values, dt, x0, obstacles, basing, horizon=10.0) -> float:
-    """rho_psi(s, 0) by the case split of Eq. (eq:example_robustness)."""
+    """rho_psi(s, 0) by the case split of Eq. (28)."""
     pd_g, pd_h = path_distances(
         x0, (env.goal_cells, env.home_cells), obstacles=obstacles, blocked_static=env.static_blocked
     )
@@ -39,7 +39,7 @@ def case_split_robustness(env, values, dt, x0, obstacles, basing, horizon=10.0) 
 
 
 def oa_window(values, static_centers, obstacles) -> float:
-    """min over samples of Eq. (eq:obstacle_avoidance), with np.linalg.norm (inf- and 2-norms)."""
+    """min over samples of Eq. (25), with np.linalg.norm (inf- and 2-norms)."""
     xy = np.asarray(values, dtype=float)[:, None, :2]
     best = math.inf
     if len(static_centers):

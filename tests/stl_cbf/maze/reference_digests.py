@@ -111,7 +111,7 @@ def record_digests(task, npz: bytes) -> dict[str, object]:
         digests["others"] = combined.hexdigest()
         out["digests"] = digests
         # OA is a monitor, not a control input: pinned by its minimum and sum, to 1e-12 m (one
-        # evaluation of Eq. (eq:obstacle_avoidance) may differ in the last bit between
+        # evaluation of Eq. (25) may differ in the last bit between
         # math.hypot and the vectorized numpy form)
         out["oa"] = [float(np.min(data["oa"])), float(np.sum(data["oa"]))]
     return out

@@ -1,4 +1,4 @@
-"""OA of Eq. (eq:obstacle_avoidance) at hand-computed points."""
+"""OA of Eq. (25) at hand-computed points."""
 
 from __future__ import annotations
 

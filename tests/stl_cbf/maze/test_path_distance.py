@@ -53,7 +53,7 @@ def test_path_distance_selects_fewest_cells_not_nearest_euclid():
     # P(w) = ||w - c||: at the goal centre 0, at (0, 1)'s centre 1.2 m
     assert pd.value(cell_center((0, 4))) == 0.0
     assert pd.value(cell_center((0, 1))) == pytest.approx(1.2)
-    assert pd.difference(cell_center((0, 1))) == pytest.approx(0.4)  # Eq. (eq:lyapunov_difference)
+    assert pd.difference(cell_center((0, 1))) == pytest.approx(0.4)  # Eq. (26)
     assert [index_cell(i) for i in pd.path] == [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4)]
 
 

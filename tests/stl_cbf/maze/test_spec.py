@@ -1,4 +1,4 @@
-"""The spec psi of Eq. (eq:example_spec) equals the case split of Eq. (eq:example_robustness)."""
+"""The spec psi of Eq. (23) equals the case split of Eq. (28)."""
 
 from __future__ import annotations
 

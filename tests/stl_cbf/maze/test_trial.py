@@ -43,7 +43,7 @@ def test_short_trial_record_contents(bindings):
     assert np.all(rec.rho[rec.query] >= 0)  # the expert's rho(s, 0) >= 0 at every query
     tube = rec.filter_status != HELD
     assert np.all(rec.h[tube] <= rec.rho_active[tube] ** 2 + 1e-12)  # h <= rho^2 by definition
-    # h = rho^2 - ||x - s||_Q^2 recomputed from the record (Eq. (eq:example_barrier_filter))
+    # h = rho^2 - ||x - s||_Q^2 recomputed from the record (Eq. (29))
     err = rec.poses[:, :2, 0] - rec.reference[:, :2]
     np.testing.assert_allclose(
         rec.h[tube], (rec.rho_active**2 - np.sum(err**2, axis=1))[tube], atol=1e-12
@@ -129,7 +129,7 @@ def test_figure_mode_draws_the_maze_on_the_robotarium_axes(bindings):
 def test_every_post_step_state_is_recorded(bindings):
     """At each query that replaces a tube, the outgoing tube's h at the current state (the state
     after its last held step) is kept in ``h_outgoing`` (<= its rho^2 by Eq.
-    (eq:example_barrier_filter)); the state after the last step is judged in the metadata."""
+    (29)); the state after the last step is judged in the metadata."""
     params = TrialParameters(env_seed=0, duration=3.0, skip_initialization=True)
     rec = run_trial(params, bindings)
     replaced = rec.query.copy()
