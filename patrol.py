@@ -5,12 +5,12 @@ out of the keep-out discs and inside the arena, written as text and parsed by ``
 
     F[0,20](in_A) & F[20,40](in_B) & G[0,40](!keep_out & arena)
 
-At t = 0 a space-time grid planner makes one demonstration per robot (checked rho(s, 0) > 0,
-timed sample by sample so that the demonstrations keep 0.3 m apart); each robot's tube CBF h = rho^2 - ||x - s(t)||^2_Q
-(Q = diag(1, 1, 0)), the arena walls and the other robots (discs of 0.2 m, the pairwise barrier
-shared in halves) filter its Lyapunov tracking command in one QP per robot, inside the wheel
-limits; a robot whose QP cannot keep its tube re-plans from where it is. docs/patrol.md has the
-details and the campaign's numbers.
+At t = 0 a space-time grid planner makes one demonstration per robot (checked rho(s, 0) > 0, timed
+sample by sample so that the demonstrations keep 0.3 m apart); each robot's tube CBF h = rho^2 -
+||x - s(t)||^2_Q (Q = diag(1, 1, 0)), the arena walls and the other robots (discs of 0.2 m, the
+pairwise barrier shared in halves) filter its Lyapunov tracking command in one QP per robot, inside
+the wheel limits; a robot whose QP cannot keep its tube re-plans from where it is. docs/patrol.md
+has the details and the campaign's numbers.
 
 Usage:
     python patrol.py                        # the testbed configuration: figure, real time,
