@@ -689,10 +689,12 @@ class _Temporal(Formula):
         a, b = ab if ab is not None else self._iv.to_samples(ctx.dt)
         if b == 0:  # [0, 0]: rho(t) = rho_phi(t), the child's trace itself (it is fresh)
             return self._child._eval(ctx, boolean)
-        # the child's trace is a fresh float array: the kernel without its input conversion
-        return sliding._window(self._child._eval(ctx, boolean), a, b, self._op, self._neutral)
+        # the child's trace is a fresh float array: the kernel without its input conversion,
+        # writing over it
+        return _WINDOW(self._child._eval(ctx, boolean), a, b, self._op, self._neutral, True)
 
 
+_WINDOW = sliding._window
 _T_CHILD = _Temporal.__dict__["_child"].__set__
 _T_AB = _Temporal.__dict__["_ab"].__set__
 

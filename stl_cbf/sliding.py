@@ -10,7 +10,10 @@ element (``+inf`` for min, ``-inf`` for max and until).
   ``w <= T/2`` (``ceil(log2 w)`` vectorized calls, ``O(T log w)`` element operations), three
   scans for longer windows (``O(T)``); the costs meet at ``w = T/2``, so the time grows smoothly
   with ``w`` and never jumps at a width.
-- Signals up to ``_FILTER_MAX`` (600) samples: G/F windows of ``w >= 2`` by one call of
+- A window reaching the end of the signal (``b`` past it, e.g. ``G[0,T-1]``): one suffix
+  scan, ``op.accumulate`` of the reversed trace.
+- Signals up to ``_FILTER_MAX`` (600) samples, and up to ``_FILTER_MAX_W16`` (1024) for
+  windows of 16 samples or more: G/F windows of ``w >= 2`` by one call of
   scipy's compiled O(n) sliding min/max (:func:`_compiled_filter`; the same samples selected,
   so the same values; a trace holding an exact zero takes the numpy passes, so that the sign
   of a zero is the numpy passes' too). Without scipy, the numpy passes.
@@ -174,6 +177,7 @@ def _doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple:
 
 
 _FILTER_MAX = 600  # [samples] windows on signals up to this length use the compiled filter
+_FILTER_MAX_W16 = 1024  # [samples] ... and windows of 16 samples or more up to this length
 _FILTER: list = []  # [kernel or None], filled on first use (importing scipy.ndimage costs ~0.5 s)
 
 
@@ -185,7 +189,9 @@ def _compiled_filter():
     window on a few hundred samples; it is called here with the arguments those functions
     pass (a 1-D float input, a float output of the same length, axis 0, mode ``constant``
     (code 4) with the neutral element as ``cval``, ``origin = -(w // 2)`` so that output ``i``
-    covers ``r[i .. i + w - 1]``). It is checked once against the numpy passes (below); if
+    covers ``r[i .. i + w - 1]``). It is checked once against the numpy passes (below), also
+    written over its own input, in place and shifted (the kernel copies its input line into a
+    buffer first); if
     scipy is missing, the name moved, or the check fails, ``None`` (the numpy passes run).
     """
     if not _FILTER:
@@ -201,7 +207,16 @@ def _compiled_filter():
                     candidate(r, w, 0, got, 4, neutral, -(w // 2), minimum)
                     ref = np.empty(r.shape[0])
                     _forward(r, w, op, ref)
-                    if got.tobytes() != ref.tobytes():
+                    same = r.copy()  # written over its own input, also shifted (G[a,b])
+                    candidate(same, w, 0, same, 4, neutral, -(w // 2), minimum)
+                    shifted = np.concatenate((r[:1], r))
+                    candidate(shifted[1:], w, 0, shifted[:-1], 4, neutral, -(w // 2), minimum)
+                    if (
+                        not got.tobytes()
+                        == ref.tobytes()
+                        == same.tobytes()
+                        == shifted[:-1].tobytes()
+                    ):
                         raise ValueError("scipy's min_or_max_filter1d disagrees")
             kernel = candidate
         except Exception:  # any failure means: use the numpy passes
@@ -210,29 +225,48 @@ def _compiled_filter():
     return _FILTER[0]
 
 
-def _window(r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float) -> np.ndarray:
+def _window(
+    r: np.ndarray, a: int, b: int | None, op: np.ufunc, neutral: float, fresh: bool = False
+) -> np.ndarray:
+    """G/F window of ``r`` over ``[t + a, t + b]`` (see :func:`window_min`); ``fresh``: ``r`` is
+    the caller's own work array, which the result may overwrite (a formula node's operand
+    trace), so that no output array is made."""
     T = r.shape[0]
-    out = np.empty(T)
     if a >= T:
+        out = r if fresh else np.empty(T)
         out.fill(neutral)
         return out
     n = T - a
     w = T if b is None else b - a + 1
-    if w >= 2 and n <= _FILTER_MAX and _count_nonzero(r) == T:
+    if w >= n:
+        # every window runs to the end of the signal: the suffix scan of r[a:], one call (the
+        # plain path's own operation, _forward with m0 <= 0); into a new array (written over
+        # its input, numpy would copy the input first, which costs more)
+        out = np.empty(T)
+        op.accumulate(r[a:][::-1], out=out[:n][::-1])
+        if a:
+            out[n:] = neutral
+        return out
+    if (
+        w >= 2
+        and (n <= _FILTER_MAX or (w >= 16 and n <= _FILTER_MAX_W16))
+        and _count_nonzero(r) == T
+    ):
         # Short signals: one compiled O(n) call instead of ~log2(w) numpy calls or a scan. The
         # result is the same selection of samples; only a window holding both +0.0 and -0.0
         # could pick the other zero than the numpy passes, so a trace with a zero (rare: an
         # exact zero of a predicate) takes the numpy passes, and the result is the same to the
-        # bit. A window longer than the signal is the signal's length (it is truncated anyway).
+        # bit. The kernel copies its input line into its own buffer first, so it may write
+        # over its input (checked in _compiled_filter).
         kernel = _FILTER[0] if _FILTER else _compiled_filter()
         if kernel is not None:
+            out = r if fresh else np.empty(T)
             dst = out if a == 0 else out[:n]
-            if w > n:
-                w = n
             kernel(r[a:] if a else r, w, 0, dst, 4, neutral, -(w // 2), op is np.minimum)
             if a:
                 out[n:] = neutral
             return out
+    out = r if fresh and n <= _PLAN_MAX else np.empty(T)  # the plans copy r before writing
     if 2 * w <= n and n <= _PLAN_MAX:
         # the doubling passes of _forward, on kept arrays and views (same pairs, same values)
         plans = getattr(_PLANS, "plans", None)  # _kept's lookup first, without its call

@@ -1,7 +1,9 @@
 """Every evaluation and construction shortcut against the plain path, to the bit.
 
 The shortcuts (see docs/stl.md, "Evaluation cost"): scipy's compiled sliding min/max on signals
-up to ``sliding._FILTER_MAX`` samples, kept arrays and views up to ``sliding._PLAN_MAX``, the
+up to ``sliding._FILTER_MAX`` samples (windows of 16 or more up to ``_FILTER_MAX_W16``), one
+suffix scan for windows that reach the end of the signal, kernels writing over their operand's
+trace, kept arrays and views up to ``sliding._PLAN_MAX``, the
 whole-signal context kept on a Signal with its contiguous columns, LinearPredicate's one-column
 evaluation, the loop-free construction of planar predicates and sample intervals, and the
 parser's one-call scan. The plain path is the same formula with those switched off: the
@@ -38,12 +40,24 @@ parse_module = importlib.import_module("stl_cbf.parse")  # (stl_cbf.parse is the
 
 def _plain(fn):
     """``fn()`` with the kernels' shortcuts off (compiled filter and kept plans)."""
-    kept = sliding._FILTER_MAX, sliding._PLAN_MAX
-    sliding._FILTER_MAX = sliding._PLAN_MAX = 0
+    kept = sliding._FILTER_MAX, sliding._FILTER_MAX_W16, sliding._PLAN_MAX
+    sliding._FILTER_MAX = sliding._FILTER_MAX_W16 = sliding._PLAN_MAX = 0
     try:
         return fn()
     finally:
-        sliding._FILTER_MAX, sliding._PLAN_MAX = kept
+        sliding._FILTER_MAX, sliding._FILTER_MAX_W16, sliding._PLAN_MAX = kept
+
+
+def _forward_reference(r: np.ndarray, a: int, b: int | None, op: np.ufunc) -> np.ndarray:
+    """The window by ``sliding._forward`` alone (doubling or three scans), truncated windows
+    neutral: the plain algorithm with none of ``_window``'s dispatch."""
+    T = r.shape[0]
+    neutral = INF if op is np.minimum else -INF
+    out = np.full(T, neutral)
+    if a < T:
+        w = T - a if b is None else min(b - a + 1, T - a)
+        sliding._forward(r[a:].copy(), w, op, out[: T - a])
+    return out
 
 
 def test_compiled_filter_is_available_and_checked() -> None:
@@ -61,9 +75,9 @@ def test_compiled_filter_is_available_and_checked() -> None:
     )
 
 
-@settings(max_examples=120)
+@settings(max_examples=160)
 @given(
-    st.integers(1, 700),
+    st.integers(1, 1100),
     st.integers(0, 40),
     st.one_of(st.none(), st.integers(0, 700)),
     st.integers(0, 2**32 - 1),
@@ -88,6 +102,13 @@ def test_window_kernels_equal_the_plain_passes_to_the_bit(
         plain = _plain(lambda kernel=kernel: kernel(r, a, b))
         assert fast.tobytes() == plain.tobytes()
         assert again.tobytes() == plain.tobytes()
+    for op, neutral in ((np.minimum, INF), (np.maximum, -INF)):
+        # written over its input (a formula node's operand trace), against _forward alone
+        reference = _forward_reference(r, a, b, op)
+        work = r.copy()
+        fresh = sliding._window(work, a, b, op, neutral, True)
+        assert fresh.tobytes() == reference.tobytes()
+        assert sliding._window(r, a, b, op, neutral).tobytes() == reference.tobytes()
 
 
 def test_window_kernels_on_signed_zeros_equal_the_plain_passes() -> None:
