@@ -10,8 +10,8 @@ element (``+inf`` for min, ``-inf`` for max and until).
   ``w <= T/2`` (``ceil(log2 w)`` vectorized calls, ``O(T log w)`` element operations), three
   scans for longer windows (``O(T)``); the costs meet at ``w = T/2``, so the time grows smoothly
   with ``w`` and never jumps at a width.
-- A window reaching the end of the signal (``b`` past it, e.g. ``G[0,T-1]``): one suffix
-  scan, ``op.accumulate`` of the reversed trace.
+- A window reaching the end of the signal (``b`` past it, e.g. ``G[0,T-1]``) on a signal
+  longer than ``_FILTER_MAX``: one suffix scan, ``op.accumulate`` of the reversed trace.
 - Signals up to ``_FILTER_MAX`` (600) samples, and up to ``_FILTER_MAX_W16`` (1024) for
   windows of 16 samples or more: G/F windows of ``w >= 2`` by one call of
   scipy's compiled O(n) sliding min/max (:func:`_compiled_filter`; the same samples selected,
@@ -238,11 +238,13 @@ def _window(
         return out
     n = T - a
     w = T if b is None else b - a + 1
-    if w >= n:
+    if w >= n and n > _FILTER_MAX:
         # every window runs to the end of the signal: the suffix scan of r[a:], one call (the
-        # plain path's own operation, _forward with m0 <= 0); into a new array (written over
-        # its input, numpy would copy the input first, which costs more)
-        out = np.empty(T)
+        # plain path's own operation, _forward with m0 <= 0); numpy buffers the overlap when
+        # the scan writes over its input. Not on short signals, where the compiled filter below
+        # is as fast and, unlike accumulate's code path, warm when windows of several lengths
+        # are evaluated in turn (measured: a first accumulate after other work costs ~15 us)
+        out = r if fresh else np.empty(T)
         op.accumulate(r[a:][::-1], out=out[:n][::-1])
         if a:
             out[n:] = neutral
@@ -262,6 +264,8 @@ def _window(
         if kernel is not None:
             out = r if fresh else np.empty(T)
             dst = out if a == 0 else out[:n]
+            if w > n:
+                w = n
             kernel(r[a:] if a else r, w, 0, dst, 4, neutral, -(w // 2), op is np.minimum)
             if a:
                 out[n:] = neutral
