@@ -578,6 +578,19 @@ class _NAry(Formula):
     _ufunc: Any = None
 
     def __init__(self, *children: Formula) -> None:
+        if len(children) == 2:
+            # the commonest case, two operands that are not of this class (nothing to
+            # flatten): the argument tuple itself, set by the slot descriptor
+            c0, c1 = children
+            cls = type(self)
+            if (
+                type(c0) is not cls
+                and type(c1) is not cls
+                and isinstance(c0, Formula)
+                and isinstance(c1, Formula)
+            ):
+                _NARY_CHILDREN(self, children)
+                return
         if len(children) == 1 and isinstance(children[0], (list, tuple)):
             children = tuple(children[0])
         cls = type(self)
@@ -617,6 +630,9 @@ class _NAry(Formula):
 
     def __str__(self) -> str:
         return f" {self._symbol} ".join(_operand(c) for c in self._children)
+
+
+_NARY_CHILDREN = _NAry.__dict__["_children"].__set__
 
 
 class And(_NAry):

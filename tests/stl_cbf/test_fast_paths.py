@@ -24,9 +24,11 @@ from hypothesis import strategies as st
 
 from stl_cbf import (
     Always,
+    And,
     Eventually,
     Interval,
     LinearPredicate,
+    Or,
     Signal,
     Until,
     parse,
@@ -196,6 +198,24 @@ def test_fast_construction_equals_the_general_one(
     assert fast.lipschitz_bound(dt=0.1).constant == general.lipschitz_bound(dt=0.1).constant
 
 
+def test_two_operand_and_or_equal_the_general_construction() -> None:
+    # And(p, q) / Or(p, q) with operands of another class take the two-operand shortcut; the
+    # list form And([p, q]) takes the general loop: same children, equal, same hash and str,
+    # and nested operands of the same class are still flattened.
+    p = LinearPredicate([1.0, 0.0], 0.1)
+    q = Always(LinearPredicate([0.0, -1.0], -1.0), 0, 3, unit="samples")
+    r = LinearPredicate([0.3, -0.8], 0.2)
+    sig = _signal(7, 50, zeros=True)
+    for cls in (And, Or):
+        fast, general = cls(p, q), cls([p, q])
+        assert fast.children == general.children == (p, q)
+        assert fast == general and hash(fast) == hash(general) and str(fast) == str(general)
+        assert fast.robustness_trace(sig).tobytes() == general.robustness_trace(sig).tobytes()
+        assert cls(cls(p, q), r).children == (p, q, r)  # flattened: not the shortcut
+        assert cls(r, cls(p, q)).children == (r, p, q)
+    assert Or(And(p, q), r).children == (And(p, q), r)  # another class: kept as one operand
+
+
 def test_fast_construction_still_refuses_bad_values() -> None:
     import pytest
 
@@ -211,6 +231,11 @@ def test_fast_construction_still_refuses_bad_values() -> None:
         Always(LinearPredicate([1.0, 0.0], 0.0), 3, 2, unit="samples")
     with pytest.raises(SpecificationError, match=">= 0"):
         Until(LinearPredicate([1.0, 0.0], 0.0), LinearPredicate([0.0, 1.0], 0.0), -1, 2, "samples")
+    for cls in (And, Or):  # the two-operand shortcut falls through to the general checks
+        with pytest.raises(SpecificationError, match="expects Formulas, got float"):
+            cls(LinearPredicate([1.0, 0.0], 0.0), 1.0)
+        with pytest.raises(SpecificationError, match="expects Formulas, got str"):
+            cls("x", LinearPredicate([1.0, 0.0], 0.0))
 
 
 _GARBAGE = st.text(alphabet="GFU!&|~-><()[], .0123456789eEpqinfsamplesballhalf_x\t#$", max_size=40)
