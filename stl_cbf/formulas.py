@@ -578,6 +578,19 @@ class _NAry(Formula):
     _ufunc: Any = None
 
     def __init__(self, *children: Formula) -> None:
+        if len(children) == 2:
+            # the commonest case, two operands that are not of this class (nothing to
+            # flatten): the argument tuple itself, set by the slot descriptor
+            c0, c1 = children
+            cls = type(self)
+            if (
+                type(c0) is not cls
+                and type(c1) is not cls
+                and isinstance(c0, Formula)
+                and isinstance(c1, Formula)
+            ):
+                _NARY_CHILDREN(self, children)
+                return
         if len(children) == 1 and isinstance(children[0], (list, tuple)):
             children = tuple(children[0])
         cls = type(self)
@@ -617,6 +630,9 @@ class _NAry(Formula):
 
     def __str__(self) -> str:
         return f" {self._symbol} ".join(_operand(c) for c in self._children)
+
+
+_NARY_CHILDREN = _NAry.__dict__["_children"].__set__
 
 
 class And(_NAry):
@@ -689,10 +705,12 @@ class _Temporal(Formula):
         a, b = ab if ab is not None else self._iv.to_samples(ctx.dt)
         if b == 0:  # [0, 0]: rho(t) = rho_phi(t), the child's trace itself (it is fresh)
             return self._child._eval(ctx, boolean)
-        # the child's trace is a fresh float array: the kernel without its input conversion
-        return sliding._window(self._child._eval(ctx, boolean), a, b, self._op, self._neutral)
+        # the child's trace is a fresh float array: the kernel without its input conversion,
+        # writing over it
+        return _WINDOW(self._child._eval(ctx, boolean), a, b, self._op, self._neutral, True)
 
 
+_WINDOW = sliding._window
 _T_CHILD = _Temporal.__dict__["_child"].__set__
 _T_AB = _Temporal.__dict__["_ab"].__set__
 
