@@ -58,6 +58,7 @@ def test_every_shipped_config_file_is_covered():
         "hardware_like",
         "hardware_like_reach",
         "patrol",
+        "patrol_ten",
         "guarantee",
     }
 
