@@ -65,11 +65,17 @@ def _wrap(angle: float) -> float:
 def _pose_vector(name: str, value: Any) -> np.ndarray:
     """``value`` as a finite float vector of shape (3,), or a ScenarioError naming it."""
     try:
-        array = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
+        kind = raw.dtype.kind
+        array = np.asarray(raw, dtype=float) if kind in "iuf" else None
     except (TypeError, ValueError):
+        array = None
+    if array is None:  # complex would lose its imaginary part, bool would read as 0/1
         raise ScenarioError(
-            f"LyapunovTracker: {name} must be 3 numbers (p_x, p_y, theta), got {value!r}"
-        ) from None
+            f"LyapunovTracker: {name} must be 3 numbers (p_x, p_y, theta) of a real dtype, got "
+            f"{value!r}"
+            + (f" (dtype {raw.dtype})" if isinstance(value, np.ndarray) else "")
+        )
     if array.shape != (3,) or not np.all(np.isfinite(array)):
         raise ScenarioError(
             f"LyapunovTracker: {name} must be 3 finite numbers (p_x, p_y, theta), got "
@@ -135,6 +141,9 @@ class LyapunovTracker:
 
         Returns:
             (d_x, d_y).
+
+        Unchecked (a fast path, like :meth:`command`): a wrong shape or type raises whatever
+        ``float()`` or indexing raises, and a NaN passes through.
         """
         lam = self.gain
         return (
@@ -173,7 +182,10 @@ class LyapunovTracker:
 
     @staticmethod
     def lyapunov(x: Any, s: Any) -> float:
-        """V = ||x_xy - s_xy|| [m] (Section V), for (3,) pose x and (3,) reference s."""
+        """V = ||x_xy - s_xy|| [m] (Section V), for (3,) pose x and (3,) reference s.
+
+        Unchecked (a fast path, like :meth:`command`): only ``x[0], x[1], s[0], s[1]`` are read.
+        """
         return math.hypot(float(x[0]) - float(s[0]), float(x[1]) - float(s[1]))
 
     def __call__(self, x: Any, s: Any, s_dot: Any) -> np.ndarray:
@@ -185,7 +197,8 @@ class LyapunovTracker:
             s_dot: (3,) ds/dt.
 
         Raises:
-            ScenarioError: if an argument is not 3 finite numbers.
+            ScenarioError: if an argument is not 3 finite real numbers (bool and complex
+                arrays and strings are refused, not converted).
         """
         x, s, s_dot = (_pose_vector(n, a) for n, a in (("x", x), ("s", s), ("s_dot", s_dot)))
         v, omega = self.command(x, s, s_dot)

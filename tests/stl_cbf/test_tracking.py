@@ -179,3 +179,18 @@ def test_the_checked_call_names_the_bad_argument(name, bad, match):
     args = {"x": np.zeros(3), "s": np.zeros(3), "s_dot": np.zeros(3), name: bad}
     with pytest.raises(ScenarioError, match=match):
         LyapunovTracker()(args["x"], args["s"], args["s_dot"])
+
+
+@pytest.mark.parametrize(
+    ("bad", "match"),
+    [
+        (np.array([0.1 + 1e-3j, 0.0, 0.0]), r"x must be 3 numbers .*real dtype.*dtype complex128"),
+        (np.array([True, False, True]), r"x must be 3 numbers .*real dtype.*dtype bool"),
+        ([True, False, True], r"x must be 3 numbers .*real dtype"),
+        ([1j, 0, 0], r"x must be 3 numbers .*real dtype"),
+    ],
+)
+def test_the_checked_call_refuses_complex_and_bool(bad, match):
+    """numpy would drop the imaginary part (with only a ComplexWarning) or read bools as 0/1."""
+    with pytest.raises(ScenarioError, match=match):
+        LyapunovTracker()(bad, np.zeros(3), np.zeros(3))
