@@ -22,6 +22,8 @@ Public API (docs/scenarios.md).
 from __future__ import annotations
 
 import inspect
+import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -30,12 +32,19 @@ from stl_cbf.errors import ScenarioError
 
 __all__ = [
     "ERROR_COUNT_KEYS",
+    "MAX_CHARGERS",
+    "MAX_ROBOTS",
     "make_robotarium",
     "robotarium_axes",
     "robotarium_error_counts",
     "robotarium_iterations",
     "robotarium_report",
 ]
+
+#: rps's limit on number_of_robots (``ARobotarium`` asserts 0 <= N <= 50).
+MAX_ROBOTS = 50
+#: rps 2.x's charger poses (11 x positions, 2 rows): its constructor samples N of them, so N <= 22.
+MAX_CHARGERS = 22
 
 #: The counts of :func:`robotarium_error_counts`, and the keys rps 2.x (then classic rps) keeps
 #: each under in ``r._errors``.
@@ -70,11 +79,13 @@ def make_robotarium(
         The Robotarium object.
 
     Raises:
-        ScenarioError: if ``robotarium_class`` is not callable (or is a module), if
-            ``initial_conditions`` is not a finite (3, N) array with N >= 1, or if a flag is not
-            a bool.
+        ScenarioError: if ``robotarium_class`` is not a class taking ``number_of_robots=``
+            and ``initial_conditions=`` (a module, an instance, ``int``), if
+            ``initial_conditions`` is not a finite real (3, N) array with 1 <= N <= 22
+            (:data:`MAX_CHARGERS`, rps 2.x) or N <= 50 (:data:`MAX_ROBOTS`, a classic
+            constructor without ``skip_initialization``), or if a flag is not a bool.
     """
-    if not callable(robotarium_class):
+    if not inspect.isclass(robotarium_class):
         hint = (
             " (a module: pass its Robotarium class, e.g. rps.robotarium.Robotarium)"
             if hasattr(robotarium_class, "Robotarium")
@@ -85,9 +96,29 @@ def make_robotarium(
             f"{robotarium_class!r}{hint}"
         )
     try:
-        poses = np.array(initial_conditions, dtype=float)
-    except (TypeError, ValueError):
-        poses = np.full((0,), np.nan)
+        parameters = inspect.signature(robotarium_class).parameters
+    except (TypeError, ValueError):  # builtins such as int have no inspectable constructor
+        parameters = {}
+    takes_any = any(p.kind is p.VAR_KEYWORD for p in parameters.values())
+    if not takes_any and not {"number_of_robots", "initial_conditions"} <= set(parameters):
+        raise ScenarioError(
+            f"make_robotarium: robotarium_class {robotarium_class.__qualname__} does not take "
+            "the Robotarium keyword arguments number_of_robots= and initial_conditions=; pass "
+            "the Robotarium class, e.g. rps.robotarium.Robotarium"
+        )
+    try:
+        raw = np.asarray(initial_conditions)
+    except ValueError:  # ragged nested sequences
+        raise ScenarioError(
+            f"make_robotarium: initial_conditions must be a (3, N) array of poses "
+            f"[p_x; p_y; theta], got a ragged {type(initial_conditions).__name__}"
+        ) from None
+    if raw.dtype.kind not in "iuf":  # complex would lose its imaginary part, bool read as 0/1
+        raise ScenarioError(
+            f"make_robotarium: initial_conditions must be real numbers, got dtype {raw.dtype} "
+            f"(shape {raw.shape})"
+        )
+    poses = np.array(raw, dtype=float)
     if poses.ndim != 2 or poses.shape[0] != 3 or poses.shape[1] < 1:
         raise ScenarioError(
             f"make_robotarium: initial_conditions must be a (3, N) array of poses "
@@ -96,6 +127,20 @@ def make_robotarium(
     if not np.all(np.isfinite(poses)):
         raise ScenarioError(
             f"make_robotarium: initial_conditions must be finite, got {poses.tolist()}"
+        )
+    # rps 2.x (the constructor that takes skip_initialization, by name or **kwargs) places the
+    # robots on MAX_CHARGERS charger poses first; every rps asserts N <= MAX_ROBOTS.
+    rps2 = takes_any or "skip_initialization" in parameters
+    limit = MAX_CHARGERS if rps2 else MAX_ROBOTS
+    if poses.shape[1] > limit:
+        why = (
+            f"rps 2.x starts the robots on its {MAX_CHARGERS} chargers"
+            if rps2
+            else f"rps asserts number_of_robots <= {MAX_ROBOTS}"
+        )
+        raise ScenarioError(
+            f"make_robotarium: {poses.shape[1]} robots (columns of initial_conditions), at most "
+            f"{limit} allowed: {why}"
         )
     flags = {
         "show_figure": show_figure,
@@ -112,11 +157,7 @@ def make_robotarium(
         "initial_conditions": poses,
         "skip_initialization": bool(skip_initialization),
     }
-    try:
-        parameters = inspect.signature(robotarium_class.__init__).parameters
-    except (TypeError, ValueError):  # pragma: no cover - builtins without signatures
-        parameters = None
-    if parameters is not None and not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
+    if not takes_any:
         kwargs = {k: v for k, v in kwargs.items() if k in parameters}
     return robotarium_class(**kwargs)
 
@@ -134,7 +175,8 @@ def robotarium_error_counts(r: Any) -> dict[str, int]:
 
     Returns:
         ``{"collisions": int, "boundary": int, "actuator": int}``; every value -1 (unknown) if
-        ``r`` has no ``_errors`` dict, a value -1 if it is not a count. Never raises.
+        ``r`` has no ``_errors`` dict, a value -1 if it is not a count (a non-negative integer;
+        -3.7, True, "3" and None are not). Never raises.
     """
     errors = getattr(r, "_errors", None)
     out = dict.fromkeys(ERROR_COUNT_KEYS, -1)
@@ -147,25 +189,30 @@ def robotarium_error_counts(r: Any) -> dict[str, int]:
                 value = errors[key]
                 break
         if isinstance(value, dict):  # classic rps: robot id -> count
-            value = max(value.values(), default=0)
-        try:
-            out[name] = int(value)
-        except (TypeError, ValueError):
-            out[name] = -1
+            counts = [_count(v) for v in value.values()]
+            out[name] = -1 if -1 in counts else max(counts, default=0)
+        else:
+            out[name] = _count(value)
     return out
+
+
+def _count(value: Any) -> int:
+    """``value`` as a count (a non-negative integer: int, numpy integer or integral float), or
+    -1 (no record) for anything else: a negative or fractional number, a bool, a string, None."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        return -1
+    if not math.isfinite(value) or value < 0 or value != int(value):
+        return -1
+    return int(value)
 
 
 def robotarium_iterations(r: Any) -> int:
     """Steps the Robotarium ``r`` has taken, initialization phase included (``_iteration``).
 
     Returns:
-        The count, or -1 if ``r`` has no integer ``_iteration``.
+        The count, or -1 if ``r`` has no ``_iteration`` that is a count (a non-negative integer).
     """
-    value = getattr(r, "_iteration", -1)
-    try:
-        return int(value)
-    except (TypeError, ValueError):
-        return -1
+    return _count(getattr(r, "_iteration", -1))
 
 
 def robotarium_axes(r: Any) -> Any:

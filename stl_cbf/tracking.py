@@ -73,8 +73,7 @@ def _pose_vector(name: str, value: Any) -> np.ndarray:
     if array is None:  # complex would lose its imaginary part, bool would read as 0/1
         raise ScenarioError(
             f"LyapunovTracker: {name} must be 3 numbers (p_x, p_y, theta) of a real dtype, got "
-            f"{value!r}"
-            + (f" (dtype {raw.dtype})" if isinstance(value, np.ndarray) else "")
+            f"{value!r}" + (f" (dtype {raw.dtype})" if isinstance(value, np.ndarray) else "")
         )
     if array.shape != (3,) or not np.all(np.isfinite(array)):
         raise ScenarioError(

@@ -47,6 +47,27 @@ def test_error_counts_read_defensively(robot, expected):
     assert robotarium_error_counts(robot) == expected
 
 
+@pytest.mark.parametrize(
+    ("count", "expected"),
+    [(-3.7, -1), (2.5, -1), (-1, -1), (True, -1), ("3", -1), (None, -1), (math.nan, -1)]
+    + [(math.inf, -1), (np.int64(7), 7), (4.0, 4), (0, 0)],
+)
+def test_a_count_that_is_not_a_non_negative_integer_is_no_record(count, expected):
+    """docs/scenarios.md: -1 where r has no such record; int(-3.7) would give -3."""
+
+    class R:
+        _errors = {"robots_too_close": count, "collision": {1: 2}, "actuator": {1: count, 2: 1}}
+        _iteration = count
+
+    got = robotarium_error_counts(R())
+    assert got == {
+        "collisions": expected,
+        "boundary": 0,
+        "actuator": max(expected, 1) if expected != -1 else -1,
+    }
+    assert robotarium_iterations(R()) == expected
+
+
 def test_iterations():
     assert robotarium_iterations(_V2Errors()) == 1210
     assert robotarium_iterations(_Garbled()) == -1
@@ -82,6 +103,13 @@ def test_axes_prefer_rps2_then_classic():
     assert robotarium_axes(V2()) == "v2 axes"
     assert robotarium_axes(V1()) == "classic axes"
     assert robotarium_axes(object()) is None
+
+
+class _Classic:
+    """Classic rps's constructor (named arguments, no skip_initialization)."""
+
+    def __init__(self, number_of_robots=-1, show_figure=True, initial_conditions=None):
+        self.n = number_of_robots
 
 
 class _KeywordOnly:
@@ -131,7 +159,17 @@ def test_make_robotarium_drops_keywords_classic_rps_lacks():
         ((_KeywordOnly, np.zeros((2, 4))), {}, r"\(3, N\) array .* got shape \(2, 4\)"),
         ((_KeywordOnly, np.zeros((3, 0))), {}, r"N >= 1, got shape \(3, 0\)"),
         ((_KeywordOnly, np.zeros(3)), {}, r"got shape \(3,\)"),
-        ((_KeywordOnly, [[0, 0], [0, "a"], [0, 0]]), {}, r"got shape \(0,\)"),
+        ((_KeywordOnly, [[0, 0], [0, "a"], [0, 0]]), {}, r"real numbers, got dtype <U.*\(3, 2\)"),
+        ((_KeywordOnly, np.full((3, 1), "x")), {}, r"real numbers, got dtype <U1 \(shape \(3, 1\)"),
+        ((_KeywordOnly, np.zeros((3, 2), complex)), {}, r"real numbers, got dtype complex128"),
+        ((_KeywordOnly, np.zeros((3, 2), bool)), {}, r"real numbers, got dtype bool"),
+        ((_KeywordOnly, [[0, 0], [0], [0, 0]]), {}, r"got a ragged list"),
+        ((int, np.zeros((3, 1))), {}, r"class int does not take .*number_of_robots="),
+        ((dict, np.zeros((3, 1))), {}, r"class dict does not take"),
+        ((_KeywordOnly(), np.zeros((3, 1))), {}, r"must be the Robotarium class, got <"),
+        # rps 2.x samples N of its 22 charger poses; every rps asserts N <= 50 (robotarium.md)
+        ((_KeywordOnly, np.zeros((3, 23))), {}, r"23 robots .* at most 22 .* 22 chargers"),
+        ((_Classic, np.zeros((3, 51))), {}, r"51 robots .* at most 50 .* <= 50"),
         ((_KeywordOnly, np.full((3, 2), np.inf)), {}, r"must be finite, got \[\[inf"),
         ((_KeywordOnly, np.zeros((3, 2))), {"show_figure": 1}, r"show_figure must be True or"),
         ((_KeywordOnly, np.zeros((3, 2))), {"skip_initialization": "no"}, r"skip_init"),
