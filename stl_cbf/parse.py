@@ -29,7 +29,9 @@ prints the names of the text and ``parse(str(f), predicates) == f``; any other
 ``str()``).
 
 Errors are :class:`~stl_cbf.errors.STLSyntaxError` (a ``SpecificationError``) with the 1-based
-column and what was expected; an unknown name lists the known ones.
+column and what was expected; an unknown name lists the known ones. Nesting deeper than
+:data:`MAX_NESTING` (100) levels of ``(``, ``!``, ``G``, ``F`` and ``->`` is refused the same
+way, at the column of the first operator beyond the limit.
 """
 
 from __future__ import annotations
@@ -43,7 +45,12 @@ from stl_cbf.errors import SpecificationError, STLSyntaxError
 from stl_cbf.formulas import Always, And, Eventually, Formula, Interval, Not, Or, Until
 from stl_cbf.predicates import Predicate
 
-__all__ = ["KEYWORDS", "parse"]
+__all__ = ["KEYWORDS", "MAX_NESTING", "parse"]
+
+#: Deepest nesting of '(', '!', 'G', 'F' and '->' the parser reads; deeper text is an
+#: STLSyntaxError (recursive descent, and the formula tree's own recursive methods, would
+#: otherwise exceed Python's recursion limit: 200 parentheses already do).
+MAX_NESTING = 100
 
 KEYWORDS = frozenset(
     {"G", "F", "U", "always", "eventually", "until", "not", "and", "or", "inf", "samples"}
@@ -59,6 +66,7 @@ _WORD_OPS = {"not": "!", "and": "&", "or": "|", "always": "G", "eventually": "F"
 _WORD_OPS.update({"G": "G", "F": "F", "U": "U"})
 _SYMBOL_OPS = {"~": "!", "&&": "&", "||": "|"}
 _NUMBER, _NAME_KIND, _OP, _END = "number", "name", "op", "end"
+_NESTING_OPS = frozenset({"(", "!", "G", "F"})  # the unary rule recurses on these
 
 # A token is a tuple (kind, value, text, column): kind "number", "name", "op" or "end"; value
 # normalized (word and symbol spellings of an operator coincide); text as written, for
@@ -133,6 +141,7 @@ class _Parser:
         toks = _scan(text)
         self.toks = toks if toks is not None else _tokens(text)  # _tokens raises
         self.i = 0
+        self.depth = 0
 
     # -- helpers -------------------------------------------------------------------------
     @property
@@ -146,6 +155,16 @@ class _Parser:
     def fail(self, expected: str, tok: _Token | None = None) -> STLSyntaxError:
         tok = tok or self.tok
         return STLSyntaxError(self.text, self.column(tok), expected, tok[2])
+
+    def nest(self, tok: _Token) -> None:
+        """Enter one nesting level at ``tok``; too deep is an STLSyntaxError at its column."""
+        self.depth += 1
+        if self.depth > MAX_NESTING:
+            raise self.fail(
+                f"at most {MAX_NESTING} nested '(', '!', 'G', 'F', '->' (the nesting is too "
+                "deep; build deeper formulas from the Formula classes)",
+                tok,
+            )
 
     def accept(self, op: str) -> _Token | None:
         tok = self.toks[self.i]
@@ -166,7 +185,10 @@ class _Parser:
         tok = self.toks[self.i]
         if tok[1] == "->" and tok[0] == _OP:
             self.i += 1
-            return Or(Not(left), self.formula())
+            self.nest(tok)
+            right = self.formula()
+            self.depth -= 1
+            return Or(Not(left), right)
         return left
 
     def disjunction(self) -> Formula:
@@ -202,24 +224,23 @@ class _Parser:
         if kind == _NAME_KIND:
             self.i += 1
             return self.lookup(tok)
-        if kind == _OP:
+        if kind == _OP and value in _NESTING_OPS:
+            self.i += 1
+            self.nest(tok)
             if value == "(":
-                self.i += 1
-                inner = self.formula()
+                out = self.formula()
                 if not self.accept(")"):
                     raise self.fail(f"')' to close the '(' of column {self.column(tok)}")
-                return inner
-            if value == "!":
-                self.i += 1
-                return Not(self.unary())
-            if value == "G":
-                self.i += 1
+            elif value == "!":
+                out = Not(self.unary())
+            elif value == "G":
                 interval = self.interval()
-                return Always(self.unary(), interval)
-            if value == "F":
-                self.i += 1
+                out = Always(self.unary(), interval)
+            else:
                 interval = self.interval()
-                return Eventually(self.unary(), interval)
+                out = Eventually(self.unary(), interval)
+            self.depth -= 1
+            return out
         raise self.fail("a formula: a predicate name, '(', '!', 'G', 'F'")
 
     def interval(self) -> Interval:

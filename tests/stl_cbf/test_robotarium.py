@@ -47,25 +47,20 @@ def test_error_counts_read_defensively(robot, expected):
     assert robotarium_error_counts(robot) == expected
 
 
-@pytest.mark.parametrize(
-    ("count", "expected"),
-    [(-3.7, -1), (2.5, -1), (-1, -1), (True, -1), ("3", -1), (None, -1), (math.nan, -1)]
-    + [(math.inf, -1), (np.int64(7), 7), (4.0, 4), (0, 0)],
-)
+_COUNTS = [(-3.7, -1), (2.5, -1), (-1, -1), (True, -1), ("3", -1), (None, -1), (math.nan, -1)]
+_COUNTS += [(math.inf, -1), (np.int64(7), 7), (4.0, 4), (0, 0)]
+
+
+@pytest.mark.parametrize(("count", "expected"), _COUNTS)
 def test_a_count_that_is_not_a_non_negative_integer_is_no_record(count, expected):
     """docs/scenarios.md: -1 where r has no such record; int(-3.7) would give -3."""
-
-    class R:
-        _errors = {"robots_too_close": count, "collision": {1: 2}, "actuator": {1: count, 2: 1}}
-        _iteration = count
-
-    got = robotarium_error_counts(R())
-    assert got == {
-        "collisions": expected,
-        "boundary": 0,
-        "actuator": max(expected, 1) if expected != -1 else -1,
-    }
-    assert robotarium_iterations(R()) == expected
+    r = type("R", (), {})()
+    r._errors = {"robots_too_close": count, "collision": {1: 2}, "actuator": {1: count, 2: 1}}
+    r._iteration = count
+    actuator = -1 if expected == -1 else max(expected, 1)  # classic dict: its largest count
+    got = robotarium_error_counts(r)
+    assert got == {"collisions": expected, "boundary": 0, "actuator": actuator}
+    assert robotarium_iterations(r) == expected
 
 
 def test_iterations():
