@@ -31,9 +31,13 @@ VARIANTS: dict[str, tuple[bool, bool]] = {
     "predictor": (False, True),
     "both": (True, True),
     "reach": (False, True),  # the predictor with the reachable hold (REACHABLE_HOLD)
+    "clear": (False, True),  # reach with clearance_tubes (CLEARANCE_TUBES)
 }
 #: The variants that switch on ``reachable_hold`` (docs/hardware_like.md, "Reachable hold tubes").
-REACHABLE_HOLD = frozenset({"reach"})
+REACHABLE_HOLD = frozenset({"reach", "clear"})
+#: The variants that switch on ``clearance_tubes`` (docs/hardware_like.md, "Tubes thicker than
+#: the noise"), with ``clearance_radius`` = ``hold_radius``.
+CLEARANCE_TUBES = frozenset({"clear"})
 HOLD_RADIUS_FLOOR = 0.01  # [m] the reachable hold's rho without noise (chosen, docs)
 
 __all__ = [
@@ -145,6 +149,8 @@ def compensation_overrides(
         out.update(robust_margin=True, pose_error_bound=nu, heading_error_bound=phi)
     if variant in REACHABLE_HOLD:
         out.update(reachable_hold=True, hold_radius=hold_radius(params, coverage))
+    if variant in CLEARANCE_TUBES:
+        out.update(clearance_tubes=True, clearance_radius=out["hold_radius"])
     return out
 
 

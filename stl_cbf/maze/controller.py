@@ -91,6 +91,11 @@ REACHABLE_HOLD_COUNTS = (
     "untrackable_replaced",
 )
 
+#: Counts of ``clearance_tubes`` (only with it on): trackable expert tubes with 0 < rho <
+#: ``clearance_radius``, those replaced by a thicker reachable hold, and the queries (of every
+#: kind with rho >= 0) whose installed tube is still thinner than the radius.
+CLEARANCE_COUNTS = ("thin_tube", "thin_replaced", "below_clearance")
+
 #: The yield rule holds until the ego's expert has found paths for this long [s] (its
 #: feasibility can alternate between consecutive queries while an obstacle leaves).
 YIELD_RELEASE = 4.0
@@ -188,6 +193,8 @@ class MazeController:
         self._hold: np.ndarray | None = None  # the reachable hold's commands (reachable_hold.py)
         if p.reachable_hold:
             self.counts.update(dict.fromkeys(REACHABLE_HOLD_COUNTS, 0))
+        if p.clearance_tubes:
+            self.counts.update(dict.fromkeys(CLEARANCE_COUNTS, 0))
         self._t_reset = 0.0
         self._plan: np.ndarray | None = None  # the last continuable expert signal
         self._t_plan = 0.0
@@ -375,18 +382,30 @@ class MazeController:
         """The reachable hold reference (reachable_hold.py) that replaces the new tube: when the
         expert holds (rho = 0), or when the new tube's first query period is not certifiable
         under the lag (Eq. (H1), ``lag_trackable``) and the hold has rho > 0; else None."""
-        p, comp = self.params, self.compensation
+        p, comp, counts = self.params, self.compensation, self.counts
         steps = math.ceil(p.expert_period / self.dt - 1e-9)
+        # clearance_tubes: a tube thinner than the noise cannot keep the measured h >= 0
+        # (Eq. (H5)); the hold is tried for it too, and kept only if it is thicker
+        thin = p.clearance_tubes and 0.0 < rho < p.clearance_radius
+        trackable = True
         if rho > 0.0:
-            if comp.trackable(self.tube, ego, p.alpha, steps):
+            trackable = comp.trackable(self.tube, ego, p.alpha, steps)
+            if trackable and not thin:
                 return None
-            self.counts["untrackable_tube"] += 1
+            if not trackable:
+                counts["untrackable_tube"] += 1
         samples = math.ceil(p.tube_window / self.dt - 1e-9) + 1
         hold = comp.hold(query, ego, p.hold_radius, self.env.static_centers, samples)
-        if rho > 0.0:
-            self.counts["untrackable_replaced"] += hold is not None
+        if rho > 0.0 and not trackable:
+            counts["untrackable_replaced"] += hold is not None
+        elif rho > 0.0:  # thin and trackable: the thicker of the two tubes
+            counts["thin_tube"] += 1
+            hold = hold if hold is not None and hold.rho > rho else None
+            counts["thin_replaced"] += hold is not None
         else:
-            self.counts["reachable_hold" if hold is not None else "reachable_hold_none"] += 1
+            counts["reachable_hold" if hold is not None else "reachable_hold_none"] += 1
+        if p.clearance_tubes:  # no tube with rho >= the radius was found (Eq. (C2))
+            counts["below_clearance"] += (rho if hold is None else hold.rho) < p.clearance_radius
         return hold
 
     def _ego_command(self, ego: list[float], t: float) -> tuple[float, float]:

@@ -245,6 +245,7 @@ def check_parameters(params: Any) -> None:
         "heading_error_bound",
         "actuation_time_constant",
         "hold_radius",
+        "clearance_radius",
     ):
         value = getattr(p, name)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -274,6 +275,21 @@ def check_parameters(params: Any) -> None:
         raise ScenarioError(
             f"hold_radius = {p.hold_radius!r} is used only by reachable_hold, which is off: switch "
             "it on or leave the value at 0"
+        )
+    if p.clearance_tubes and not p.reachable_hold:
+        raise ScenarioError(
+            "clearance_tubes falls back on the reachable hold for tubes thinner than its radius: "
+            "it needs reachable_hold = true"
+        )
+    if p.clearance_tubes and not p.clearance_radius > 0:
+        raise ScenarioError(
+            "clearance_tubes needs clearance_radius > 0 [m] (Eq. (H5)'s L (2 nu_bar + phi_bar D)), "
+            f"got {p.clearance_radius!r}"
+        )
+    if p.clearance_radius and not p.clearance_tubes:
+        raise ScenarioError(
+            f"clearance_radius = {p.clearance_radius!r} is used only by clearance_tubes, which is "
+            "off: switch it on or leave the value at 0"
         )
     used = {
         "pose_error_bound": p.robust_margin,

@@ -9,8 +9,9 @@ Two kinds of fields:
 * the switches of our additions, listed in :data:`ADDITIONS`: on by default (the ``paper_fig3``
   config) except those of :data:`OFF_BY_DEFAULT`: the three of :data:`GUARANTEE`
   (docs/guarantee.md; on in the ``guarantee`` config) and ``robust_margin``,
-  ``latency_predictor`` and ``reachable_hold`` (for the hardware-like mode, docs/hardware_like.md:
-  they need bounds and an actuation model); all off is the paper's method as it states it
+  ``latency_predictor``, ``reachable_hold`` and ``clearance_tubes`` (for the hardware-like
+  mode, docs/hardware_like.md: they need bounds and an actuation model); all off is the
+  paper's method as it states it
   (:meth:`TrialParameters.paper_literal`, the ``paper_literal`` config). Each switch names the
   function that implements it, whose docstring says what it does, why, and its derivation.
 """
@@ -57,6 +58,7 @@ ADDITIONS: dict[str, str] = {
     "robust_margin": "stl_cbf.maze.robust_margin.robust_sampled_data_step",  # off by default
     "latency_predictor": "stl_cbf.maze.latency.LatencyPredictor",  # off by default
     "reachable_hold": "stl_cbf.maze.reachable_hold.hold_reference",  # off by default
+    "clearance_tubes": "stl_cbf.maze.controller.MazeController._reachable_hold",  # off by default
 }
 #: The guarantee stage (docs/guarantee.md): off by default (the maze's default results stay
 #: those of the stage before it), on in experiments/configs/guarantee.toml.
@@ -64,7 +66,7 @@ GUARANTEE = ("held_step", "trackable_switch", "obstacles_keep_clear")
 
 #: The compensations of the hardware-like mode (docs/hardware_like.md; they need bounds and an
 #: actuation model).
-HARDWARE_COMPENSATION = ("robust_margin", "latency_predictor", "reachable_hold")
+HARDWARE_COMPENSATION = ("robust_margin", "latency_predictor", "reachable_hold", "clearance_tubes")
 
 #: The additions that are off by default: "ours" (paper_fig3) runs without them.
 OFF_BY_DEFAULT = frozenset(GUARANTEE + HARDWARE_COMPENSATION)
@@ -145,6 +147,11 @@ class TrialParameters:
             model's own trajectory: the coast-down of the current speed, then a creep that makes
             rho > 0 (reachable_hold.py); needs ``latency_predictor``.
         hold_radius: the rho the reachable hold creeps for [m] (reachable_hold).
+        clearance_tubes: (off by default) tubes at least ``clearance_radius`` thick where the
+            scene allows: a new expert tube thinner than the radius is replaced by the
+            reachable hold when that is thicker (docs/hardware_like.md, "Tubes thicker than
+            the noise"); needs ``reachable_hold``.
+        clearance_radius: the radius L (2 nu_bar + phi_bar D) of Eq. (H5) [m] (clearance_tubes).
 
     The guarantee stage (:data:`GUARANTEE`, docs/guarantee.md; off by default):
 
@@ -202,6 +209,8 @@ class TrialParameters:
     actuation_time_constant: float = 0.0  # [s]
     reachable_hold: bool = False
     hold_radius: float = 0.0  # [m]
+    clearance_tubes: bool = False
+    clearance_radius: float = 0.0  # [m]
     number_of_robots: int = 5
     show_figure: bool = False
     sim_in_real_time: bool = False
