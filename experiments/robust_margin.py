@@ -32,12 +32,13 @@ VARIANTS: dict[str, tuple[bool, bool]] = {
     "both": (True, True),
     "reach": (False, True),  # the predictor with the reachable hold (REACHABLE_HOLD)
     "clear": (False, True),  # reach with clearance_tubes (CLEARANCE_TUBES)
+    "clearplan": (False, True),  # clear with clearance_planner
 }
 #: The variants that switch on ``reachable_hold`` (docs/hardware_like.md, "Reachable hold tubes").
-REACHABLE_HOLD = frozenset({"reach", "clear"})
+REACHABLE_HOLD = frozenset({"reach", "clear", "clearplan"})
 #: The variants that switch on ``clearance_tubes`` (docs/hardware_like.md, "Tubes thicker than
 #: the noise"), with ``clearance_radius`` = ``hold_radius``.
-CLEARANCE_TUBES = frozenset({"clear"})
+CLEARANCE_TUBES = frozenset({"clear", "clearplan"})
 HOLD_RADIUS_FLOOR = 0.01  # [m] the reachable hold's rho without noise (chosen, docs)
 
 __all__ = [
@@ -151,6 +152,8 @@ def compensation_overrides(
         out.update(reachable_hold=True, hold_radius=hold_radius(params, coverage))
     if variant in CLEARANCE_TUBES:
         out.update(clearance_tubes=True, clearance_radius=out["hold_radius"])
+    if variant == "clearplan":
+        out["clearance_planner"] = True
     return out
 
 

@@ -145,7 +145,12 @@ class MazeController:
             mode=p.filter_mode,
             backend=p.filter_backend,
         )
-        self.planner = ExpertPlanner(self.env, speed=p.expert_speed, horizon=p.horizon)
+        self.planner = ExpertPlanner(
+            self.env,
+            speed=p.expert_speed,
+            horizon=p.horizon,
+            inflation=p.clearance_radius if p.clearance_planner else 0.0,
+        )
         self.obstacles = MovingObstacles(
             self.env,
             rng=np.random.default_rng(np.random.SeedSequence([int(p.env_seed), 4])),

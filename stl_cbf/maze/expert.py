@@ -155,6 +155,12 @@ class ExpertPlanner:
         clearance: frozen-obstacle cell clearance [m]
             (:func:`stl_cbf.maze.path_distance.frozen_obstacle_mask`).
         spec: the formula to evaluate (default :func:`stl_cbf.maze.spec.build_spec` of ``env``).
+        inflation: r [m] (``TrialParameters.clearance_planner``; 0: the paper's planner): at a
+            query with OA(x0) >= r the candidates are ranked, truncated and their detours sized
+            with every obstacle inflated by r (OA - r in place of OA), so a signal ranked with
+            margin m >= 0 keeps OA >= m + r; at OA(x0) < r no signal can (OA(s(0)) = OA(x0)) and
+            the paper's ranking is used. P_⊙ and psi are unchanged: ``rho`` is the formula's own
+            robustness of the chosen signal, ``margin`` the ranking value (``rho >= margin``).
 
     Example:
         >>> planner = ExpertPlanner(generate_environment(0))
@@ -171,6 +177,7 @@ class ExpertPlanner:
         dt: float = EXPERT_DT,
         clearance: float = OBSTACLE_CELL_CLEARANCE,
         spec=None,
+        inflation: float = 0.0,
     ) -> None:
         if not isinstance(env, MazeEnvironment):
             raise ScenarioError(f"env={env!r}: expected a MazeEnvironment")
@@ -186,12 +193,17 @@ class ExpertPlanner:
             )
         if not (math.isfinite(clearance) and clearance >= 0):
             raise ScenarioError(f"clearance={clearance!r} m: expected >= 0")
+        if isinstance(inflation, bool) or not isinstance(inflation, (int, float)):
+            raise ScenarioError(f"inflation={inflation!r} m: expected a number >= 0")
+        if not (math.isfinite(inflation) and inflation >= 0):
+            raise ScenarioError(f"inflation={inflation!r} m: expected a finite radius >= 0")
         self.env = env
         self.speed = float(speed)
         self.horizon = float(horizon)
         self.dt = float(dt)
         self.steps = int(steps)  # T = steps + 1 samples
         self.clearance = float(clearance)
+        self.inflation = float(inflation)
         if spec is None:
             from stl_cbf.maze.spec import build_spec
 
@@ -200,11 +212,14 @@ class ExpertPlanner:
         self._arc = self.speed * self.dt * np.arange(self.steps + 1)  # (T,) [m]
 
     # -- candidates -------------------------------------------------------------------------
-    def _oa(self, w: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
-        return obstacle_avoidance(w, self.env.static_centers, obstacles)
+    def _oa(self, w: np.ndarray, obstacles: np.ndarray, inflation: float = 0.0) -> np.ndarray:
+        """OA of Eq. (25), minus ``inflation`` (the obstacles grown by it) when that is > 0."""
+        oa = obstacle_avoidance(w, self.env.static_centers, obstacles)
+        return oa - inflation if inflation else oa
 
-    def _plan(self, xy0: np.ndarray, pd: PathDistance, obstacles: np.ndarray):
-        """Best candidate for a feasible query: (w (T, 2) or None for hold, margin, kind).
+    def _plan(self, xy0: np.ndarray, pd: PathDistance, obstacles: np.ndarray, r: float = 0.0):
+        """Best candidate for a feasible query: (w (T, 2) or None for hold, margin, kind),
+        ranked with the obstacles inflated by ``r``.
 
         No signal can beat ``min(OA(x0), P_⊙(x0))`` (it starts at x0, and ``ΔP_⊙ <= P_⊙(x0)``),
         so the search stops as soon as a candidate reaches that bound.
@@ -225,7 +240,7 @@ class ExpertPlanner:
         runs = []
         for name, waypoints in variants:
             w = _polyline_samples(waypoints, self._arc)
-            oa_run = np.minimum.accumulate(self._oa(w, obstacles))
+            oa_run = np.minimum.accumulate(self._oa(w, obstacles, r))
             if not runs:  # every candidate starts at x0
                 bound = min(float(oa_run[0]), p0)
                 best_margin = min(0.0, float(oa_run[0]))  # hold
@@ -247,7 +262,7 @@ class ExpertPlanner:
         u = (pd.center - xy0) / p0
         delta = step * np.arange(1, n_tip_max + 1)
         tips = xy0 + delta[:, None] * u
-        tip_score = np.minimum(delta, np.minimum.accumulate(self._oa(tips, obstacles)))
+        tip_score = np.minimum(delta, np.minimum.accumulate(self._oa(tips, obstacles, r)))
         i = int(np.argmax(tip_score))
         n_tip = i + 1
         j_max = (steps - n_tip) // 2
@@ -309,7 +324,10 @@ class ExpertPlanner:
         pd = pd_h if basing else pd_g
         best_w, kind = None, "hold"
         if pd.feasible:
-            best_w, best_margin, kind = self._plan(xy0, pd, obstacles)
+            r = self.inflation
+            if r and float(self._oa(xy0, obstacles)) < r:  # no signal from x0 keeps r clear
+                r = 0.0
+            best_w, best_margin, kind = self._plan(xy0, pd, obstacles, r)
         else:
             best_margin = min(0.0, float(self._oa(xy0, obstacles)))
         if best_w is None:

@@ -286,6 +286,11 @@ def check_parameters(params: Any) -> None:
             "clearance_tubes needs clearance_radius > 0 [m] (Eq. (H5)'s L (2 nu_bar + phi_bar D)), "
             f"got {p.clearance_radius!r}"
         )
+    if p.clearance_planner and not p.clearance_tubes:
+        raise ScenarioError(
+            "clearance_planner inflates the expert's obstacles by clearance_radius: it needs "
+            "clearance_tubes = true"
+        )
     if p.clearance_radius and not p.clearance_tubes:
         raise ScenarioError(
             f"clearance_radius = {p.clearance_radius!r} is used only by clearance_tubes, which is "

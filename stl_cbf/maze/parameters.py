@@ -151,6 +151,9 @@ class TrialParameters:
             scene allows: a new expert tube thinner than the radius is replaced by the
             reachable hold when that is thicker (docs/hardware_like.md, "Tubes thicker than
             the noise"); needs ``reachable_hold``.
+        clearance_planner: with ``clearance_tubes``, the expert also ranks its candidates with
+            every obstacle inflated by ``clearance_radius`` (``ExpertPlanner(inflation=...)``),
+            so its signals stay that much clearer of them.
         clearance_radius: the radius L (2 nu_bar + phi_bar D) of Eq. (H5) [m] (clearance_tubes).
 
     The guarantee stage (:data:`GUARANTEE`, docs/guarantee.md; off by default):
@@ -210,6 +213,7 @@ class TrialParameters:
     reachable_hold: bool = False
     hold_radius: float = 0.0  # [m]
     clearance_tubes: bool = False
+    clearance_planner: bool = False
     clearance_radius: float = 0.0  # [m]
     number_of_robots: int = 5
     show_figure: bool = False
@@ -276,6 +280,7 @@ class TrialParameters:
             )
         flags = (
             *ADDITIONS,
+            "clearance_planner",
             "stop_at_final_goal",
             "show_figure",
             "sim_in_real_time",
