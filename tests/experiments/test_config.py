@@ -57,6 +57,7 @@ def test_every_shipped_config_file_is_covered():
         "stress",
         "hardware_like",
         "hardware_like_reach",
+        "hardware_like_clear",
         "patrol",
         "guarantee",
     }

@@ -63,6 +63,21 @@ def test_reach_config_is_the_reach_variant_at_the_documented_defaults():
         assert getattr(got, name) == pytest.approx(value, abs=5e-5), name
 
 
+def test_clear_config_is_the_clear_variant_at_the_documented_defaults():
+    from experiments.robust_margin import compensation_overrides
+
+    config = load_config("hardware_like_clear")
+    reach = load_config("hardware_like_reach")
+    assert dict(config.hardware_like) == dict(reach.hardware_like)
+    assert (config.campaign.trials, config.campaign.seed) == (145, 12)
+    want = compensation_overrides(HardwareLikeParams(), "clear")
+    assert want["clearance_radius"] == want["hold_radius"]
+    got = config.trial.parameters(env_seed=0)
+    for name, value in want.items():
+        assert getattr(got, name) == pytest.approx(value, abs=5e-5), name
+    assert got.clearance_tubes and not got.clearance_planner
+
+
 @pytest.mark.parametrize(
     ("override", "fragments"),
     [

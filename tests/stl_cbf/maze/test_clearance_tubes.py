@@ -32,7 +32,7 @@ ON = dict(latency_predictor=True, actuation_time_constant=0.1, reachable_hold=Tr
 
 
 def test_bad_switch_values_name_the_field():
-    with pytest.raises(ScenarioError, match="clearance_tubes .*needs reachable_hold = true"):
+    with pytest.raises(ScenarioError, match=r"clearance_tubes .*needs reachable_hold = true"):
         TrialParameters(clearance_tubes=True, clearance_radius=0.01)
     with pytest.raises(ScenarioError, match="needs clearance_radius > 0"):
         TrialParameters(clearance_tubes=True, **ON)
@@ -135,9 +135,52 @@ def test_the_replacing_hold_reaches_the_radius_where_the_scene_allows():
                          samples=17)  # fmt: skip
     assert ref is not None and ref.creep_steps == 19
     assert ref.rho == pytest.approx(19 * DT * CREEP_SPEED, abs=1e-9) and ref.rho >= radius
-    # Theorem 3's premise: rho(s, 0) > 0 is the formula's robustness of the hold's reference
-    # (Delta P at 10 s, the creep's distance straight at c, and OA along it, which is larger)
-    assert 0.0 < ref.rho
+    # Theorem 3's premise: rho(s, 0) > 0, the formula's robustness of the hold's reference
+    # (Delta P at 10 s = the creep's distance straight at c; OA along it is larger)
+    assert ref.rho > 0.0
+
+
+def test_inflation_stops_the_expert_the_radius_clearer_of_an_obstacle():
+    """clearance_planner, by hand: a straight corridor along row 0 from (0, 0) to the goal
+    (5, 0); a frozen obstacle b = 0.231 m beside the row at a = 0.8 m ahead (in cell (2, 1),
+    0.031 m above (2, 0)'s square: not blocking it). The forward signal is truncated where
+    min(Delta P, running OA - r) is largest: Delta P = s (the arc length, straight at the goal),
+    OA = sqrt((a - s)^2 + b^2) - 0.18, so at the crossing s = (a^2 + b^2 - m^2) / (2 (a + m)),
+    m = 0.18 + r: s = 0.3372 m (r = 0), 0.3267 m (r = 0.02); the samples (0.01 m apart) at
+    or before it that score best: 0.34 and 0.33 (the running OA is still above the crossing)."""
+    from stl_cbf.maze.environment import MazeEnvironment
+    from stl_cbf.maze.expert import ExpertPlanner
+    from stl_cbf.maze.grid import cell_center
+    from stl_cbf.maze.obstacle_avoidance import obstacle_avoidance
+
+    env = MazeEnvironment(static_cells=((6, 4), (6, 3)), obstacle_start_cells=((2, 1),),
+                          ego_start_cell=(0, 0), goal_cells=((5, 0),))  # fmt: skip
+    above = cell_center((2, 1))
+    obstacles = np.array([[above[0], above[1] - 0.2 + 0.031]])
+    x0 = np.array([*cell_center((0, 0)), 0.0])
+    a, b = 0.8, 0.231
+    ends = {}
+    for r in (0.0, 0.02):
+        q = ExpertPlanner(env, inflation=r).query(x0, obstacles, False)
+        assert q.kind == "forward" and q.path_distance.p0 == pytest.approx(2.0)
+        m = 0.18 + r
+        crossing = (a * a + b * b - m * m) / (2 * (a + m))
+        ends[r] = float(q.values[-1, 0] - x0[0])
+        assert abs(ends[r] - crossing) < 0.01 and np.all(q.values[:, 1] == x0[1])
+        oa = obstacle_avoidance(q.values, env.static_centers, obstacles)
+        # the signal keeps OA >= margin + r; rho is psi's (uninflated) robustness >= margin
+        assert float(np.min(oa)) >= q.margin + r - 1e-12 and q.rho >= q.margin - 1e-12
+        assert q.rho == pytest.approx(min(ends[r], float(np.min(oa))), abs=1e-12)
+    assert ends[0.0] == pytest.approx(0.34, abs=1e-9) and ends[0.02] == pytest.approx(
+        0.33, abs=1e-9
+    )
+    # OA(x0) < r: no signal from x0 keeps r clear, the paper's ranking is used (same signal)
+    near = np.array([[x0[0], x0[1] + 0.19]])  # OA(x0) = 0.01 < 0.02
+    q0 = ExpertPlanner(env).query(x0, near, False)
+    q2 = ExpertPlanner(env, inflation=0.02).query(x0, near, False)
+    np.testing.assert_array_equal(q0.values, q2.values)
+    with pytest.raises(ScenarioError, match="inflation="):
+        ExpertPlanner(env, inflation=-0.01)
 
 
 def _trial(variant: str, duration: float = 17.0):
