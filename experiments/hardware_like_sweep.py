@@ -8,12 +8,15 @@ campaign seed ``--seed``, default 12: never used for development) through the ca
 pose noise and latency (the other hardware-like parameters at their documented defaults, e.g.
 the first-order lag τ = 0.1 s), once per compensation variant of
 ``experiments.robust_margin.VARIANTS``: ``plain`` (the controller as in paper_fig3), ``margin``
-(``TrialParameters.robust_margin``), ``predictor`` (``latency_predictor``), ``both`` and ``reach``
-(the predictor with ``reachable_hold``, docs/hardware_like.md Eq. (H1)-(H7)). Each trial
+(``TrialParameters.robust_margin``), ``predictor`` (``latency_predictor``), ``both``, ``reach``
+(the predictor with ``reachable_hold``, docs/hardware_like.md Eq. (H1)-(H7)), ``clear`` (reach
+with ``clearance_tubes``, Eq. (C1)-(C3)) and ``clearplan`` (clear with ``clearance_planner``,
+Eq. (C4)). Each trial
 carries its level as a ``[hardware_like]`` section would (``TrialTask.hardware_like``), so its
 noise comes from its own ``sim_seed``, and the variant as ``[trial]`` overrides
 (``compensation_overrides``: the level's latency and lag as the actuation model, the noise's
-99.7 % bounds as the margin's bounds, Eq. (H6)'s ``hold_radius`` for ``reach``).
+99.7 % bounds as the margin's bounds, Eq. (H6)'s ``hold_radius`` for ``reach``, and as
+``clearance_radius`` for ``clear``).
 
 For each run: the fraction of trials with h ≥ 0 at every step, OA > 0 at every step, no
 Robotarium event and the goal reached (``experiments.summary.trial_metrics``), with the exact

@@ -7,8 +7,8 @@ This module turns the shim's hardware-like parameters (Gaussian σ, latency, lag
 
 * :func:`disturbance_bound`: ν̄, φ̄ (the bounds that hold with probability ``coverage`` per step),
   the one-hold disturbance w̄ and γ, as derived in the docs;
-* :func:`compensation_overrides`: the ``[trial]`` overrides of the variants ``plain``,
-  ``margin``, ``predictor`` and ``both`` for one hardware-like level;
+* :func:`compensation_overrides`: the ``[trial]`` overrides of the variants (:data:`VARIANTS`)
+  for one hardware-like level;
 * :func:`min_query_radius`: the thinnest tube for which the robust step is feasible at a query.
 """
 

@@ -386,7 +386,9 @@ class MazeController:
     def _reachable_hold(self, query: Any, rho: float, ego: list[float]) -> Any:
         """The reachable hold reference (reachable_hold.py) that replaces the new tube: when the
         expert holds (rho = 0), or when the new tube's first query period is not certifiable
-        under the lag (Eq. (H1), ``lag_trackable``) and the hold has rho > 0; else None."""
+        under the lag (Eq. (H1), ``lag_trackable``) and the hold has rho > 0, or (with
+        ``clearance_tubes``) when the new tube is thinner than ``clearance_radius`` and the
+        hold is thicker (docs/hardware_like.md, Eq. (C1)-(C3)); else None."""
         p, comp, counts = self.params, self.compensation, self.counts
         steps = math.ceil(p.expert_period / self.dt - 1e-9)
         # clearance_tubes: a tube thinner than the noise cannot keep the measured h >= 0
