@@ -7,8 +7,8 @@ This module turns the shim's hardware-like parameters (Gaussian σ, latency, lag
 
 * :func:`disturbance_bound`: ν̄, φ̄ (the bounds that hold with probability ``coverage`` per step),
   the one-hold disturbance w̄ and γ, as derived in the docs;
-* :func:`compensation_overrides`: the ``[trial]`` overrides of the variants ``plain``,
-  ``margin``, ``predictor`` and ``both`` for one hardware-like level;
+* :func:`compensation_overrides`: the ``[trial]`` overrides of the variants (:data:`VARIANTS`)
+  for one hardware-like level;
 * :func:`min_query_radius`: the thinnest tube for which the robust step is feasible at a query.
 """
 
@@ -31,9 +31,14 @@ VARIANTS: dict[str, tuple[bool, bool]] = {
     "predictor": (False, True),
     "both": (True, True),
     "reach": (False, True),  # the predictor with the reachable hold (REACHABLE_HOLD)
+    "clear": (False, True),  # reach with clearance_tubes (CLEARANCE_TUBES)
+    "clearplan": (False, True),  # clear with clearance_planner
 }
 #: The variants that switch on ``reachable_hold`` (docs/hardware_like.md, "Reachable hold tubes").
-REACHABLE_HOLD = frozenset({"reach"})
+REACHABLE_HOLD = frozenset({"reach", "clear", "clearplan"})
+#: The variants that switch on ``clearance_tubes`` (docs/hardware_like.md, "Tubes thicker than
+#: the noise"), with ``clearance_radius`` = ``hold_radius``.
+CLEARANCE_TUBES = frozenset({"clear", "clearplan"})
 HOLD_RADIUS_FLOOR = 0.01  # [m] the reachable hold's rho without noise (chosen, docs)
 
 __all__ = [
@@ -145,6 +150,10 @@ def compensation_overrides(
         out.update(robust_margin=True, pose_error_bound=nu, heading_error_bound=phi)
     if variant in REACHABLE_HOLD:
         out.update(reachable_hold=True, hold_radius=hold_radius(params, coverage))
+    if variant in CLEARANCE_TUBES:
+        out.update(clearance_tubes=True, clearance_radius=out["hold_radius"])
+    if variant == "clearplan":
+        out["clearance_planner"] = True
     return out
 
 
