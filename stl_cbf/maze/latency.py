@@ -32,6 +32,7 @@ from collections import deque
 from typing import Any
 
 from stl_cbf.errors import ScenarioError
+from stl_cbf.maze.reachable_hold import MAX_CREEP
 from stl_cbf.maze.robot import BASE_LENGTH, MAX_WHEEL_VELOCITY, WHEEL_MARGIN, WHEEL_RADIUS
 from stl_cbf.maze.robust_margin import h_error, hold_margin, robust_sampled_data_step
 
@@ -271,6 +272,14 @@ def check_parameters(params: Any) -> None:
             "reachable_hold needs hold_radius > 0 [m] (the rho it creeps for), "
             f"got {p.hold_radius!r}"
         )
+    for name in ("hold_radius", "clearance_radius"):
+        value = getattr(p, name)
+        if value > MAX_CREEP:
+            raise ScenarioError(
+                f"{name} = {value!r} m is more than the reachable hold can reach: its creep is at "
+                f"most {MAX_CREEP} m (reachable_hold.MAX_CREEP), so its rho stays below that; give "
+                f"a radius in (0, {MAX_CREEP}] m"
+            )
     if p.hold_radius and not p.reachable_hold:
         raise ScenarioError(
             f"hold_radius = {p.hold_radius!r} is used only by reachable_hold, which is off: switch "

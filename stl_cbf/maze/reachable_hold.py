@@ -207,10 +207,11 @@ def lag_trackable(
     h(x_{j+1}) >= (1 - alpha dt) h(x_j) along the model's states from the measured ``pose``.
 
     The d pending commands move the ego regardless of the tube (their steps are checked as they
-    are); from then on each step is given the command whose applied speed (1 - beta) w + beta u,
-    u in [-v_max, v_max], lands nearest the reference's next position (the ball of Eq. (1) is
-    reached iff this nearest point is in it), the turn rate steering towards the reference's
-    heading. True proves a certifiable sequence exists (a sufficient test: a False may be
+    are); from then on each step is given the command whose applied speed (1 - beta) w + beta u, u
+    in [-v_max, v_max], lands nearest the reference's next position (the ball of
+    docs/hardware_like.md Eq. (1) is reached iff this nearest point is in it), the turn rate
+    steering towards the reference's heading. True proves a certifiable sequence exists (a
+    sufficient test: a False may be
     pessimistic).
 
     Args:

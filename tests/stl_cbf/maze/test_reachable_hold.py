@@ -25,6 +25,7 @@ from stl_cbf.maze.latency import lag_blend
 from stl_cbf.maze.parameters import TrialParameters
 from stl_cbf.maze.reachable_hold import (
     CREEP_SPEED,
+    MAX_CREEP,
     coast_distance,
     hold_reference,
     open_loop_poses,
@@ -233,6 +234,18 @@ def test_bad_switch_values_name_the_field():
         TrialParameters(reachable_hold=True, latency_predictor=True, hold_radius=-1.0)
     assert TrialParameters().reachable_hold is False
     assert TrialParameters.paper_literal().reachable_hold is False
+
+
+@pytest.mark.parametrize("name", ["hold_radius", "clearance_radius"])
+def test_a_radius_the_creep_cannot_reach_is_refused(name):
+    # the creep is at most MAX_CREEP = 0.1 m long, so a hold's rho stays below 0.1 m: a larger
+    # radius could never be reached and would silently fall back to the point tube every time
+    on = {"reachable_hold": True, "latency_predictor": True, "hold_radius": 0.01}
+    if name == "clearance_radius":
+        on["clearance_tubes"] = True
+    TrialParameters(**{**on, name: MAX_CREEP})  # the largest reachable radius is accepted
+    with pytest.raises(ScenarioError, match=rf"{name} = 5\.0 m is more than the reachable hold"):
+        TrialParameters(**{**on, name: 5.0})
 
 
 def _lagged_trial(**changes):
