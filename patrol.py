@@ -244,11 +244,12 @@ def experiment(
     robotarium_report(r)  # r.debug() (rps 2.x) or r.call_at_scripts_end() (classic rps)
     path = record.save_npy(args.out)
     v = record.verdicts()
+    closest = "none (one robot)" if N == 1 else f"{v['min_distance']:.3f} m"
     print(
         f"Patrol seed {params.instance_seed}, {N} robots: spec satisfied by "
         f"{sum(rho >= 0 for rho in record.metadata['executed_rho'])}/{N} "
         f"(min rho {v['min_rho']:.3f} m), min h {v['min_h']:.4f}, "
-        f"min distance {v['min_distance']:.3f} m, {v['replans']} re-plans; "
+        f"min distance {closest}, {v['replans']} re-plans; "
         f"record saved to {path}"
     )
     return 0

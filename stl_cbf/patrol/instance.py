@@ -27,6 +27,8 @@ import numpy as np
 from stl_cbf import BallDistance, BoxDistance, Formula, Or, ScenarioError, SpecificationError, parse
 from stl_cbf.patrol.parameters import ARENA, MAX_HORIZON, MAX_ROBOTS, TIME_STEP, PatrolParameters
 
+MAX_HEADING = 2.0 * math.pi  # [rad] a start heading beyond this is refused (give it wrapped)
+
 
 @dataclasses.dataclass(frozen=True)
 class Disc:
@@ -187,7 +189,13 @@ class PatrolInstance:
         keep_out = tuple(_disc(d, f"{where}: keep_out[{k}]") for k, d in enumerate(discs))
         robots = raw.get("robots")
         if not isinstance(robots, list) or not 1 <= len(robots) <= 10:
-            got = f"{len(robots)}" if isinstance(robots, list) else repr(robots)
+            got = (
+                f"{len(robots)}"
+                if isinstance(robots, list)
+                else "none"
+                if robots is None
+                else repr(robots)
+            )
             raise ScenarioError(f"{where}: give 1 to {MAX_ROBOTS} [[robots]] tables, got {got}")
         tasks = []
         for i, table in enumerate(robots):
@@ -205,6 +213,11 @@ class PatrolInstance:
                 raise ScenarioError(f"{at}: start = {start!r}: give [x, y, theta]")
             if not (abs(start[0]) < ARENA[1] and abs(start[1]) < ARENA[3]):
                 raise ScenarioError(f"{at}: start {start[:2]} is outside the arena {ARENA}")
+            if not abs(start[2]) <= MAX_HEADING:
+                raise ScenarioError(
+                    f"{at}: start heading {start[2]!r} rad is outside [-2 pi, 2 pi]: give the "
+                    "heading wrapped, e.g. in [-pi, pi]"
+                )
             spec = table.get("spec", default_spec(*windows, bool(keep_out)))
             if not isinstance(spec, str) or not spec.strip():
                 raise ScenarioError(f"{at}: spec must be a non-empty string, got {spec!r}")
@@ -227,7 +240,8 @@ class PatrolInstance:
 
         Raises:
             ScenarioError: A spec that does not parse or whose horizon exceeds
-                ``MAX_HORIZON``; a start inside a keep-out disc; two starts closer than
+                ``MAX_HORIZON``; a start, or the centre of a region A or B, inside a keep-out
+                disc; two starts closer than
                 ``PatrolParameters.separation`` (the Robotarium's initialization drives the
                 robots there through its own inter-robot barrier, which never lets them
                 arrive: it would run for ever).
@@ -246,6 +260,16 @@ class PatrolInstance:
                         f"{where}: robots[{i}]: start {list(task.start[:2])} is inside keep-out "
                         f"disc {k} {[disc.x, disc.y, disc.radius]}; move the start or the disc"
                     )
+        for i, task in enumerate(self.robots):
+            for name, region in (("A", task.region_a), ("B", task.region_b)):
+                for k, disc in enumerate(self.keep_out):
+                    if disc.distance((region.x, region.y)) <= 0:
+                        raise ScenarioError(
+                            f"{where}: robots[{i}]: {name} {[region.x, region.y, region.radius]} "
+                            f"has its centre inside keep-out disc {k} "
+                            f"{[disc.x, disc.y, disc.radius]} (the planner aims at the centre); "
+                            "move the region or the disc"
+                        )
         separation = PatrolParameters.separation
         for i in range(self.n_robots):
             for j in range(i + 1, self.n_robots):

@@ -44,7 +44,9 @@ class PatrolParameters:
         plan_speed: Speed of a demonstration along its path [m/s] (U allows 0.2).
         turn_rate: The demonstration waits |heading change| / turn_rate at every corner [rad/s].
         separation: Demonstrations of two robots keep their centres this far apart at every
-            sample [m] (the planner delays robots until they do).
+            sample [m]. Below ``robot_distance`` demonstrations may come closer than the
+            inter-robot barrier lets robots go (the tubes then give way to the barriers: a
+            stress setting the barrier tests use, accepted on purpose).
         robot_distance: The inter-robot barrier keeps centres this far apart [m] (rps counts a
             collision at 0.135 m between points 0.025 m ahead of the centres: >= 0.185 m
             between centres is safe).

@@ -146,6 +146,34 @@ def test_a_start_inside_a_keep_out_disc_is_refused():
         PatrolInstance.from_dict(table(start=[0.0, -0.25, 0.0]))
 
 
+@pytest.mark.parametrize("name", ["A", "B"])
+def test_a_region_centred_inside_a_keep_out_disc_is_refused(name):
+    # the disc (0, -0.3) r 0.2 contains (0.05, -0.35): 0.0707 m from its centre
+    with pytest.raises(ScenarioError) as info:
+        PatrolInstance.from_dict(table(**{name: [0.05, -0.35, 0.1]}))
+    message = str(info.value)
+    assert f"robots[0]: {name} [0.05, -0.35, 0.1] has its centre inside keep-out disc 0" in message
+    assert "move the region or the disc" in message
+
+
+@pytest.mark.parametrize("heading", [1e308, -7.0, float("inf")])
+def test_a_start_heading_beyond_two_pi_is_refused(heading):
+    # 2 pi = 6.283...: -7 is beyond it; 1e308 made rps's initialization loop run for ever
+    with pytest.raises(ScenarioError) as info:
+        PatrolInstance.from_dict(table(start=[-1.0, 0.0, heading]))
+    message = str(info.value)
+    assert ("start" in message and "[-2 pi, 2 pi]" in message) or "give [x, y, theta]" in message
+
+
+def test_a_heading_within_two_pi_is_accepted():
+    assert PatrolInstance.from_dict(table(start=[-1.0, 0.0, 6.0])).robots[0].start[2] == 6.0
+
+
+def test_an_instance_without_robots_says_none():
+    with pytest.raises(ScenarioError, match=r"give 1 to 10 \[\[robots\]\] tables, got none$"):
+        PatrolInstance.from_dict({"keep_out": []})
+
+
 @pytest.mark.parametrize(
     ("spec", "horizon"), [("F[0,1e9](in_A)", "1e+09"), ("F[0,10](in_A) & G[0,601](arena)", "601")]
 )
