@@ -3,22 +3,18 @@
 from __future__ import annotations
 
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests.stl_cbf._doc_blocks import python_block
+
 README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def _snippet() -> str:
-    text = README.read_text(encoding="utf-8")
-    block = re.search(r"<!-- BEGIN snippet -->(.*?)<!-- END snippet -->", text, re.S)
-    assert block, "README.md has no snippet block"
-    code = re.findall(r"```python\n(.*?)```", block.group(1), re.S)
-    assert len(code) == 1, "the snippet block must hold exactly one python code block"
-    return code[0]
+    return python_block(README, "snippet")
 
 
 def test_snippet_is_about_twelve_lines():

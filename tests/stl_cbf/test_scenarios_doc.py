@@ -3,24 +3,20 @@
 from __future__ import annotations
 
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from tests.stl_cbf._doc_blocks import python_block
+
 ROOT = Path(__file__).resolve().parents[2]
 PAGE = ROOT / "docs" / "scenarios.md"
 
 
 def _code() -> str:
-    text = PAGE.read_text(encoding="utf-8")
-    block = re.search(r"<!-- BEGIN scenario -->(.*?)<!-- END scenario -->", text, re.S)
-    assert block, "docs/scenarios.md has no scenario block"
-    code = re.findall(r"```python\n(.*?)```", block.group(1), re.S)
-    assert len(code) == 1, "the scenario block must hold exactly one python code block"
-    return code[0]
+    return python_block(PAGE, "scenario")
 
 
 def test_scenario_is_about_thirty_lines():
