@@ -251,26 +251,27 @@ def _interval(a: Any, b: Any, unit: str) -> Interval:
     return Interval(a, math.inf if b is None else b, unit)
 
 
-def _set_interval(node: Formula, a: Any, b: Any, unit: str) -> None:
-    """Set a temporal node's interval fields: ``_ab``, the sample bounds when the interval is
-    whole samples (then the :class:`Interval` ``_iv`` is made on first use of ``interval``),
-    else ``None`` and ``_iv`` the Interval. A formula of sample intervals is built and
-    evaluated without an Interval object: the checks are the Interval's own fast path."""
+def _sample_bounds(a: Any, b: Any, unit: str) -> tuple[Interval | None, int | None, Any]:
+    """A temporal node's interval fields: ``(iv, a_k, b_k)``, the sample bounds when the
+    interval is whole samples (``b_k`` ``None`` if unbounded; then ``iv`` is ``None`` and the
+    :class:`Interval` is made on first use of ``interval``), else ``(iv, None, None)``: the
+    bounds depend on the signal's ``dt``. A formula of sample intervals is built and evaluated
+    without an Interval object: the checks are the Interval's own fast path."""
     if unit == "samples" and type(a) is int and type(b) is int and 0 <= a <= b < _EXACT_INT:
-        _set(node, "_ab", (a, b))
-        return
+        return None, a, b
     iv = _interval(a, b, unit)
-    _set(node, "_iv", iv)
-    _set(node, "_ab", iv.to_samples(None) if iv._unit == "samples" else None)
+    if iv._unit == "samples":
+        a_k, b_k = iv.to_samples(None)
+        return iv, a_k, b_k
+    return iv, None, None
 
 
-def _node_interval(node: Any) -> Interval:
-    """``node._iv``, made from ``node._ab`` on first use (a node built from sample ints)."""
+def _node_interval(node: Any, a_k: int, b_k: int | None) -> Interval:
+    """``node._iv``, made from the sample bounds on first use (a node built from sample ints)."""
     try:
         return node._iv
     except AttributeError:
-        a, b = node._ab
-        iv = Interval(a, math.inf if b is None else b, "samples")
+        iv = Interval(a_k, math.inf if b_k is None else b_k, "samples")
         _set(node, "_iv", iv)
         return iv
 
@@ -544,7 +545,7 @@ class Not(Formula):
     def __init__(self, child: Formula) -> None:
         if not isinstance(child, Formula):
             raise SpecificationError(f"Not expects a Formula, got {type(child).__name__}")
-        object.__setattr__(self, "_child", child)
+        _NOT_CHILD(self, child)
 
     @property
     def child(self) -> Formula:
@@ -633,6 +634,7 @@ class _NAry(Formula):
 
 
 _NARY_CHILDREN = _NAry.__dict__["_children"].__set__
+_NOT_CHILD = Not.__dict__["_child"].__set__
 
 
 class And(_NAry):
@@ -652,67 +654,80 @@ class Or(_NAry):
 
 
 class _Temporal(Formula):
-    """Shared body of ``G`` and ``F``: a sliding ``_kernel`` (min or max) over ``[t+a, t+b]``."""
+    """Shared body of ``G`` and ``F``: a sliding ``_kernel`` (min or max) over ``[t+a, t+b]``.
 
-    __slots__ = ("_ab", "_child", "_iv")
+    Fields: ``_t = (child, a_k, b_k)``, the sample bounds (``b_k`` ``None`` if unbounded) or
+    ``(child, None, None)`` for an interval in seconds (then ``_iv`` holds it): one tuple, set
+    once, because every field set past the frozen ``__setattr__`` is a call.
+    """
+
+    __slots__ = ("_iv", "_t")
     _symbol = ""
     _kernel: Any = None
 
     def __init__(self, child: Formula, a: Any = 0.0, b: Any = None, unit: str = "seconds") -> None:
+        if (
+            unit == "samples"
+            and type(a) is int
+            and type(b) is int
+            and 0 <= a <= b < _EXACT_INT
+            and isinstance(child, Formula)
+        ):
+            # _sample_bounds's fast path, inlined (hot: one per node)
+            _T_T(self, (child, a, b))
+            return
         if not isinstance(child, Formula):
             raise SpecificationError(
                 f"{type(self).__name__} expects a Formula, got {type(child).__name__}"
             )
-        if unit == "samples" and type(a) is int and type(b) is int and 0 <= a <= b < _EXACT_INT:
-            # _set_interval's fast path, inlined (hot: one per node); fields set by their slot
-            # descriptors (object.__setattr__ checks the class hierarchy at every call)
-            _T_CHILD(self, child)
-            _T_AB(self, (a, b))
-        else:
-            _set(self, "_child", child)
-            _set_interval(self, a, b, unit)
+        iv, a_k, b_k = _sample_bounds(a, b, unit)
+        if iv is not None:
+            _T_IV(self, iv)
+        _T_T(self, (child, a_k, b_k))
 
     @property
     def child(self) -> Formula:
         """The operand."""
-        return self._child
+        return self._t[0]
 
     @property
     def interval(self) -> Interval:
         """The time interval."""
-        return _node_interval(self)
+        t = self._t
+        return _node_interval(self, t[1], t[2])
 
     @property
     def children(self) -> tuple[Formula, ...]:
-        return (self._child,)
+        return (self._t[0],)
 
     def _key(self) -> tuple[Any, ...]:
-        return (self._child, self.interval)
+        return (self._t[0], self.interval)
 
     def _constant(self, Q: np.ndarray | None) -> float:
-        return self._child._constant(Q)
+        return self._t[0]._constant(Q)
 
     def _window(self, dt: float | None) -> tuple[float, float]:
         a, b = self.interval.bounds(dt)
-        lo, hi = self._child._window(dt)
+        lo, hi = self._t[0]._window(dt)
         return a + lo, b + hi
 
     def __str__(self) -> str:
-        return f"{self._symbol}{self.interval}({self._child})"
+        return f"{self._symbol}{self.interval}({self._t[0]})"
 
     def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
-        ab = self._ab
-        a, b = ab if ab is not None else self._iv.to_samples(ctx.dt)
+        child, a, b = self._t
+        if a is None:
+            a, b = self._iv.to_samples(ctx.dt)
         if b == 0:  # [0, 0]: rho(t) = rho_phi(t), the child's trace itself (it is fresh)
-            return self._child._eval(ctx, boolean)
+            return child._eval(ctx, boolean)
         # the child's trace is a fresh float array: the kernel without its input conversion,
         # writing over it
-        return _WINDOW(self._child._eval(ctx, boolean), a, b, self._op, self._neutral, True)
+        return _WINDOW(child._eval(ctx, boolean), a, b, self._op, self._neutral, True)
 
 
 _WINDOW = sliding._window
-_T_CHILD = _Temporal.__dict__["_child"].__set__
-_T_AB = _Temporal.__dict__["_ab"].__set__
+_T_T = _Temporal.__dict__["_t"].__set__
+_T_IV = _Temporal.__dict__["_iv"].__set__
 
 
 class Always(_Temporal):
@@ -764,7 +779,7 @@ class Until(Formula):
         unit: ``"seconds"`` or ``"samples"``.
     """
 
-    __slots__ = ("_ab", "_iv", "_left", "_right")
+    __slots__ = ("_iv", "_u")  # _u = (left, right, a_k, b_k), as _Temporal's _t
 
     def __init__(
         self, left: Formula, right: Formula, a: Any = 0.0, b: Any = None, unit: str = "seconds"
@@ -772,45 +787,55 @@ class Until(Formula):
         if not (isinstance(left, Formula) and isinstance(right, Formula)):
             side, f = ("left", left) if not isinstance(left, Formula) else ("right", right)
             raise SpecificationError(f"Until {side} operand: expected a Formula, got {f!r}")
-        _set(self, "_left", left)
-        _set(self, "_right", right)
-        _set_interval(self, a, b, unit)
+        if unit == "samples" and type(a) is int and type(b) is int and 0 <= a <= b < _EXACT_INT:
+            _U_U(self, (left, right, a, b))
+            return
+        iv, a_k, b_k = _sample_bounds(a, b, unit)
+        if iv is not None:
+            _U_IV(self, iv)
+        _U_U(self, (left, right, a_k, b_k))
 
     @property
     def left(self) -> Formula:
         """``phi``."""
-        return self._left
+        return self._u[0]
 
     @property
     def right(self) -> Formula:
         """``psi``."""
-        return self._right
+        return self._u[1]
 
     @property
     def interval(self) -> Interval:
         """The time interval."""
-        return _node_interval(self)
+        u = self._u
+        return _node_interval(self, u[2], u[3])
 
     @property
     def children(self) -> tuple[Formula, ...]:
-        return (self._left, self._right)
+        return self._u[:2]
 
     def _key(self) -> tuple[Any, ...]:
-        return (self._left, self._right, self.interval)
+        return (*self._u[:2], self.interval)
 
     def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
-        ab = self._ab
-        a, b = ab if ab is not None else self._iv.to_samples(ctx.dt)
-        return sliding.until(self._left._eval(ctx, boolean), self._right._eval(ctx, boolean), a, b)
+        left, right, a, b = self._u
+        if a is None:
+            a, b = self._iv.to_samples(ctx.dt)
+        return sliding.until(left._eval(ctx, boolean), right._eval(ctx, boolean), a, b)
 
     def _constant(self, Q: np.ndarray | None) -> float:
-        return max(self._left._constant(Q), self._right._constant(Q))
+        return max(self._u[0]._constant(Q), self._u[1]._constant(Q))
 
     def _window(self, dt: float | None) -> tuple[float, float]:
         a, b = self.interval.bounds(dt)
-        lo1, hi1 = self._left._window(dt)
-        lo2, hi2 = self._right._window(dt)
+        lo1, hi1 = self._u[0]._window(dt)
+        lo2, hi2 = self._u[1]._window(dt)
         return min(lo1, a + lo2), b + max(hi1, hi2)
 
     def __str__(self) -> str:
-        return f"{_operand(self._left)} U{self.interval} {_operand(self._right)}"
+        return f"{_operand(self._u[0])} U{self.interval} {_operand(self._u[1])}"
+
+
+_U_U = Until.__dict__["_u"].__set__
+_U_IV = Until.__dict__["_iv"].__set__

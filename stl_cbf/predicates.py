@@ -279,9 +279,12 @@ class Predicate(Formula):
 
 
 class _SelectPredicate(Predicate):
-    """A predicate reading the state components ``dims`` (all if ``None``), Lipschitz 1 there."""
+    """A predicate reading the state components ``dims`` (all if ``None``), Lipschitz 1 there.
 
-    __slots__ = ("_sel",)
+    Subclasses hold the components as ``_sel`` (a slot, or a property of their own fields).
+    """
+
+    __slots__ = ()
 
     def _setup(self, dims: tuple[int, ...] | None, name: str | None) -> None:
         # Only the name and the components: a built-in has no fn, no gradient fn, its constant
@@ -397,27 +400,33 @@ class LinearPredicate(_SelectPredicate):
         name: text used by ``str()`` (default e.g. ``"x0 >= 0.1"`` or ``"[1, 2]·x >= 3"``).
     """
 
-    __slots__ = ("_a", "_b", "_coefs", "_unit")
+    # _lp = (coefs, b, unit, sel, name): the coefficients as a tuple, the offset, the one-column
+    # form (see _unit_column; None: not computed yet), the components read (None: all) and the
+    # name given (None: the default, formatted on first use); one tuple set once, because every
+    # field set past the frozen __setattr__ is a call. The array of a is made on first use.
+    __slots__ = ("_a", "_lp")
 
     def __init__(
         self, a: Any, b: float = 0.0, dims: Sequence[int] | None = None, name: str | None = None
     ) -> None:
-        if type(a) is list and len(a) == 2 and dims is None and type(b) is float and b - b == 0.0:
-            # the commonest case, a planar state: two finite floats, checked and kept without
-            # a loop (x - x is NaN for inf and NaN); the fields are set by their slot
-            # descriptors (object.__setattr__ checks the class hierarchy at every call)
+        if type(a) is list and len(a) == 2 and dims is None and type(b) is float:
+            # the commonest case, a planar state: two finite floats (x - x is 0 for a finite x
+            # and NaN for inf and NaN, so the sum is 0 only if all three are finite), checked
+            # and kept without a loop
             e0, e1 = a
-            if type(e0) is float and type(e1) is float and e0 - e0 == 0.0 and e1 - e1 == 0.0:
-                _LP_COEFS(self, (e0, e1))
+            if (
+                type(e0) is float
+                and type(e1) is float
+                and (e0 - e0) + (e1 - e1) + (b - b) == 0.0
+                and (name is None or type(name) is str)
+            ):
                 if e1 == 0.0 and (e0 == 1.0 or e0 == -1.0):  # _unit_column's result
-                    _LP_UNIT(self, _UNIT_X0_POS if e0 > 0.0 else _UNIT_X0_NEG)
+                    unit = _UNIT_X0_POS if e0 > 0.0 else _UNIT_X0_NEG
                 elif e0 == 0.0 and (e1 == 1.0 or e1 == -1.0):
-                    _LP_UNIT(self, _UNIT_X1_POS if e1 > 0.0 else _UNIT_X1_NEG)
+                    unit = _UNIT_X1_POS if e1 > 0.0 else _UNIT_X1_NEG
                 else:
-                    _LP_UNIT(self, ())
-                _LP_B(self, b)
-                _SEL(self, None)
-                _NAME(self, name if name is None or type(name) is str else str(name))
+                    unit = ()
+                _LP(self, ((e0, e1), b, unit, None, name))
                 return
         coefs = None
         unit = None  # see _unit_column
@@ -442,11 +451,38 @@ class LinearPredicate(_SelectPredicate):
         bf = b if type(b) is float else real_number(b, "LinearPredicate b")
         if bf - bf != 0.0:  # inf or NaN
             raise SpecificationError(f"LinearPredicate b = {b!r}: expected a finite offset")
-        _set(self, "_coefs", coefs)
-        _set(self, "_unit", unit)
-        _set(self, "_b", bf)
-        _set(self, "_sel", None if dims is None else _dims(dims, len(coefs), "LinearPredicate"))
-        _set(self, "_name", name if name is None or type(name) is str else str(name))
+        sel = None if dims is None else _dims(dims, len(coefs), "LinearPredicate")
+        _LP(self, (coefs, bf, unit, sel, name if name is None or type(name) is str else str(name)))
+
+    @property
+    def _coefs(self) -> tuple[float, ...]:
+        return self._lp[0]
+
+    @property
+    def _b(self) -> float:
+        return self._lp[1]
+
+    @property
+    def _sel(self) -> tuple[int, ...] | None:
+        return self._lp[3]
+
+    @property
+    def name(self) -> str:
+        """Text used by ``str()``."""
+        name = self._lp[4]
+        if name is None:  # the default name is formatted on first use
+            try:
+                return self._name
+            except AttributeError:
+                name = self._default_name()
+                _NAME(self, name)
+        return name
+
+    def renamed(self, name: str) -> LinearPredicate:
+        """The same predicate under another ``name`` (what ``str()`` prints); ``self`` unchanged."""
+        out = super().renamed(name)
+        _LP(out, (*self._lp[:4], out._name))
+        return out
 
     def _arr(self) -> np.ndarray:
         """``(d,)`` read-only coefficient array (made on first use)."""
@@ -489,11 +525,12 @@ class LinearPredicate(_SelectPredicate):
     def _unit_column(self) -> tuple[int, bool, int] | tuple[()]:
         """``(column, sign > 0, columns needed)`` if a single coefficient is non-zero and is
         +-1, else ``()``; kept on the node (it depends only on ``a`` and ``dims``)."""
-        unit = getattr(self, "_unit", None)  # None: not computed yet (or an older pickle)
+        lp = self._lp
+        unit = lp[2]
         if unit is not None:
             return unit
-        coefs = self._coefs
-        unit: tuple = ()
+        coefs = lp[0]
+        unit = ()
         if coefs.count(0.0) == len(coefs) - 1:  # one non-zero coefficient (-0.0 counts as 0)
             i = 0
             for ai in coefs:
@@ -501,33 +538,33 @@ class LinearPredicate(_SelectPredicate):
                     break
                 i += 1
             if ai == 1.0 or ai == -1.0:
-                sel = self._sel
+                sel = lp[3]
                 col = i if sel is None else sel[i]
                 unit = (col, ai > 0.0, len(coefs) if sel is None else max(sel) + 1)
-        object.__setattr__(self, "_unit", unit)
+        _LP(self, (coefs, lp[1], unit, lp[3], lp[4]))
         return unit
 
     def _eval(self, ctx: _Context, boolean: bool) -> np.ndarray:
-        unit = self._unit
+        lp = self._lp
+        unit = lp[2]
         if unit is None:
             unit = self._unit_column()
-        x = ctx.x
         if unit and not boolean:
             col, positive, need = unit
-            width = x.shape[1]
-            if width == need or (self._sel is not None and width > need):
+            width = ctx.x.shape[1]
+            if width == need or (lp[3] is not None and width > need):
                 # +-x_col - b in one pass: x_col * 1 + c is x_col + c, and x_col * -1 + c is
                 # c - x_col, to the bit (IEEE: c + -v = c - v). No NaN check: the samples are
                 # finite (Signal) and the offset is, so the sum is a number (at worst +-inf).
                 # On a whole signal the column is read from its contiguous copy (same values).
                 cols = ctx._cols
                 if cols is False:
-                    v = x[:, col]
+                    v = ctx.x[:, col]
                 else:
                     v = (cols if cols is not None else ctx.columns())[col]
                 if positive:
-                    return v + (-self._b)
-                return np.subtract(-self._b, v)
+                    return v + (-lp[1])
+                return np.subtract(-lp[1], v)
         return super()._eval(ctx, boolean)
 
     def _grad(self, p: np.ndarray) -> np.ndarray:
@@ -557,10 +594,7 @@ _UNIT_X0_POS, _UNIT_X0_NEG, _UNIT_X1_POS, _UNIT_X1_NEG = (
     (1, True, 2),
     (1, False, 2),
 )
-_LP_COEFS = LinearPredicate.__dict__["_coefs"].__set__
-_LP_UNIT = LinearPredicate.__dict__["_unit"].__set__
-_LP_B = LinearPredicate.__dict__["_b"].__set__
-_SEL = _SelectPredicate.__dict__["_sel"].__set__
+_LP = LinearPredicate.__dict__["_lp"].__set__
 _NAME = Predicate.__dict__["_name"].__set__
 
 
@@ -579,7 +613,7 @@ class BoxDistance(_SelectPredicate):
         name: text used by ``str()``.
     """
 
-    __slots__ = ("_lower", "_upper")
+    __slots__ = ("_lower", "_sel", "_upper")
 
     def __init__(
         self,
@@ -644,7 +678,7 @@ class BallDistance(_SelectPredicate):
         name: text used by ``str()``.
     """
 
-    __slots__ = ("_center", "_radius")
+    __slots__ = ("_center", "_radius", "_sel")
 
     def __init__(
         self,
@@ -693,7 +727,7 @@ class HalfspaceDistance(_SelectPredicate):
         name: text used by ``str()``.
     """
 
-    __slots__ = ("_normal", "_offset")
+    __slots__ = ("_normal", "_offset", "_sel")
 
     def __init__(
         self,

@@ -198,6 +198,36 @@ def test_fast_construction_equals_the_general_one(
     assert fast.lipschitz_bound(dt=0.1).constant == general.lipschitz_bound(dt=0.1).constant
 
 
+def test_packed_fields_survive_names_renaming_and_pickle() -> None:
+    # The loop-free constructions keep each node's fields in one tuple: the names (given,
+    # default, renamed), the sample bounds and the operands read back as the general path's,
+    # and pickle / copy round trips give equal nodes with the same trace.
+    named = LinearPredicate([1.0, 0.0], 0.1, name="x_gt")
+    general = LinearPredicate(np.array([1.0, 0.0]), 0.1, name="x_gt")
+    assert named == general and named.name == general.name == "x_gt"
+    default = LinearPredicate([0.0, -1.0], -1.0)
+    # -x1 - (-1) >= 0 is x1 <= 1
+    assert default.name == LinearPredicate((0.0, -1.0), -1).name == "x1 <= 1"
+    renamed = default.renamed("y_lt1")
+    assert (renamed.name, default.name) == ("y_lt1", "x1 <= 1")
+    assert renamed.a.tolist() == [0.0, -1.0] and renamed.b == -1.0 and renamed.dims is None
+    assert LinearPredicate([1.0, 0.0], 0.0, name=3).name == "3"  # str() of a non-str name
+    left, right = named, LinearPredicate([0.0, 1.0], 0.5)
+    until = Until(left, right, 2, 8, unit="samples")
+    assert until == Until(left, right, Interval(2, 8, unit="samples"))
+    assert (until.left, until.right, until.children) == (left, right, (left, right))
+    unbounded = Always(named, Interval(3, INF, unit="samples"))
+    assert unbounded.interval == Interval(3, INF, unit="samples")
+    seconds = Eventually(named, 0.2, 0.5)
+    assert seconds.interval == Interval(0.2, 0.5)
+    sig = _signal(11, 40, zeros=True)
+    for phi in (named, renamed, until, unbounded, seconds, Always(until, 0, 3, "samples")):
+        ref = phi.robustness_trace(sig)
+        for clone in (pickle.loads(pickle.dumps(phi)), copy.copy(phi), copy.deepcopy(phi)):
+            assert clone == phi and str(clone) == str(phi)
+            assert clone.robustness_trace(sig).tobytes() == ref.tobytes()
+
+
 def test_two_operand_and_or_equal_the_general_construction() -> None:
     # And(p, q) / Or(p, q) with operands of another class take the two-operand shortcut; the
     # list form And([p, q]) takes the general loop: same children, equal, same hash and str,
@@ -231,6 +261,13 @@ def test_fast_construction_still_refuses_bad_values() -> None:
         Always(LinearPredicate([1.0, 0.0], 0.0), 3, 2, unit="samples")
     with pytest.raises(SpecificationError, match=">= 0"):
         Until(LinearPredicate([1.0, 0.0], 0.0), LinearPredicate([0.0, 1.0], 0.0), -1, 2, "samples")
+    # a valid sample interval does not let a non-formula operand through
+    with pytest.raises(SpecificationError, match="Always expects a Formula, got float"):
+        Always(1.0, 0, 3, unit="samples")  # type: ignore[arg-type]
+    with pytest.raises(SpecificationError, match="right operand: expected a Formula"):
+        Until(LinearPredicate([1.0, 0.0], 0.0), "x", 0, 3, unit="samples")  # type: ignore[arg-type]
+    with pytest.raises(SpecificationError, match="finite"):
+        LinearPredicate([1.0, 0.0], math.inf, name="x_gt")
     for cls in (And, Or):  # the two-operand shortcut falls through to the general checks
         with pytest.raises(SpecificationError, match="expects Formulas, got float"):
             cls(LinearPredicate([1.0, 0.0], 0.0), 1.0)
