@@ -12,8 +12,7 @@ element (``+inf`` for min, ``-inf`` for max and until).
   with ``w`` and never jumps at a width.
 - A window reaching the end of the signal (``b`` past it, e.g. ``G[0,T-1]``) on a signal
   longer than ``_FILTER_MAX``: one suffix scan, ``op.accumulate`` of the reversed trace.
-- Signals up to ``_FILTER_MAX`` (600) samples, and up to ``_FILTER_MAX_W16`` (1024) for
-  windows of 16 samples or more: G/F windows of ``w >= 2`` by one call of
+- Signals up to ``_FILTER_MAX`` (600) samples: G/F windows of ``w >= 2`` by one call of
   scipy's compiled O(n) sliding min/max (:func:`_compiled_filter`; the same samples selected,
   so the same values; a trace holding an exact zero takes the numpy passes, so that the sign
   of a zero is the numpy passes' too). Without scipy, the numpy passes.
@@ -177,7 +176,6 @@ def _doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple:
 
 
 _FILTER_MAX = 600  # [samples] windows on signals up to this length use the compiled filter
-_FILTER_MAX_W16 = 1024  # [samples] ... and windows of 16 samples or more up to this length
 _FILTER: list = []  # [kernel or None], filled on first use (importing scipy.ndimage costs ~0.5 s)
 
 
@@ -249,11 +247,7 @@ def _window(
         if a:
             out[n:] = neutral
         return out
-    if (
-        w >= 2
-        and (n <= _FILTER_MAX or (w >= 16 and n <= _FILTER_MAX_W16))
-        and _count_nonzero(r) == T
-    ):
+    if w >= 2 and n <= _FILTER_MAX and _count_nonzero(r) == T:
         # Short signals: one compiled O(n) call instead of ~log2(w) numpy calls or a scan. The
         # result is the same selection of samples; only a window holding both +0.0 and -0.0
         # could pick the other zero than the numpy passes, so a trace with a zero (rare: an

@@ -1,7 +1,7 @@
 """Every evaluation and construction shortcut against the plain path, to the bit.
 
 The shortcuts (see docs/stl.md, "Evaluation cost"): scipy's compiled sliding min/max on signals
-up to ``sliding._FILTER_MAX`` samples (windows of 16 or more up to ``_FILTER_MAX_W16``), one
+up to ``sliding._FILTER_MAX`` samples, one
 suffix scan for windows that reach the end of the signal, kernels writing over their operand's
 trace, kept arrays and views up to ``sliding._PLAN_MAX``, the
 whole-signal context kept on a Signal with its contiguous columns, LinearPredicate's one-column
@@ -42,12 +42,12 @@ parse_module = importlib.import_module("stl_cbf.parse")  # (stl_cbf.parse is the
 
 def _plain(fn):
     """``fn()`` with the kernels' shortcuts off (compiled filter and kept plans)."""
-    kept = sliding._FILTER_MAX, sliding._FILTER_MAX_W16, sliding._PLAN_MAX
-    sliding._FILTER_MAX = sliding._FILTER_MAX_W16 = sliding._PLAN_MAX = 0
+    kept = sliding._FILTER_MAX, sliding._PLAN_MAX
+    sliding._FILTER_MAX = sliding._PLAN_MAX = 0
     try:
         return fn()
     finally:
-        sliding._FILTER_MAX, sliding._FILTER_MAX_W16, sliding._PLAN_MAX = kept
+        sliding._FILTER_MAX, sliding._PLAN_MAX = kept
 
 
 def _forward_reference(r: np.ndarray, a: int, b: int | None, op: np.ufunc) -> np.ndarray:
