@@ -243,9 +243,11 @@ def _window(
         # is as fast and, unlike accumulate's code path, warm when windows of several lengths
         # are evaluated in turn (measured: a first accumulate after other work costs ~15 us)
         out = r if fresh else np.empty(T)
-        op.accumulate(r[a:][::-1], out=out[:n][::-1])
         if a:
+            op.accumulate(r[a:][::-1], out=out[:n][::-1])
             out[n:] = neutral
+        else:  # the same scan without the two views of the whole trace (~0.1 us each)
+            op.accumulate(r[::-1], out=out[::-1])
         return out
     if w >= 2 and n <= _FILTER_MAX and _count_nonzero(r) == T:
         # Short signals: one compiled O(n) call instead of ~log2(w) numpy calls or a scan. The
