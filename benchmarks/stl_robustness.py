@@ -25,7 +25,9 @@ mstlo's parsers. With ``--baseline-checkout PATH`` the same ``BUILD_SOURCE`` is 
 checkout's stl_cbf in a worker process (its batches timed inside it, interleaved with ours), and
 the ratio "x cheaper" is reported; issue 10's target (construction >= 10x cheaper) is against the
 commit it was filed at: ``git worktree add /tmp/old 84bd80c``, then ``--baseline-checkout
-/tmp/old``.
+/tmp/old``. "floor" is ``BUILD_SOURCE`` on stand-in classes with the same signatures and empty
+``__init__`` bodies (``FLOOR_SOURCE``): CPython's cost of the calls alone, so "x at floor" (the
+baseline over the floor) is the most any implementation of the checks could reach.
 
 Part 3, short signals and every window length: ``G[0,w-1](x > 0.1)`` end to end on 200- and
 300-sample traces, for every w = 1 .. T + 1, stl_cbf and sentil interleaved; reported: the
@@ -131,6 +133,62 @@ def batch(key, n, reps):
 """
 _BUILD: dict = {}
 exec(compile(BUILD_SOURCE, "<stl_robustness build>", "exec"), _BUILD)
+
+# The floor of any construction in CPython: BUILD_SOURCE's calls on classes with the same
+# signatures and empty __init__ bodies (no check, no field set). Reported next to ours so that
+# "x cheaper" can be read against the most any implementation of the checks could reach.
+FLOOR_SOURCE = """
+class Formula:
+    __slots__ = ()
+
+
+class LinearPredicate(Formula):
+    __slots__ = ()
+
+    def __init__(self, a, b=0.0, dims=None, name=None):
+        pass
+
+
+class _Temporal(Formula):
+    __slots__ = ()
+
+    def __init__(self, child, a=0.0, b=None, unit="seconds"):
+        pass
+
+
+class Always(_Temporal):
+    __slots__ = ()
+
+
+class Eventually(_Temporal):
+    __slots__ = ()
+
+
+class And(Formula):
+    __slots__ = ()
+
+    def __init__(self, *children):
+        pass
+
+
+class Until(Formula):
+    __slots__ = ()
+
+    def __init__(self, left, right, a=0.0, b=None, unit="seconds"):
+        pass
+"""
+_FLOOR: dict = {}
+exec(compile(FLOOR_SOURCE, "<stl_robustness floor>", "exec"), _FLOOR)
+exec(
+    compile(
+        BUILD_SOURCE.replace(
+            "from stl_cbf import Always, And, Eventually, LinearPredicate, Until", ""
+        ),
+        "<stl_robustness floor build>",
+        "exec",
+    ),
+    _FLOOR,
+)
 
 # The worker: imports stl_cbf from the checkout given as argv[1] (nothing else on the path
 # first), then answers each line "key n reps" with the seconds of one batch, measured inside.
@@ -392,6 +450,7 @@ def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None, seed
             timers[f"baseline+trace {key}"] = lambda key=key: baseline.batch_trace(
                 key, n, TRACE_REPS, seed
             )
+        timers[f"floor {key}"] = lambda key=key: _FLOOR["batch"](key, n, reps)
         timers[f"parse {key}"] = timed(lambda key=key: parse(ours_text(key, n), PREDICATES))
         if sentil:
             timers[f"sentil {key}"] = timed(lambda key=key: sentil.parse(sentil_text(key, n)))
@@ -569,13 +628,22 @@ def main(argv: list[str] | None = None) -> int:
         if "baseline" in build
         else None
     )
+    at_floor = (
+        {k: round(build["baseline"][k] / build["floor"][k], 2) for k in KEYS}
+        if "baseline" in build
+        else None
+    )
     shown = [who for who in build if not who.endswith("+trace")]
-    print(f"{'':3} " + " ".join(f"{who:>8}" for who in shown) + (" x cheaper" if cheaper else ""))
+    print(
+        f"{'':3} "
+        + " ".join(f"{who:>8}" for who in shown)
+        + (" x cheaper x at floor" if cheaper else "")
+    )
     for key in KEYS:
         print(
             f"({key}) "
             + " ".join(f"{build[who][key]:8.2f}" for who in shown)
-            + (f" {cheaper[key]:9.2f}" if cheaper else "")
+            + (f" {cheaper[key]:9.2f} {at_floor[key]:10.2f}" if cheaper and at_floor else "")
         )
     if cheaper_trace:
         print("build + whole trace at n = 1e3 [us, CPU time]: ours / baseline, x cheaper")
@@ -613,6 +681,7 @@ def main(argv: list[str] | None = None) -> int:
         "sentil_max_abs_diff": max((r.get("sentil_diff", 0.0) for r in rows), default=0.0),
         "construction_us": build,
         "construction_x_cheaper_than_baseline": cheaper,
+        "construction_floor_x_cheaper_than_baseline": at_floor,
         "build_trace_1e3_x_cheaper_than_baseline": cheaper_trace,
         "baseline_checkout": str(args.baseline_checkout) if args.baseline_checkout else None,
         "target_construction_met": all(v >= TARGET_BUILD for v in cheaper.values())
