@@ -242,7 +242,10 @@ def _window(
         # the scan writes over its input. Not on short signals, where the compiled filter below
         # is as fast and, unlike accumulate's code path, warm when windows of several lengths
         # are evaluated in turn (measured: a first accumulate after other work costs ~15 us)
-        out = r if fresh else np.empty(T)
+        # Written over r, numpy first copies the overlapping input; into a new array up to
+        # _PLAN_MAX samples (measured ~5% faster at 1000; at 10^5 the new array's page faults
+        # cost more than the copy)
+        out = r if fresh and n > _PLAN_MAX else np.empty(T)
         if a:
             op.accumulate(r[a:][::-1], out=out[:n][::-1])
             out[n:] = neutral
