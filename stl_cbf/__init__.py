@@ -17,6 +17,7 @@ from __future__ import annotations
 from stl_cbf.errors import (
     BackendUnavailableError,
     FilterError,
+    FormulaDepthError,
     ScenarioError,
     SignalError,
     SpecificationError,
@@ -99,6 +100,7 @@ __all__ = [
     "FilterResult",
     "FilterStatus",
     "Formula",
+    "FormulaDepthError",
     "FunctionBarrier",
     "HalfspaceBarrier",
     "HalfspaceDistance",

@@ -15,6 +15,38 @@ class SpecificationError(STLCBFError, ValueError):
     """An STL formula or interval that cannot be built (e.g. ``a > b``, negative bounds)."""
 
 
+class FormulaDepthError(SpecificationError):
+    """A formula nested too deep for Python's recursion limit in one of its recursive methods
+    (``robustness``, ``str``, ``hash``, ...); the message names the depth and the fix.
+
+    Attributes:
+        formula: the formula whose method was called.
+        operation: the method, e.g. ``"robustness"``.
+    """
+
+    def __init__(self, formula: object, operation: str) -> None:
+        super().__init__(formula, operation)
+        self.formula = formula
+        self.operation = operation
+
+    def __str__(self) -> str:
+        import sys
+
+        from stl_cbf._depth import formula_depth
+
+        depth = formula_depth(self.formula)
+        return (
+            f"{self.operation} of a formula {depth} levels deep (operators on its longest path "
+            f"to a predicate) exceeds Python's recursion limit ({sys.getrecursionlimit()}; the "
+            "formula's methods recurse once or more per level): build it shallower (an n-ary "
+            "And(*parts) or Or(*parts) is one level for any number of operands; stl_cbf.parse "
+            "keeps formulas within 100 levels) or raise the limit with sys.setrecursionlimit"
+        )
+
+    def __reduce__(self):  # the default would call __init__ with the message only
+        return (type(self), (self.formula, self.operation))
+
+
 class SignalError(STLCBFError, ValueError):
     """A signal with a wrong shape, a non-finite sample, a bad ``dt``, or too short for a window."""
 

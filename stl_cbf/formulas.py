@@ -47,7 +47,8 @@ from typing import Any
 import numpy as np
 
 from stl_cbf import sliding
-from stl_cbf.errors import SignalError, SpecificationError
+from stl_cbf._depth import guard_recursion, too_deep
+from stl_cbf.errors import FormulaDepthError, SignalError, SpecificationError
 from stl_cbf.lipschitz import LipschitzBound
 from stl_cbf.signal import Signal, _set_state, as_weighting, real_number
 
@@ -336,6 +337,14 @@ class Formula:
 
     __slots__ = ("_windows",)  # dt -> (lo, hi), filled on first use (see _reads)
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        # a node's __str__ recurses into its children's: past Python's recursion limit it
+        # raises FormulaDepthError naming the depth (stl_cbf._depth), not RecursionError
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("__str__")
+        if own is not None and not getattr(own, "_depth_guarded", False):
+            cls.__str__ = guard_recursion(own, "str()")  # type: ignore[method-assign]
+
     # -- composition sugar -------------------------------------------------------------------
     def __and__(self, other: Formula) -> Formula:
         if not isinstance(other, Formula):
@@ -361,6 +370,10 @@ class Formula:
 
     def __hash__(self) -> int:
         return hash((type(self).__name__, self._key()))
+
+    # past Python's recursion limit: FormulaDepthError naming the depth (stl_cbf._depth)
+    __eq__ = guard_recursion(__eq__, "==")  # type: ignore[assignment]
+    __hash__ = guard_recursion(__hash__, "hash()")  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self}>"
@@ -411,14 +424,21 @@ class Formula:
         Raises:
             SpecificationError: if some interval is in samples (use :meth:`horizon_samples`).
         """
-        return self._reads(None)[1]
+        try:
+            return self._reads(None)[1]
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "horizon", err) from None
 
     def horizon_samples(self, dt: float) -> int | float:
         """Samples after ``t`` that ``rho(s, t)`` reads at sampling period ``dt`` (or inf): exact.
 
         A signal of ``horizon_samples(dt) + 1`` samples holds every window at ``t = 0``.
         """
-        h = self._reads(real_number(dt, "dt"))[1]
+        dtf = real_number(dt, "dt")
+        try:
+            h = self._reads(dtf)[1]
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "horizon_samples", err) from None
         return int(h) if math.isfinite(h) else math.inf
 
     def horizon_fits(self, signal: Signal, t: int = 0) -> bool:
@@ -465,7 +485,10 @@ class Formula:
         if ctx is None:
             ctx = _Context(signal._values, 0, signal._exogenous, signal._dt, columns=True)
             object.__setattr__(signal, "_ctx", ctx)
-        return self._eval(ctx, False)
+        try:
+            return self._eval(ctx, False)
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "robustness_trace", err) from None
 
     def robustness(self, signal: Signal, t: int = 0) -> float:
         """Robustness ``rho(s, t)`` at sample index ``t``; equals ``robustness_trace(s)[t]``.
@@ -476,8 +499,11 @@ class Formula:
             signal: the signal.
             t: sample index, ``0 <= t < T``.
         """
-        start, stop = self._slice(signal, t)
-        return float(self._run(signal, start, stop, boolean=False)[0])
+        try:
+            start, stop = self._slice(signal, t)
+            return float(self._run(signal, start, stop, boolean=False)[0])
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "robustness", err) from None
 
     def robustness_gradient(self, signal: Signal, t: int = 0) -> tuple[float, np.ndarray]:
         """``rho(s, t)`` and its (sub)gradient w.r.t. the samples, ``(T, n)`` like the signal.
@@ -490,12 +516,18 @@ class Formula:
 
     def satisfaction_trace(self, signal: Signal) -> np.ndarray:
         """Boolean semantics at every sample, ``(T,)`` bool array (see module docstring)."""
-        return self._run(signal, 0, len(signal), boolean=True) > 0.0
+        try:
+            return self._run(signal, 0, len(signal), boolean=True) > 0.0
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "satisfaction_trace", err) from None
 
     def satisfies(self, signal: Signal, t: int = 0) -> bool:
         """Boolean semantics ``(s, t) |= phi``; ``rho > 0`` implies True, ``rho < 0`` False."""
-        start, stop = self._slice(signal, t)
-        return bool(self._run(signal, start, stop, boolean=True)[0] > 0.0)
+        try:
+            start, stop = self._slice(signal, t)
+            return bool(self._run(signal, start, stop, boolean=True)[0] > 0.0)
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "satisfies", err) from None
 
     # -- Lipschitz bookkeeping (Theorem 2) ---------------------------------------------------
     def lipschitz_bound(self, Q: Any = None, dt: float | None = None) -> LipschitzBound:
@@ -517,12 +549,14 @@ class Formula:
             :class:`~stl_cbf.lipschitz.LipschitzBound`.
         """
         Qm = as_weighting(Q)
-        constant = float(self._constant(Qm))
-        if dt is None:
-            lo, hi = self._reads(None)
+        dtf = None if dt is None else real_number(dt, "dt")
+        try:
+            constant = float(self._constant(Qm))
+            lo, hi = self._reads(dtf)
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "lipschitz_bound", err) from None
+        if dtf is None:
             return LipschitzBound(constant, (float(lo), float(hi)), formula=self)
-        dtf = real_number(dt, "dt")
-        lo, hi = self._reads(dtf)
         samples = (int(lo), int(hi) if math.isfinite(hi) else math.inf)
         window = (lo * dtf, hi * dtf if math.isfinite(hi) else hi)
         return LipschitzBound(constant, window, samples, dtf, formula=self)

@@ -25,7 +25,8 @@ import math
 import numpy as np
 
 from stl_cbf import formulas as fm
-from stl_cbf.errors import SpecificationError
+from stl_cbf._depth import too_deep
+from stl_cbf.errors import FormulaDepthError, SpecificationError
 from stl_cbf.predicates import Predicate
 from stl_cbf.signal import Signal
 
@@ -96,9 +97,25 @@ def robustness_gradient(
         like ``signal.values``, zero except in the row of the active sample.
 
     Raises:
-        SignalError: ``t`` outside the signal.
-        SpecificationError: a predicate without a gradient.
+        SignalError: ``t`` outside the signal, or a predicate's gradient that is not finite.
+        SpecificationError: ``formula`` not a Formula (e.g. a text: ``parse`` it first), a
+            predicate without a gradient or with a gradient of the wrong shape or type.
+        FormulaDepthError: a formula too deep for Python's recursion limit.
     """
+    if not isinstance(formula, fm.Formula):
+        hint = (
+            ": parse it first, stl_cbf.parse(text, predicates)" if isinstance(formula, str) else ""
+        )
+        raise SpecificationError(
+            f"robustness_gradient expects a Formula, got {type(formula).__name__} {formula!r}{hint}"
+        )
+    try:
+        return _gradient(formula, signal, t)
+    except (RecursionError, FormulaDepthError) as err:
+        raise too_deep(formula, "robustness_gradient", err) from None
+
+
+def _gradient(formula: fm.Formula, signal: Signal, t: int) -> tuple[float, np.ndarray]:
     start, stop = formula._slice(signal, t)
     x = signal.values[start:stop]
     exo = {name: arr[start:stop] for name, arr in signal._exogenous.items()}

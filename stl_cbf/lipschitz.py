@@ -31,6 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from stl_cbf._depth import too_deep
+from stl_cbf.errors import FormulaDepthError
+
 __all__ = ["LipschitzBound", "norm_ratio"]
 
 
@@ -83,7 +86,10 @@ class LipschitzBound:
                 )
             return self.window_samples
         if self.formula is not None:
-            lo, hi = self.formula._reads(dtf)
+            try:
+                lo, hi = self.formula._reads(dtf)
+            except (RecursionError, FormulaDepthError) as err:
+                raise too_deep(self.formula, "LipschitzBound.samples", err) from None
             return int(lo), (int(hi) if math.isfinite(hi) else math.inf)
         lo_k, hi_k = Interval(*self.window).to_samples(dtf)
         return lo_k, (math.inf if hi_k is None else hi_k)
