@@ -24,14 +24,20 @@ The keywords (``G F U always eventually until not and or inf samples``) cannot n
 
 Names are looked up in ``predicates``: a :class:`~stl_cbf.predicates.Predicate` is used under
 the mapping's name (:meth:`~stl_cbf.predicates.Predicate.renamed`), so ``str()`` of the result
-prints the names of the text and ``parse(str(f), predicates) == f``; any other
-:class:`~stl_cbf.formulas.Formula` is substituted as it is (a macro, printed expanded by
-``str()``).
+prints the names of the text and ``parse(str(f), predicates) == f`` when every name used maps to
+a Predicate; any other :class:`~stl_cbf.formulas.Formula` is substituted as it is (a macro,
+printed expanded by ``str()``, so ``str(f)`` holds the macro's own predicate names, not the
+macro's name).
 
 Errors are :class:`~stl_cbf.errors.STLSyntaxError` (a ``SpecificationError``) with the 1-based
-column and what was expected; an unknown name lists the known ones. Nesting deeper than
-:data:`MAX_NESTING` (100) levels of ``(``, ``!``, ``G``, ``F`` and ``->`` is refused the same
-way, at the column of the first operator beyond the limit.
+column and what was expected; an unknown name lists the known ones. Three nestings are limited
+to :data:`MAX_NESTING` (100) levels each and refused the same way, at the column of the token
+beyond the limit: parentheses; the prefix operators ``!``, ``G``, ``F`` and ``->`` (the
+parser's own recursion); and the depth of the formula built, the operators on its longest path
+from the root to a predicate (a chain ``a U b U c`` is ``(a U b) U c``, one level per ``U``; a
+macro counts with its own depth), which bounds the recursion of the formula's methods. The text
+``str()`` prints for a formula has at most as many parentheses and prefix operators on a path
+as the formula has levels, so every formula ``parse`` returns is read back.
 """
 
 from __future__ import annotations
@@ -41,15 +47,18 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
+from stl_cbf._depth import formula_depth
 from stl_cbf.errors import SpecificationError, STLSyntaxError
 from stl_cbf.formulas import Always, And, Eventually, Formula, Interval, Not, Or, Until
 from stl_cbf.predicates import Predicate
 
 __all__ = ["KEYWORDS", "MAX_NESTING", "parse"]
 
-#: Deepest nesting of '(', '!', 'G', 'F' and '->' the parser reads; deeper text is an
-#: STLSyntaxError (recursive descent, and the formula tree's own recursive methods, would
-#: otherwise exceed Python's recursion limit: 200 parentheses already do).
+#: Deepest nesting the parser reads, of parentheses, of the prefix operators '!', 'G', 'F', '->',
+#: and of the formula built (operators on its longest path); deeper text is an STLSyntaxError
+#: (recursive descent, and the formula tree's own recursive methods, would otherwise exceed
+#: Python's recursion limit: 200 parentheses already do). Read it as
+#: ``from stl_cbf.parse import MAX_NESTING`` (``stl_cbf.parse`` is the function).
 MAX_NESTING = 100
 
 KEYWORDS = frozenset(
@@ -133,7 +142,13 @@ def _scan(text: str) -> list[_Token] | None:
 
 
 class _Parser:
-    """Recursive descent over the grammar of the module docstring, one method per rule."""
+    """Recursive descent over the grammar of the module docstring, one method per rule.
+
+    Each rule returns ``(formula, depth)``, the depth of the formula built (operators on its
+    longest path to a predicate, as And and Or flatten); a node deeper than MAX_NESTING is
+    refused at its operator. ``parens`` and ``prefix`` count the open parentheses and prefix
+    operators on the way down (the parser's own recursion).
+    """
 
     def __init__(self, text: str, names: _Names) -> None:
         self.text = text
@@ -141,7 +156,8 @@ class _Parser:
         toks = _scan(text)
         self.toks = toks if toks is not None else _tokens(text)  # _tokens raises
         self.i = 0
-        self.depth = 0
+        self.parens = 0
+        self.prefix = 0
 
     # -- helpers -------------------------------------------------------------------------
     @property
@@ -156,15 +172,39 @@ class _Parser:
         tok = tok or self.tok
         return STLSyntaxError(self.text, self.column(tok), expected, tok[2])
 
+    def too_deep(self, what: str, tok: _Token) -> STLSyntaxError:
+        return self.fail(
+            f"at most {MAX_NESTING} nested {what} (the nesting is too deep; a formula deeper "
+            "than this is built from the Formula classes, whose methods raise "
+            "FormulaDepthError past Python's recursion limit)",
+            tok,
+        )
+
     def nest(self, tok: _Token) -> None:
-        """Enter one nesting level at ``tok``; too deep is an STLSyntaxError at its column."""
-        self.depth += 1
-        if self.depth > MAX_NESTING:
-            raise self.fail(
-                f"at most {MAX_NESTING} nested '(', '!', 'G', 'F', '->' (the nesting is too "
-                "deep; build deeper formulas from the Formula classes)",
+        """Enter a '(' or a prefix operator at ``tok``; too deep is an STLSyntaxError there."""
+        if tok[1] == "(":
+            self.parens += 1
+            if self.parens > MAX_NESTING:
+                raise self.too_deep("'('", tok)
+        else:
+            self.prefix += 1
+            if self.prefix > MAX_NESTING:
+                raise self.too_deep("prefix operators '!', 'G', 'F', '->'", tok)
+
+    def leave(self, tok: _Token) -> None:
+        if tok[1] == "(":
+            self.parens -= 1
+        else:
+            self.prefix -= 1
+
+    def node(self, depth: int, tok: _Token) -> int:
+        """``depth`` of a node built at operator ``tok``, if within MAX_NESTING."""
+        if depth > MAX_NESTING:
+            raise self.too_deep(
+                f"operators on a path of the formula (this {tok[2]!r} makes it {depth} deep)",
                 tok,
             )
+        return depth
 
     def accept(self, op: str) -> _Token | None:
         tok = self.toks[self.i]
@@ -180,45 +220,57 @@ class _Parser:
         return tok
 
     # -- rules ---------------------------------------------------------------------------
-    def formula(self) -> Formula:
-        left = self.disjunction()
+    def formula(self) -> tuple[Formula, int]:
+        left, d_left = self.disjunction()
         tok = self.toks[self.i]
         if tok[1] == "->" and tok[0] == _OP:
             self.i += 1
             self.nest(tok)
-            right = self.formula()
-            self.depth -= 1
-            return Or(Not(left), right)
-        return left
+            right, d_right = self.formula()
+            self.leave(tok)
+            # Or(Not(left), right): an Or on the right is flattened into it
+            depth = max(d_left + 2, d_right if type(right) is Or else d_right + 1)
+            return Or(Not(left), right), self.node(depth, tok)
+        return left, d_left
 
-    def disjunction(self) -> Formula:
-        first = self.conjunction()
+    def _nary(self, cls: type, first: Formula, d_first: int, op: str, rule) -> tuple:
+        """``first op x op y ...`` as one ``cls`` node (nested ones flatten into it)."""
+        parts = [first]
+        depth = d_first if type(first) is cls else d_first + 1
+        tok = self.accept(op)
+        while tok is not None:
+            part, d_part = rule()
+            parts.append(part)
+            depth = self.node(max(depth, d_part if type(part) is cls else d_part + 1), tok)
+            tok = self.accept(op)
+        return cls(*parts), depth
+
+    def disjunction(self) -> tuple[Formula, int]:
+        first, d_first = self.conjunction()
         tok = self.toks[self.i]
         if tok[1] != "|" or tok[0] != _OP:
-            return first
-        parts = [first]
-        while self.accept("|"):
-            parts.append(self.conjunction())
-        return Or(*parts)
+            return first, d_first
+        return self._nary(Or, first, d_first, "|", self.conjunction)
 
-    def conjunction(self) -> Formula:
-        first = self.until()
+    def conjunction(self) -> tuple[Formula, int]:
+        first, d_first = self.until()
         tok = self.toks[self.i]
         if tok[1] != "&" or tok[0] != _OP:
-            return first
-        parts = [first]
-        while self.accept("&"):
-            parts.append(self.until())
-        return And(*parts)
+            return first, d_first
+        return self._nary(And, first, d_first, "&", self.until)
 
-    def until(self) -> Formula:
-        left = self.unary()
-        while self.accept("U"):
+    def until(self) -> tuple[Formula, int]:
+        left, depth = self.unary()
+        tok = self.accept("U")
+        while tok is not None:
             interval = self.interval()
-            left = Until(left, self.unary(), interval)
-        return left
+            right, d_right = self.unary()
+            left = Until(left, right, interval)
+            depth = self.node(max(depth, d_right) + 1, tok)
+            tok = self.accept("U")
+        return left, depth
 
-    def unary(self) -> Formula:
+    def unary(self) -> tuple[Formula, int]:
         tok = self.toks[self.i]
         kind, value = tok[0], tok[1]
         if kind == _NAME_KIND:
@@ -228,19 +280,20 @@ class _Parser:
             self.i += 1
             self.nest(tok)
             if value == "(":
-                out = self.formula()
+                out, depth = self.formula()
                 if not self.accept(")"):
                     raise self.fail(f"')' to close the '(' of column {self.column(tok)}")
-            elif value == "!":
-                out = Not(self.unary())
-            elif value == "G":
-                interval = self.interval()
-                out = Always(self.unary(), interval)
             else:
-                interval = self.interval()
-                out = Eventually(self.unary(), interval)
-            self.depth -= 1
-            return out
+                if value == "!":
+                    child, d_child = self.unary()
+                    out = Not(child)
+                else:
+                    interval = self.interval()
+                    child, d_child = self.unary()
+                    out = (Always if value == "G" else Eventually)(child, interval)
+                depth = self.node(d_child + 1, tok)
+            self.leave(tok)
+            return out, depth
         raise self.fail("a formula: a predicate name, '(', '!', 'G', 'F'")
 
     def interval(self) -> Interval:
@@ -277,7 +330,7 @@ class _Parser:
             return math.inf
         raise self.fail(expected)
 
-    def lookup(self, tok: _Token) -> Formula:
+    def lookup(self, tok: _Token) -> tuple[Formula, int]:
         value = tok[1]
         if value in KEYWORDS:
             raise self.fail(f"a predicate name ({value!r} is a keyword)", tok)
@@ -287,7 +340,14 @@ class _Parser:
             raise STLSyntaxError(
                 self.text, self.column(tok), f"a known predicate name (known: {known})", tok[2]
             )
-        return found
+        formula, depth = found
+        if depth > MAX_NESTING:
+            raise self.fail(
+                f"a formula at most {MAX_NESTING} levels deep (the macro {value!r} is {depth} "
+                "levels deep; use it from the Formula classes instead of the text)",
+                tok,
+            )
+        return formula, depth
 
 
 def _check_names(predicates: Mapping[str, Any]) -> None:
@@ -309,24 +369,29 @@ def _check_names(predicates: Mapping[str, Any]) -> None:
 
 
 class _Names:
-    """The mapping's entries, a Predicate renamed to its key on first use (once per parse)."""
+    """The mapping's entries with their depths, ``(formula, depth)``: a Predicate renamed to its
+    key, a macro's depth computed, on first use (once per parse)."""
 
     def __init__(self, predicates: Mapping[str, Formula]) -> None:
         self._raw = predicates
-        self._done: dict[str, Formula] = {}
+        self._done: dict[str, tuple[Formula, int]] = {}
 
     def __iter__(self):
         return iter(self._raw)
 
-    def get(self, name: str) -> Formula | None:
+    def get(self, name: str) -> tuple[Formula, int] | None:
         hit = self._done.get(name)
         if hit is None:
             value = self._raw.get(name)
             if value is None:
                 return None
-            if isinstance(value, Predicate) and value.name != name:
-                value = value.renamed(name)
-            hit = self._done[name] = value
+            if isinstance(value, Predicate):
+                if value.name != name:
+                    value = value.renamed(name)
+                hit = (value, 0)
+            else:
+                hit = (value, formula_depth(value))
+            self._done[name] = hit
         return hit
 
 
@@ -339,10 +404,12 @@ def parse(text: str, predicates: Mapping[str, Any]) -> Formula:
             (substituted).
 
     Returns:
-        The formula; ``parse(str(f), predicates) == f`` for every formula this returns.
+        The formula, at most :data:`MAX_NESTING` levels deep; ``parse(str(f), predicates) == f``
+        when every name in ``text`` maps to a Predicate (a macro is printed expanded).
 
     Raises:
-        STLSyntaxError: on a syntax error or an unknown name (column and what was expected).
+        STLSyntaxError: on a syntax error, an unknown name or nesting deeper than
+            :data:`MAX_NESTING` (column and what was expected).
         SpecificationError: on a bad ``predicates`` mapping.
 
     Example:
@@ -355,7 +422,7 @@ def parse(text: str, predicates: Mapping[str, Any]) -> Formula:
         raise SpecificationError(f"parse expects the formula as a str, got {type(text).__name__}")
     _check_names(predicates)
     parser = _Parser(text, _Names(predicates))
-    out = parser.formula()
+    out = parser.formula()[0]
     if parser.tok[0] != _END:
         raise parser.fail("an operator ('&', '|', '->', 'U') or the end of the formula")
     return out
