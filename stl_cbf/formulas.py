@@ -41,6 +41,7 @@ per operator over the whole trace, for every window length (:mod:`stl_cbf.slidin
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping
 from typing import Any
 
@@ -66,6 +67,7 @@ __all__ = [
 _UNITS = ("seconds", "samples")
 _set = object.__setattr__  # the nodes are immutable: fields are set past their __setattr__
 _EXACT_INT = 2**53  # whole numbers of samples below this are exact as floats
+_FAR = int(sys.float_info.max)  # [samples] a start whose index overflows a float: no sample
 
 
 def _fmt(v: float) -> str:
@@ -170,7 +172,8 @@ class Interval:
         ``dt = 0.033`` is sample 303, 9.999 s). An interval with no sample time inside it (e.g.
         ``[0.4, 0.45]`` at ``dt = 0.3``, between samples 1 and 2) reads ONE sample, the one
         nearest its midpoint, never the two samples around it: a point interval ``[c, c]`` is
-        the nearest sample to ``c`` either way.
+        the nearest sample to ``c`` either way. An end whose sample index overflows a float
+        (``b = 1e308`` s) reads as unbounded, past the end of every signal.
 
         Args:
             dt: sampling period [s] (unused for sample intervals).
@@ -195,8 +198,12 @@ class Interval:
                 f"(got {dt!r})"
             )
         eps = 1e-9  # times within 1e-9 samples of a grid point are on it
-        a_k = math.floor(self._a / dtf + 0.5 + eps)
-        b_k = math.floor(self._b / dtf + 0.5 + eps) if self._b != math.inf else None
+        a_q = self._a / dtf
+        b_q = self._b / dtf
+        # An end whose sample index overflows a float (b = 1e308 s) reads like b = inf: past the
+        # end of every signal; a start that far reads no sample.
+        a_k = math.floor(a_q + 0.5 + eps) if a_q != math.inf else _FAR
+        b_k = math.floor(b_q + 0.5 + eps) if b_q != math.inf else None
         if (
             b_k is not None
             and b_k > a_k

@@ -38,6 +38,8 @@ from the root to a predicate (a chain ``a U b U c`` is ``(a U b) U c``, one leve
 macro counts with its own depth), which bounds the recursion of the formula's methods. The text
 ``str()`` prints for a formula has at most as many parentheses and prefix operators on a path
 as the formula has levels, so every formula ``parse`` returns is read back.
+
+A number too large for a float (``1e400``) is an error (write ``inf`` for an unbounded end).
 """
 
 from __future__ import annotations
@@ -324,7 +326,14 @@ class _Parser:
         tok = self.toks[self.i]
         if tok[0] == _NUMBER:
             self.i += 1
-            return float(tok[1])
+            value = float(tok[1])
+            if value == math.inf:
+                raise self.fail(
+                    "a number a float can hold (this one overflows to inf; write 'inf' for an "
+                    "unbounded end)",
+                    tok,
+                )
+            return value
         if tok[0] == _NAME_KIND and tok[1] == "inf":
             self.i += 1
             return math.inf
@@ -408,8 +417,8 @@ def parse(text: str, predicates: Mapping[str, Any]) -> Formula:
         when every name in ``text`` maps to a Predicate (a macro is printed expanded).
 
     Raises:
-        STLSyntaxError: on a syntax error, an unknown name or nesting deeper than
-            :data:`MAX_NESTING` (column and what was expected).
+        STLSyntaxError: on a syntax error, an unknown name, a number that overflows a float or
+            nesting deeper than :data:`MAX_NESTING` (column and what was expected).
         SpecificationError: on a bad ``predicates`` mapping.
 
     Example:

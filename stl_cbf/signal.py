@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from collections.abc import Mapping
 from typing import Any
 
@@ -79,6 +80,23 @@ def _set_state(obj: object, state: Any) -> None:
         object.__setattr__(obj, name, value)
 
 
+def check_dt(dt: Any) -> float:
+    """``dt`` as a float if it is a usable sampling period [s], else :class:`SignalError`.
+
+    Finite, ``> 0`` and a normal float (``>= 2.2e-308``): below that, the sample index of one
+    second, ``1 / dt``, overflows a float.
+    """
+    dt_f = real_number(dt, "dt", SignalError)
+    if not (math.isfinite(dt_f) and dt_f > 0.0):
+        raise SignalError(f"dt = {dt!r}: expected a finite sampling period > 0 [s]")
+    if dt_f < sys.float_info.min:
+        raise SignalError(
+            f"dt = {dt!r}: below the smallest normal float ({sys.float_info.min:g}), the sample "
+            "index of t = 1 s (1 / dt) overflows a float; sample less finely"
+        )
+    return dt_f
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     out = np.array(array, copy=True)
     out.setflags(write=False)
@@ -90,7 +108,7 @@ class Signal:
 
     Args:
         values: ``(T, n)`` array of finite samples (a ``(T,)`` array is read as ``(T, 1)``).
-        dt: sampling period [s], finite and > 0.
+        dt: sampling period [s], finite and > 0, at least the smallest normal float (2.2e-308).
         exogenous: optional mapping ``name -> (T, ...)`` array aligned with the samples; predicates
             receive it as their ``exo`` argument (see :class:`stl_cbf.predicates.Predicate`).
 
@@ -125,9 +143,7 @@ class Signal:
         if not np.all(np.isfinite(arr)):
             bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
             raise SignalError(f"signal sample {bad} is not finite ({arr[bad]}); remove or fix it")
-        dt_f = real_number(dt, "dt", SignalError)
-        if not (math.isfinite(dt_f) and dt_f > 0.0):
-            raise SignalError(f"dt = {dt!r}: expected a finite sampling period > 0 [s]")
+        dt_f = check_dt(dt)
         exo: dict[str, np.ndarray] = {}
         for name, val in (exogenous or {}).items():
             a = np.asarray(val)
@@ -309,9 +325,7 @@ def signal_norm(values: Any, dt: float | None, window: Any, Q: Any = None) -> fl
             )
     if arr.ndim != 2:
         raise SignalError(f"values of shape {arr.shape}: expected a (T, n) array")
-    dtf = real_number(dt, "dt", SignalError)
-    if not (math.isfinite(dtf) and dtf > 0.0):
-        raise SignalError(f"dt = {dt!r}: expected a finite sampling period > 0 [s]")
+    dtf = check_dt(dt)
     if isinstance(window, LipschitzBound):
         lo, hi = window.samples(dtf)
     else:
