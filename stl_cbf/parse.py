@@ -39,7 +39,8 @@ macro counts with its own depth), which bounds the recursion of the formula's me
 ``str()`` prints for a formula has at most as many parentheses and prefix operators on a path
 as the formula has levels, so every formula ``parse`` returns is read back.
 
-A number too large for a float (``1e400``) is an error (write ``inf`` for an unbounded end).
+Numbers are ASCII digits; a number too large for a float (``1e400``) is an error (write ``inf``
+for an unbounded end).
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ KEYWORDS = frozenset(
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 # One alternation, groups by kind: 1 number, 2 name, 3 operator; spaces skipped by the \s*.
 _TOKEN = re.compile(
-    r"\s*(?:((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|([A-Za-z_][A-Za-z0-9_]*)"
+    r"\s*(?:((?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)|([A-Za-z_][A-Za-z0-9_]*)"
     r"|(->|&&|\|\||[-!~&|()\[\],]))"
 )
 _WORD_OPS = {"not": "!", "and": "&", "or": "|", "always": "G", "eventually": "F", "until": "U"}
@@ -118,7 +119,7 @@ def _tokens(text: str) -> list[_Token]:
 
 
 _SCAN = re.compile(
-    r"\s*(?:((?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)|([A-Za-z_][A-Za-z0-9_]*)"
+    r"\s*(?:((?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?)|([A-Za-z_][A-Za-z0-9_]*)"
     r"|(->|&&|\|\||[-!~&|()\[\],])|(\S))"
 )
 
