@@ -56,7 +56,16 @@ def real_array(values: Any, what: str, error: type[Exception] = SignalError) -> 
     Raises:
         error: for bool, complex, string or object entries, naming the dtype found.
     """
-    arr = values if isinstance(values, np.ndarray) else np.asarray(values)
+    if isinstance(values, np.ndarray):
+        arr = values
+    else:
+        try:
+            arr = np.asarray(values)
+        except ValueError:  # numpy: "inhomogeneous shape", rows of different lengths
+            raise error(
+                f"{what} = {values!r}: expected a rectangular array of real numbers (rows of "
+                "equal length)"
+            ) from None
     if arr.dtype.kind not in _REAL_KINDS:
         raise error(
             f"{what} of dtype {arr.dtype}: expected real numbers (ints or floats); bools, "
@@ -120,8 +129,8 @@ class Signal:
         duration: ``(T - 1) * dt`` [s], the time of the last sample.
 
     Raises:
-        SignalError: on a wrong shape, a non-finite sample, a bad ``dt``, or a misaligned
-            exogenous array.
+        SignalError: on a wrong shape (also rows of different lengths), a non-finite sample, a
+            bad ``dt``, or a misaligned exogenous array.
     """
 
     __slots__ = ("_ctx", "_dt", "_exogenous", "_values")
@@ -296,8 +305,8 @@ def signal_norm(values: Any, dt: float | None, window: Any, Q: Any = None) -> fl
         The norm (0.0 if the window holds no sample of the signal).
 
     Raises:
-        SignalError: non-finite or non-real samples, a bad ``dt``, or a ``dt`` that contradicts
-            the Signal's.
+        SignalError: non-finite or non-real samples, no sample (``T = 0`` or ``n = 0``), a bad
+            ``dt``, or a ``dt`` that contradicts the Signal's.
     """
     from stl_cbf.formulas import Interval  # local: formulas imports this module
     from stl_cbf.lipschitz import LipschitzBound
@@ -323,8 +332,11 @@ def signal_norm(values: Any, dt: float | None, window: Any, Q: Any = None) -> fl
                 f"signal_norm values: sample {bad} is not finite ({arr[bad]}); the norm of a "
                 "signal with NaN or inf samples is undefined"
             )
-    if arr.ndim != 2:
-        raise SignalError(f"values of shape {arr.shape}: expected a (T, n) array")
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise SignalError(
+            f"signal_norm values of shape {arr.shape}: expected a non-empty (T, n) array (the "
+            "norm of no samples is undefined)"
+        )
     dtf = check_dt(dt)
     if isinstance(window, LipschitzBound):
         lo, hi = window.samples(dtf)
