@@ -105,6 +105,17 @@ def _affine(p: np.ndarray, a: np.ndarray, c: float) -> np.ndarray:
     return out
 
 
+def _name_arg(name: Any, what: str) -> str | None:
+    """``name`` if it is ``None`` or a string (numpy's ``str_`` as a ``str``), else an error."""
+    if name is None or type(name) is str:
+        return name
+    if isinstance(name, str):
+        return str(name)
+    raise SpecificationError(
+        f"{what} name = {name!r} ({type(name).__name__}): expected a str, the text str() prints"
+    )
+
+
 def _list(v: np.ndarray) -> str:
     return "[" + ", ".join(f"{x:g}" for x in v) + "]"
 
@@ -115,18 +126,23 @@ class Predicate(Formula):
     Args:
         fn: ``fn(x, k, exo) -> (T,)`` robustness at every sample; ``x`` is ``(T, n)``, ``k`` the
             ``(T,)`` int sample indices, ``exo`` the signal's exogenous ``name -> (T, ...)``
-            arrays. Must be pointwise (module docstring) and never NaN.
+            arrays. Must be pointwise (module docstring) and never NaN (a SignalError names
+            the sample). ``+-inf`` is accepted, e.g. ``+inf`` for "no obstacle at all": min and
+            max read it like the ``+-inf`` of a window cut off by the end of the signal, and
+            the gradient where ``rho`` is infinite is zero; Theorem 2's bound says nothing
+            there (``inf - inf``).
         lipschitz: ``L >= 0`` with ``|fn(x) - fn(y)| <= L ||x - y||_Q`` at every fixed ``k`` and
             ``exo`` (0 for a predicate that does not read the state, e.g. a basing signal).
-        name: text used by ``str()``; default ``"<fn name> >= 0"``.
+        name: text used by ``str()`` (a str); default ``"<fn name> >= 0"``.
         Q: the weighting ``lipschitz`` refers to: ``None`` (identity), ``(n,)`` or ``(n, n)`` PSD.
         gradient: optional ``gradient(x, k, exo) -> (T, n)``, the gradient (or a subgradient) of
             ``fn`` with respect to each row of ``x``; needed by
-            :meth:`~stl_cbf.formulas.Formula.robustness_gradient` when ``lipschitz > 0``.
+            :meth:`~stl_cbf.formulas.Formula.robustness_gradient` when ``lipschitz > 0``; real
+            and finite (a Lipschitz function's gradient is bounded by ``L``).
 
     Raises:
-        SpecificationError: if ``fn`` or ``gradient`` is not callable or ``lipschitz`` is not a
-            number ``>= 0``.
+        SpecificationError: if ``fn`` or ``gradient`` is not callable, ``lipschitz`` is not a
+            number ``>= 0`` or ``name`` is not a str.
     """
 
     __slots__ = ("_fn", "_grad_fn", "_lipschitz", "_name", "_q")
@@ -154,7 +170,9 @@ class Predicate(Formula):
         object.__setattr__(self, "_fn", fn)
         object.__setattr__(self, "_grad_fn", gradient)
         object.__setattr__(self, "_lipschitz", L)
-        object.__setattr__(self, "_name", str(name))
+        object.__setattr__(
+            self, "_name", name if type(name) is str else _name_arg(name, "Predicate")
+        )
         object.__setattr__(self, "_q", q)
 
     @property
@@ -182,7 +200,7 @@ class Predicate(Formula):
             value = getattr(self, slot, missing)
             if value is not missing:
                 set_slot(out, value)
-        _NAME(out, name if type(name) is str else str(name))
+        _NAME(out, name if type(name) is str else _name_arg(name, "renamed"))
         return out
 
     @property
@@ -246,11 +264,19 @@ class Predicate(Formula):
                 f"predicate {self.name!r} has no gradient: pass gradient=fn(x, k, exo) -> (T, n) "
                 "to Predicate to differentiate formulas that use it"
             )
-        g = np.asarray(self._grad_fn(ctx.x, ctx.k, ctx.exo), dtype=float)
+        raw = self._grad_fn(ctx.x, ctx.k, ctx.exo)
+        g = real_array(raw, f"gradient of predicate {self.name!r}", SpecificationError)
         if g.shape != ctx.x.shape:
             raise SpecificationError(
                 f"gradient of predicate {self.name!r} has shape {g.shape}; expected "
                 f"{ctx.x.shape}, one row per sample"
+            )
+        if not np.all(np.isfinite(g)):
+            bad = int(np.argwhere(~np.isfinite(g))[0, 0])
+            raise SignalError(
+                f"gradient of predicate {self.name!r} is not finite at sample "
+                f"{int(ctx.k[bad])} ({g[bad].tolist()}); a Lipschitz predicate's gradient is "
+                "a finite vector (norm <= its constant)"
             )
         return g
 
@@ -417,7 +443,12 @@ class LinearPredicate(_SelectPredicate):
                     _LP_UNIT(self, ())
                 _LP_B(self, b)
                 _SEL(self, None)
-                _NAME(self, name if name is None or type(name) is str else str(name))
+                _NAME(
+                    self,
+                    name
+                    if name is None or type(name) is str
+                    else _name_arg(name, "LinearPredicate"),
+                )
                 return
         coefs = None
         unit = None  # see _unit_column
@@ -446,7 +477,11 @@ class LinearPredicate(_SelectPredicate):
         _set(self, "_unit", unit)
         _set(self, "_b", bf)
         _set(self, "_sel", None if dims is None else _dims(dims, len(coefs), "LinearPredicate"))
-        _set(self, "_name", name if name is None or type(name) is str else str(name))
+        _set(
+            self,
+            "_name",
+            name if name is None or type(name) is str else _name_arg(name, "LinearPredicate"),
+        )
 
     def _arr(self) -> np.ndarray:
         """``(d,)`` read-only coefficient array (made on first use)."""
@@ -534,6 +569,12 @@ class LinearPredicate(_SelectPredicate):
         return np.broadcast_to(self._arr(), p.shape)
 
     def _native(self, n: int) -> np.ndarray | None:
+        if self._sel is None and n != len(self._coefs):  # it reads the whole d-state
+            raise SpecificationError(
+                f"predicate {self.name!r} reads all {len(self._coefs)} state components, but Q "
+                f"is {n}x{n}; pass a {len(self._coefs)}x{len(self._coefs)} Q, or dims=... to "
+                "choose the components"
+            )
         a = np.zeros(n)
         sel = self._sel if self._sel is not None else tuple(range(len(self._coefs)))
         if max(sel) >= n:
@@ -598,7 +639,9 @@ class BoxDistance(_SelectPredicate):
         sel = _dims(dims, lo.size, "BoxDistance")
         object.__setattr__(self, "_lower", lo)
         object.__setattr__(self, "_upper", hi)
-        self._setup(sel, None if name is None else str(name))
+        self._setup(
+            sel, name if name is None or type(name) is str else _name_arg(name, type(self).__name__)
+        )
 
     def _default_name(self) -> str:
         return f"in_box({_list(self._lower)}, {_list(self._upper)})"
@@ -660,7 +703,9 @@ class BallDistance(_SelectPredicate):
         sel = _dims(dims, c.size, "BallDistance")
         object.__setattr__(self, "_center", c)
         object.__setattr__(self, "_radius", r)
-        self._setup(sel, None if name is None else str(name))
+        self._setup(
+            sel, name if name is None or type(name) is str else _name_arg(name, type(self).__name__)
+        )
 
     def _default_name(self) -> str:
         return f"in_ball({_list(self._center)}, {self._radius:g})"
@@ -711,7 +756,9 @@ class HalfspaceDistance(_SelectPredicate):
         sel = _dims(dims, nv.size, "HalfspaceDistance")
         object.__setattr__(self, "_normal", nv)
         object.__setattr__(self, "_offset", off)
-        self._setup(sel, None if name is None else str(name))
+        self._setup(
+            sel, name if name is None or type(name) is str else _name_arg(name, type(self).__name__)
+        )
 
     def _default_name(self) -> str:
         return f"{_list(self._normal)}·x <= {self._offset:g}"
