@@ -1,0 +1,191 @@
+"""Input checks of the STL side found by the new-user review of issue 10 (findings 7, 9, 12, 15,
+16): each bad value is refused with an STLCBFError naming it; huge finite bounds and +-inf
+predicate values are accepted with a stated meaning."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from stl_cbf import (
+    Always,
+    BallDistance,
+    BoxDistance,
+    Eventually,
+    HalfspaceDistance,
+    LinearPredicate,
+    Not,
+    Predicate,
+    Signal,
+    SignalError,
+    SpecificationError,
+    STLSyntaxError,
+    Until,
+    parse,
+    signal_norm,
+)
+from stl_cbf.gradient import robustness_gradient
+
+A = LinearPredicate([1.0, 0.0], 0.0)
+B = LinearPredicate([0.0, 1.0], 0.0)
+P = {"a": A, "b": B}
+VALUES = np.array([[0.5, -1.0], [-0.25, 2.0], [2.0, 0.5], [1.0, 1.0]])
+SIG = Signal(VALUES, 0.1)
+
+
+# -- finding 7: huge finite bounds, tiny dt, numbers that overflow ---------------------------
+@pytest.mark.parametrize("make", [Always, Eventually, lambda c, a, b: Until(c, B, a, b)])
+def test_an_end_whose_sample_index_overflows_reads_like_inf(make):
+    # 1e308 s / 0.1 s overflows a float: the window reaches past the end of every signal, so
+    # each value is the one of the unbounded interval (same samples read)
+    huge, unbounded = make(A, 0.0, 1e308), make(A, 0.0, math.inf)
+    assert huge.robustness_trace(SIG).tolist() == unbounded.robustness_trace(SIG).tolist()
+    assert [huge.robustness(SIG, t) for t in range(4)] == unbounded.robustness_trace(SIG).tolist()
+    assert huge.horizon_samples(0.1) == math.inf
+    assert huge.lipschitz_bound(dt=0.1).window_samples == (0, math.inf)
+    assert huge.robustness_gradient(SIG, 1)[1].tolist() == (
+        unbounded.robustness_gradient(SIG, 1)[1].tolist()
+    )
+
+
+def test_a_start_whose_sample_index_overflows_reads_no_sample():
+    # no sample in the window: the neutral elements, +inf for G, -inf for F and U
+    assert Always(A, 1e308, 1e308).robustness_trace(SIG).tolist() == [math.inf] * 4
+    assert Eventually(A, 1e308, math.inf).robustness(SIG, 2) == -math.inf
+    assert Until(A, B, 1e308, 1e308).robustness(SIG) == -math.inf
+
+
+def test_parse_reads_a_huge_finite_bound_and_refuses_one_that_overflows():
+    assert parse("G[0,1e308] a", P).robustness(SIG) == -0.25  # min of x0 over the signal
+    with pytest.raises(STLSyntaxError, match=r"overflows to inf; write 'inf'") as err:
+        parse("G[0,1e400] a", P)
+    assert err.value.column == 5 and err.value.got == "1e400"
+
+
+@pytest.mark.parametrize("dt", [1e-320, 5e-324, 2.2e-308])
+def test_a_subnormal_dt_is_refused_naming_it(dt):
+    # below the smallest normal float 2.2250738585072014e-308, 1 / dt overflows
+    with pytest.raises(SignalError, match=rf"dt = {dt!r}: below the smallest normal float"):
+        Signal(VALUES, dt)
+    with pytest.raises(SignalError, match=rf"dt = {dt!r}: below the smallest normal float"):
+        signal_norm(VALUES, dt, (0.0, 1.0))
+
+
+def test_the_smallest_normal_dt_is_accepted():
+    s = Signal(VALUES, 2.2250738585072014e-308)
+    # [0, 1] s is 4.5e307 samples: the whole 4-sample signal
+    assert Always(A, 0.0, 1.0).robustness(s) == -0.25
+
+
+# -- finding 9: gradients ----------------------------------------------------------------
+def _pred(gradient):
+    return Predicate(lambda x, k, e: x[:, 0], 1.0, "p", gradient=gradient)
+
+
+def test_a_nan_gradient_is_refused_naming_the_predicate_and_sample():
+    grad = lambda x, k, e: np.where(k[:, None] == 1, np.nan, 1.0) * np.ones(x.shape)  # noqa: E731
+    # rho(G[0, 0.3] p, 0) = min x0 = -0.25 at sample 1, where the gradient is NaN
+    with pytest.raises(SignalError, match=r"gradient of predicate 'p' is not finite at sample 1"):
+        robustness_gradient(Always(_pred(grad), 0, 0.3), SIG, 0)
+
+
+@pytest.mark.parametrize(
+    ("value", "dtype"),
+    [(lambda x: np.full(x.shape, "a"), "<U1"), (lambda x: np.ones(x.shape, bool), "bool")],
+)
+def test_a_gradient_of_strings_or_bools_is_refused_naming_its_dtype(value, dtype):
+    phi = Always(_pred(lambda x, k, e: value(x)), 0, 0.3)
+    with pytest.raises(SpecificationError, match=rf"gradient of predicate 'p' of dtype {dtype}"):
+        phi.robustness_gradient(SIG)
+
+
+def test_an_infinite_gradient_is_refused():
+    phi = Always(_pred(lambda x, k, e: np.full(x.shape, np.inf)), 0, 0.3)
+    with pytest.raises(SignalError, match=r"not finite at sample 1 \(\[inf, inf\]\)"):
+        phi.robustness_gradient(SIG)
+
+
+def test_robustness_gradient_of_a_text_says_to_parse_it():
+    with pytest.raises(SpecificationError, match=r"got str 'G a': parse it first"):
+        robustness_gradient("G a", SIG, 0)
+    with pytest.raises(SpecificationError, match=r"expects a Formula, got int 3"):
+        robustness_gradient(3, SIG, 0)
+
+
+# -- finding 12: ASCII digits only ---------------------------------------------------------
+@pytest.mark.parametrize(
+    ("text", "column"),
+    [("G[0,\u0661\u0660] a", 5), ("G[\u0660,1] a", 3), ("G[0,1\u0660] a", 6), ("F[0,\uff11] a", 5)],
+)
+def test_parse_refuses_non_ascii_digits(text, column):
+    with pytest.raises(STLSyntaxError, match=r"expected an operator, a name, a number") as err:
+        parse(text, P)
+    assert err.value.column == column
+
+
+# -- finding 15: a Q of another size than the predicate reads -------------------------------
+def test_a_weighting_of_another_size_than_a_linear_predicate_reads_is_refused():
+    with pytest.raises(SpecificationError, match=r"reads all 2 state components, but Q is 3x3"):
+        A.lipschitz_bound(np.diag([4.0, 1.0, 1.0]))
+    # with dims the 3x3 Q is meaningful: sup |v0| / sqrt(4 v0^2 + v1^2 + v2^2) = 1 / 2
+    a3 = LinearPredicate([1.0, 0.0], 0.0, dims=(0, 1))
+    assert a3.lipschitz_bound(np.diag([4.0, 1.0, 1.0])).constant == 0.5
+    assert A.lipschitz_bound(np.diag([4.0, 1.0])).constant == 0.5
+
+
+# -- finding 16: the signal items ----------------------------------------------------------
+@pytest.mark.parametrize("values", [np.zeros((0, 2)), np.zeros((3, 0)), np.zeros(0), []])
+def test_signal_norm_of_no_samples_is_refused(values):
+    with pytest.raises(
+        SignalError, match=r"signal_norm values of shape \(\d, \d\): expected a non"
+    ):
+        signal_norm(values, 0.1, (0.0, 1.0))
+
+
+def test_a_ragged_signal_is_refused_naming_it():
+    with pytest.raises(SignalError, match=r"signal values = \[\[1, 2\], \[3\]\]: expected a rect"):
+        Signal([[1, 2], [3]], 0.1)
+    with pytest.raises(SignalError, match=r"signal_norm values = \[\[1, 2\], \[3\]\]"):
+        signal_norm([[1, 2], [3]], 0.1, (0.0, 1.0))
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda name: Predicate(lambda x, k, e: x[:, 0], 1.0, name),
+        lambda name: LinearPredicate([1.0, 0.0], 0.0, name=name),  # the planar fast path
+        lambda name: LinearPredicate([1.0, 0.0, 2.0], 0.0, name=name),
+        lambda name: BallDistance([0.0, 0.0], 1.0, name=name),
+        lambda name: BoxDistance([0.0, 0.0], [1.0, 1.0], name=name),
+        lambda name: HalfspaceDistance([1.0, 0.0], 1.0, name=name),
+        lambda name: A.renamed(name),
+    ],
+)
+def test_a_predicate_name_that_is_not_a_str_is_refused(make):
+    for bad in (3, 2.5, b"p", ["p"]):
+        with pytest.raises(
+            SpecificationError, match=re.escape(f"name = {bad!r} ({type(bad).__name__})")
+        ):
+            make(bad)
+    assert str(make(np.str_("near"))) == "near"  # numpy's str is a str
+
+
+def test_predicate_values_of_plus_minus_inf_are_min_max_semantics():
+    # +inf where x1 > 1 ("no obstacle": samples 1), else x0: values 0.5, inf, 2.0, 1.0
+    fn = lambda x, k, e: np.where(x[:, 1] > 1.5, np.inf, x[:, 0])  # noqa: E731
+    p = Predicate(fn, 1.0, "p", gradient=lambda x, k, e: np.tile([1.0, 0.0], (len(x), 1)))
+    assert p.robustness_trace(SIG).tolist() == [0.5, math.inf, 2.0, 1.0]
+    assert Always(p, 0, 0.3).robustness(SIG) == 0.5  # min
+    assert Eventually(p, 0, 0.3).robustness(SIG) == math.inf  # max
+    assert Not(p).robustness(SIG, 1) == -math.inf
+    assert Always(p, 0.1, 0.1).satisfies(SIG) is True
+    rho, grad = Eventually(p, 0, 0.3).robustness_gradient(SIG)  # infinite rho: zero gradient
+    assert rho == math.inf and not grad.any()
+    rho, grad = Always(p, 0, 0.3).robustness_gradient(SIG)  # active sample 0, gradient e0
+    assert rho == 0.5 and grad.tolist() == [[1.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    assert Predicate(lambda x, k, e: -np.inf * np.ones(len(x)), 0.0, "never").robustness(SIG) == (
+        -math.inf
+    )
