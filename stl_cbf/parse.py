@@ -78,6 +78,7 @@ _WORD_OPS = {"not": "!", "and": "&", "or": "|", "always": "G", "eventually": "F"
 _WORD_OPS.update({"G": "G", "F": "F", "U": "U"})
 _SYMBOL_OPS = {"~": "!", "&&": "&", "||": "|"}
 _NUMBER, _NAME_KIND, _OP, _END = "number", "name", "op", "end"
+_INF = math.inf
 _NESTING_OPS = frozenset({"(", "!", "G", "F"})  # the unary rule recurses on these
 
 # A token is a tuple (kind, value, text, column): kind "number", "name", "op" or "end"; value
@@ -194,12 +195,6 @@ class _Parser:
             if self.prefix > MAX_NESTING:
                 raise self.too_deep("prefix operators '!', 'G', 'F', '->'", tok)
 
-    def leave(self, tok: _Token) -> None:
-        if tok[1] == "(":
-            self.parens -= 1
-        else:
-            self.prefix -= 1
-
     def node(self, depth: int, tok: _Token) -> int:
         """``depth`` of a node built at operator ``tok``, if within MAX_NESTING."""
         if depth > MAX_NESTING:
@@ -224,53 +219,75 @@ class _Parser:
 
     # -- rules ---------------------------------------------------------------------------
     def formula(self) -> tuple[Formula, int]:
-        left, d_left = self.disjunction()
+        out = self.disjunction()
         tok = self.toks[self.i]
         if tok[1] == "->" and tok[0] == _OP:
+            left, d_left = out
             self.i += 1
             self.nest(tok)
             right, d_right = self.formula()
-            self.leave(tok)
+            self.prefix -= 1
             # Or(Not(left), right): an Or on the right is flattened into it
             depth = max(d_left + 2, d_right if type(right) is Or else d_right + 1)
             return Or(Not(left), right), self.node(depth, tok)
-        return left, d_left
-
-    def _nary(self, cls: type, first: Formula, d_first: int, op: str, rule) -> tuple:
-        """``first op x op y ...`` as one ``cls`` node (nested ones flatten into it)."""
-        parts = [first]
-        depth = d_first if type(first) is cls else d_first + 1
-        tok = self.accept(op)
-        while tok is not None:
-            part, d_part = rule()
-            parts.append(part)
-            depth = self.node(max(depth, d_part if type(part) is cls else d_part + 1), tok)
-            tok = self.accept(op)
-        return cls(*parts), depth
+        return out  # the tuple as it is (parse's hot path: no repacking)
 
     def disjunction(self) -> tuple[Formula, int]:
-        first, d_first = self.conjunction()
+        out = self.conjunction()
         tok = self.toks[self.i]
         if tok[1] != "|" or tok[0] != _OP:
-            return first, d_first
-        return self._nary(Or, first, d_first, "|", self.conjunction)
+            return out
+        first, depth = out
+        parts = [first]
+        if type(first) is not Or:  # an Or operand (in parentheses) flattens into this one
+            depth += 1
+            if depth > MAX_NESTING:
+                self.node(depth, tok)  # raises
+        while tok[1] == "|" and tok[0] == _OP:
+            self.i += 1
+            part, d_part = self.conjunction()
+            parts.append(part)
+            if type(part) is not Or:
+                d_part += 1
+            if d_part > depth:
+                depth = self.node(d_part, tok)
+            tok = self.toks[self.i]
+        return Or(*parts), depth
 
     def conjunction(self) -> tuple[Formula, int]:
-        first, d_first = self.until()
+        out = self.until()
         tok = self.toks[self.i]
         if tok[1] != "&" or tok[0] != _OP:
-            return first, d_first
-        return self._nary(And, first, d_first, "&", self.until)
+            return out
+        first, depth = out
+        parts = [first]
+        if type(first) is not And:  # an And operand (in parentheses) flattens into this one
+            depth += 1
+            if depth > MAX_NESTING:
+                self.node(depth, tok)  # raises
+        while tok[1] == "&" and tok[0] == _OP:
+            self.i += 1
+            part, d_part = self.until()
+            parts.append(part)
+            if type(part) is not And:
+                d_part += 1
+            if d_part > depth:
+                depth = self.node(d_part, tok)
+            tok = self.toks[self.i]
+        return And(*parts), depth
 
     def until(self) -> tuple[Formula, int]:
         left, depth = self.unary()
-        tok = self.accept("U")
-        while tok is not None:
+        tok = self.toks[self.i]
+        while tok[1] == "U" and tok[0] == _OP:
+            self.i += 1
             interval = self.interval()
             right, d_right = self.unary()
             left = Until(left, right, interval)
-            depth = self.node(max(depth, d_right) + 1, tok)
-            tok = self.accept("U")
+            depth = (depth if depth > d_right else d_right) + 1
+            if depth > MAX_NESTING:
+                self.node(depth, tok)  # raises
+            tok = self.toks[self.i]
         return left, depth
 
     def unary(self) -> tuple[Formula, int]:
@@ -286,16 +303,19 @@ class _Parser:
                 out, depth = self.formula()
                 if not self.accept(")"):
                     raise self.fail(f"')' to close the '(' of column {self.column(tok)}")
+                self.parens -= 1
+                return out, depth
+            if value == "!":
+                child, depth = self.unary()
+                out = Not(child)
             else:
-                if value == "!":
-                    child, d_child = self.unary()
-                    out = Not(child)
-                else:
-                    interval = self.interval()
-                    child, d_child = self.unary()
-                    out = (Always if value == "G" else Eventually)(child, interval)
-                depth = self.node(d_child + 1, tok)
-            self.leave(tok)
+                interval = self.interval()
+                child, depth = self.unary()
+                out = (Always if value == "G" else Eventually)(child, interval)
+            self.prefix -= 1
+            depth += 1
+            if depth > MAX_NESTING:
+                self.node(depth, tok)  # raises
             return out, depth
         raise self.fail("a formula: a predicate name, '(', '!', 'G', 'F'")
 
@@ -328,7 +348,7 @@ class _Parser:
         if tok[0] == _NUMBER:
             self.i += 1
             value = float(tok[1])
-            if value == math.inf:
+            if value == _INF:
                 raise self.fail(
                     "a number a float can hold (this one overflows to inf; write 'inf' for an "
                     "unbounded end)",
@@ -350,14 +370,13 @@ class _Parser:
             raise STLSyntaxError(
                 self.text, self.column(tok), f"a known predicate name (known: {known})", tok[2]
             )
-        formula, depth = found
-        if depth > MAX_NESTING:
+        if found[1] > MAX_NESTING:
             raise self.fail(
-                f"a formula at most {MAX_NESTING} levels deep (the macro {value!r} is {depth} "
-                "levels deep; use it from the Formula classes instead of the text)",
+                f"a formula at most {MAX_NESTING} levels deep (the macro {value!r} is "
+                f"{found[1]} levels deep; use it from the Formula classes instead of the text)",
                 tok,
             )
-        return formula, depth
+        return found
 
 
 def _check_names(predicates: Mapping[str, Any]) -> None:

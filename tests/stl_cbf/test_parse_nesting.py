@@ -26,6 +26,10 @@ P = {"p": LinearPredicate([1.0], 0.0)}
         (" U ".join(["a"] * 150), 4 * MAX_NESTING - 1 + 4),
         # 60 G on the left of 41 U: the G chain is 60 deep, U number 41 makes it 101
         ("G " * 60 + "a" + " U a" * 41, 2 * 60 + 1 + 4 * 40 + 2),
+        # an operand 100 deep: the '&' or '|' joining it makes 101 (column 102)
+        ("!" * MAX_NESTING + "p & a", MAX_NESTING + 3),
+        ("a | " + "!" * MAX_NESTING + "p", 3),
+        ("!" * MAX_NESTING + "p -> a", MAX_NESTING + 3),
         # U chains inside parentheses: 2 * 50 links on one path
         ("(" + " U ".join(["a"] * 51) + ") U " + " U ".join(["a"] * 51), None),
     ],
