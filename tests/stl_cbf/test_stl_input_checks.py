@@ -189,3 +189,13 @@ def test_predicate_values_of_plus_minus_inf_are_min_max_semantics():
     assert Predicate(lambda x, k, e: -np.inf * np.ones(len(x)), 0.0, "never").robustness(SIG) == (
         -math.inf
     )
+
+
+# -- finding 10: docs/stl.md's round trip with a macro -----------------------------------------
+def test_a_macro_prints_expanded_and_reads_back_with_its_own_names():
+    macro = parse("a & F[0,1] a", {"a": A})
+    phi = parse("G[0,1] m", {"m": macro})
+    assert str(phi) == "G[0,1](a & F[0,1](a))"
+    with pytest.raises(STLSyntaxError, match=r"known predicate name \(known: m\)"):
+        parse(str(phi), {"m": macro})  # the macro's name is not in the text
+    assert parse(str(phi), {"a": A}) == phi  # the names it prints are
