@@ -41,13 +41,15 @@ per operator over the whole trace, for every window length (:mod:`stl_cbf.slidin
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from stl_cbf import sliding
-from stl_cbf.errors import SignalError, SpecificationError
+from stl_cbf._depth import guard_recursion, too_deep
+from stl_cbf.errors import FormulaDepthError, SignalError, SpecificationError
 from stl_cbf.lipschitz import LipschitzBound
 from stl_cbf.signal import Signal, _set_state, as_weighting, real_number
 
@@ -65,6 +67,7 @@ __all__ = [
 _UNITS = ("seconds", "samples")
 _set = object.__setattr__  # the nodes are immutable: fields are set past their __setattr__
 _EXACT_INT = 2**53  # whole numbers of samples below this are exact as floats
+_FAR = int(sys.float_info.max)  # [samples] a start whose index overflows a float: no sample
 
 
 def _fmt(v: float) -> str:
@@ -169,7 +172,8 @@ class Interval:
         ``dt = 0.033`` is sample 303, 9.999 s). An interval with no sample time inside it (e.g.
         ``[0.4, 0.45]`` at ``dt = 0.3``, between samples 1 and 2) reads ONE sample, the one
         nearest its midpoint, never the two samples around it: a point interval ``[c, c]`` is
-        the nearest sample to ``c`` either way.
+        the nearest sample to ``c`` either way. An end whose sample index overflows a float
+        (``b = 1e308`` s) reads as unbounded, past the end of every signal.
 
         Args:
             dt: sampling period [s] (unused for sample intervals).
@@ -194,8 +198,12 @@ class Interval:
                 f"(got {dt!r})"
             )
         eps = 1e-9  # times within 1e-9 samples of a grid point are on it
-        a_k = math.floor(self._a / dtf + 0.5 + eps)
-        b_k = math.floor(self._b / dtf + 0.5 + eps) if self._b != math.inf else None
+        a_q = self._a / dtf
+        b_q = self._b / dtf
+        # An end whose sample index overflows a float (b = 1e308 s) reads like b = inf: past the
+        # end of every signal; a start that far reads no sample.
+        a_k = math.floor(a_q + 0.5 + eps) if a_q != math.inf else _FAR
+        b_k = math.floor(b_q + 0.5 + eps) if b_q != math.inf else None
         if (
             b_k is not None
             and b_k > a_k
@@ -337,6 +345,14 @@ class Formula:
 
     __slots__ = ("_windows",)  # dt -> (lo, hi), filled on first use (see _reads)
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        # a node's __str__ recurses into its children's: past Python's recursion limit it
+        # raises FormulaDepthError naming the depth (stl_cbf._depth), not RecursionError
+        super().__init_subclass__(**kwargs)
+        own = cls.__dict__.get("__str__")
+        if own is not None and not getattr(own, "_depth_guarded", False):
+            cls.__str__ = guard_recursion(own, "str()")  # type: ignore[method-assign]
+
     # -- composition sugar -------------------------------------------------------------------
     def __and__(self, other: Formula) -> Formula:
         if not isinstance(other, Formula):
@@ -362,6 +378,10 @@ class Formula:
 
     def __hash__(self) -> int:
         return hash((type(self).__name__, self._key()))
+
+    # past Python's recursion limit: FormulaDepthError naming the depth (stl_cbf._depth)
+    __eq__ = guard_recursion(__eq__, "==")  # type: ignore[assignment]
+    __hash__ = guard_recursion(__hash__, "hash()")  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self}>"
@@ -412,14 +432,21 @@ class Formula:
         Raises:
             SpecificationError: if some interval is in samples (use :meth:`horizon_samples`).
         """
-        return self._reads(None)[1]
+        try:
+            return self._reads(None)[1]
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "horizon", err) from None
 
     def horizon_samples(self, dt: float) -> int | float:
         """Samples after ``t`` that ``rho(s, t)`` reads at sampling period ``dt`` (or inf): exact.
 
         A signal of ``horizon_samples(dt) + 1`` samples holds every window at ``t = 0``.
         """
-        h = self._reads(real_number(dt, "dt"))[1]
+        dtf = real_number(dt, "dt")
+        try:
+            h = self._reads(dtf)[1]
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "horizon_samples", err) from None
         return int(h) if math.isfinite(h) else math.inf
 
     def horizon_fits(self, signal: Signal, t: int = 0) -> bool:
@@ -466,7 +493,10 @@ class Formula:
         if ctx is None:
             ctx = _Context(signal._values, 0, signal._exogenous, signal._dt, columns=True)
             object.__setattr__(signal, "_ctx", ctx)
-        return self._eval(ctx, False)
+        try:
+            return self._eval(ctx, False)
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "robustness_trace", err) from None
 
     def robustness(self, signal: Signal, t: int = 0) -> float:
         """Robustness ``rho(s, t)`` at sample index ``t``; equals ``robustness_trace(s)[t]``.
@@ -477,8 +507,11 @@ class Formula:
             signal: the signal.
             t: sample index, ``0 <= t < T``.
         """
-        start, stop = self._slice(signal, t)
-        return float(self._run(signal, start, stop, boolean=False)[0])
+        try:
+            start, stop = self._slice(signal, t)
+            return float(self._run(signal, start, stop, boolean=False)[0])
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "robustness", err) from None
 
     def robustness_gradient(self, signal: Signal, t: int = 0) -> tuple[float, np.ndarray]:
         """``rho(s, t)`` and its (sub)gradient w.r.t. the samples, ``(T, n)`` like the signal.
@@ -491,12 +524,18 @@ class Formula:
 
     def satisfaction_trace(self, signal: Signal) -> np.ndarray:
         """Boolean semantics at every sample, ``(T,)`` bool array (see module docstring)."""
-        return self._run(signal, 0, len(signal), boolean=True) > 0.0
+        try:
+            return self._run(signal, 0, len(signal), boolean=True) > 0.0
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "satisfaction_trace", err) from None
 
     def satisfies(self, signal: Signal, t: int = 0) -> bool:
         """Boolean semantics ``(s, t) |= phi``; ``rho > 0`` implies True, ``rho < 0`` False."""
-        start, stop = self._slice(signal, t)
-        return bool(self._run(signal, start, stop, boolean=True)[0] > 0.0)
+        try:
+            start, stop = self._slice(signal, t)
+            return bool(self._run(signal, start, stop, boolean=True)[0] > 0.0)
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "satisfies", err) from None
 
     # -- Lipschitz bookkeeping (Theorem 2) ---------------------------------------------------
     def lipschitz_bound(self, Q: Any = None, dt: float | None = None) -> LipschitzBound:
@@ -518,12 +557,14 @@ class Formula:
             :class:`~stl_cbf.lipschitz.LipschitzBound`.
         """
         Qm = as_weighting(Q)
-        constant = float(self._constant(Qm))
-        if dt is None:
-            lo, hi = self._reads(None)
+        dtf = None if dt is None else real_number(dt, "dt")
+        try:
+            constant = float(self._constant(Qm))
+            lo, hi = self._reads(dtf)
+        except (RecursionError, FormulaDepthError) as err:
+            raise too_deep(self, "lipschitz_bound", err) from None
+        if dtf is None:
             return LipschitzBound(constant, (float(lo), float(hi)), formula=self)
-        dtf = real_number(dt, "dt")
-        lo, hi = self._reads(dtf)
         samples = (int(lo), int(hi) if math.isfinite(hi) else math.inf)
         window = (lo * dtf, hi * dtf if math.isfinite(hi) else hi)
         return LipschitzBound(constant, window, samples, dtf, formula=self)

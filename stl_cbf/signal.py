@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from collections.abc import Mapping
 from typing import Any
 
@@ -55,7 +56,16 @@ def real_array(values: Any, what: str, error: type[Exception] = SignalError) -> 
     Raises:
         error: for bool, complex, string or object entries, naming the dtype found.
     """
-    arr = values if isinstance(values, np.ndarray) else np.asarray(values)
+    if isinstance(values, np.ndarray):
+        arr = values
+    else:
+        try:
+            arr = np.asarray(values)
+        except ValueError:  # numpy: "inhomogeneous shape", rows of different lengths
+            raise error(
+                f"{what} = {values!r}: expected a rectangular array of real numbers (rows of "
+                "equal length)"
+            ) from None
     if arr.dtype.kind not in _REAL_KINDS:
         raise error(
             f"{what} of dtype {arr.dtype}: expected real numbers (ints or floats); bools, "
@@ -79,6 +89,23 @@ def _set_state(obj: object, state: Any) -> None:
         object.__setattr__(obj, name, value)
 
 
+def check_dt(dt: Any) -> float:
+    """``dt`` as a float if it is a usable sampling period [s], else :class:`SignalError`.
+
+    Finite, ``> 0`` and a normal float (``>= 2.2e-308``): below that, the sample index of one
+    second, ``1 / dt``, overflows a float.
+    """
+    dt_f = real_number(dt, "dt", SignalError)
+    if not (math.isfinite(dt_f) and dt_f > 0.0):
+        raise SignalError(f"dt = {dt!r}: expected a finite sampling period > 0 [s]")
+    if dt_f < sys.float_info.min:
+        raise SignalError(
+            f"dt = {dt!r}: below the smallest normal float ({sys.float_info.min:g}), the sample "
+            "index of t = 1 s (1 / dt) overflows a float; sample less finely"
+        )
+    return dt_f
+
+
 def _frozen(array: np.ndarray) -> np.ndarray:
     out = np.array(array, copy=True)
     out.setflags(write=False)
@@ -90,7 +117,7 @@ class Signal:
 
     Args:
         values: ``(T, n)`` array of finite samples (a ``(T,)`` array is read as ``(T, 1)``).
-        dt: sampling period [s], finite and > 0.
+        dt: sampling period [s], finite and > 0, at least the smallest normal float (2.2e-308).
         exogenous: optional mapping ``name -> (T, ...)`` array aligned with the samples; predicates
             receive it as their ``exo`` argument (see :class:`stl_cbf.predicates.Predicate`).
 
@@ -102,8 +129,8 @@ class Signal:
         duration: ``(T - 1) * dt`` [s], the time of the last sample.
 
     Raises:
-        SignalError: on a wrong shape, a non-finite sample, a bad ``dt``, or a misaligned
-            exogenous array.
+        SignalError: on a wrong shape (also rows of different lengths), a non-finite sample, a
+            bad ``dt``, or a misaligned exogenous array.
     """
 
     __slots__ = ("_ctx", "_dt", "_exogenous", "_values")
@@ -125,9 +152,7 @@ class Signal:
         if not np.all(np.isfinite(arr)):
             bad = int(np.argwhere(~np.isfinite(arr))[0, 0])
             raise SignalError(f"signal sample {bad} is not finite ({arr[bad]}); remove or fix it")
-        dt_f = real_number(dt, "dt", SignalError)
-        if not (math.isfinite(dt_f) and dt_f > 0.0):
-            raise SignalError(f"dt = {dt!r}: expected a finite sampling period > 0 [s]")
+        dt_f = check_dt(dt)
         exo: dict[str, np.ndarray] = {}
         for name, val in (exogenous or {}).items():
             a = np.asarray(val)
@@ -280,8 +305,8 @@ def signal_norm(values: Any, dt: float | None, window: Any, Q: Any = None) -> fl
         The norm (0.0 if the window holds no sample of the signal).
 
     Raises:
-        SignalError: non-finite or non-real samples, a bad ``dt``, or a ``dt`` that contradicts
-            the Signal's.
+        SignalError: non-finite or non-real samples, no sample (``T = 0`` or ``n = 0``), a bad
+            ``dt``, or a ``dt`` that contradicts the Signal's.
     """
     from stl_cbf.formulas import Interval  # local: formulas imports this module
     from stl_cbf.lipschitz import LipschitzBound
@@ -307,11 +332,12 @@ def signal_norm(values: Any, dt: float | None, window: Any, Q: Any = None) -> fl
                 f"signal_norm values: sample {bad} is not finite ({arr[bad]}); the norm of a "
                 "signal with NaN or inf samples is undefined"
             )
-    if arr.ndim != 2:
-        raise SignalError(f"values of shape {arr.shape}: expected a (T, n) array")
-    dtf = real_number(dt, "dt", SignalError)
-    if not (math.isfinite(dtf) and dtf > 0.0):
-        raise SignalError(f"dt = {dt!r}: expected a finite sampling period > 0 [s]")
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise SignalError(
+            f"signal_norm values of shape {arr.shape}: expected a non-empty (T, n) array (the "
+            "norm of no samples is undefined)"
+        )
+    dtf = check_dt(dt)
     if isinstance(window, LipschitzBound):
         lo, hi = window.samples(dtf)
     else:

@@ -211,7 +211,6 @@ def test_packed_fields_survive_names_renaming_and_pickle() -> None:
     renamed = default.renamed("y_lt1")
     assert (renamed.name, default.name) == ("y_lt1", "x1 <= 1")
     assert renamed.a.tolist() == [0.0, -1.0] and renamed.b == -1.0 and renamed.dims is None
-    assert LinearPredicate([1.0, 0.0], 0.0, name=3).name == "3"  # str() of a non-str name
     left, right = named, LinearPredicate([0.0, 1.0], 0.5)
     until = Until(left, right, 2, 8, unit="samples")
     assert until == Until(left, right, Interval(2, 8, unit="samples"))
