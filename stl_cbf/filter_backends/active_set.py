@@ -9,6 +9,15 @@ reaches 0 first). Each addition strictly increases the dual objective, so no act
 the method ends after finitely many steps at the exact KKT point (up to rounding), or proves the
 constraints infeasible (p is a non-negative combination of the active normals that cannot move).
 Only numpy; meant for a handful of variables and constraints (the filter has m + #soft variables).
+
+Two cases have z = 0 in exact arithmetic, and rounding must not make it look non-zero: p is
+itself active (rounding left its slack a few ulps below -tol), or d rows are active (they span
+R^d, so every n_p is in their span). With an ill-conditioned active set (nearly dependent rows,
+e.g. the best effort's shared slack column of 1e-3 next to the input limits) z . n_p can exceed
+the zero-step tolerance there, and a full step would add a dependent row (a singular Gram
+matrix, then "dependent active rows" or steps that cycle until ``max_iter``). So in these two
+cases the full step is never taken: a partial step drops an active row (p itself, in the first
+case, whose multiplier moves to lam_p), or no multiplier decreases and p is infeasible.
 """
 
 from __future__ import annotations
@@ -68,6 +77,8 @@ def solve_projection(
             zz = float(z @ n_p)
             # full step: makes constraint p tight (y moves along -z, which lowers G_p y)
             t2 = (float(n_p @ y) - r[p]) / zz if zz > TOL * float(n_p @ n_p) else np.inf
+            if p in active or len(active) >= d:  # z = 0 exactly: see the module docstring
+                t2 = np.inf
             # partial step: the first active multiplier to reach 0 (lam - t coeff)
             t1, drop = np.inf, -1
             for j, c in enumerate(coeff):
@@ -222,6 +233,8 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
                 z0, z1, z2 = n0, n1, n2
                 zz = npnp
             t2 = (n0 * y0 + n1 * y1 + n2 * y2 - rp) / zz if zz > TOL * npnp else math.inf
+            if p in active or len(active) == 3:  # z = 0 exactly (see the module docstring)
+                t2 = math.inf
             t1, drop = math.inf, -1  # _partial_step, inline
             for j, cj in enumerate(coeff):
                 if cj > 0.0:
@@ -323,7 +336,8 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
                 zz = npnp
             t2 = (
                 (_sum([a * b for a, b in zip(n_p, y, strict=False)]) - r[p]) / zz
-                if zz > TOL * npnp
+                # p active or d active rows: z = 0 exactly (see the module docstring)
+                if zz > TOL * npnp and p not in active and len(active) < d
                 else math.inf
             )
             t1, drop = _partial_step(lam, coeff)

@@ -1,0 +1,120 @@
+"""Regressions from the issue-10 new-user review (filter, barrier, dynamics, tube, bundle side)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from stl_cbf import (
+    BoxInputSet,
+    FilterStatus,
+    HalfspaceBarrier,
+    PolytopeInputSet,
+    SafetyFilter,
+    SingleIntegrator,
+    Unicycle,
+    WheelSpeedLimit,
+)
+from stl_cbf.filter_backends.active_set import solve_projection, solve_projection_lists
+from stl_cbf.multi_filter import RELAX_MARGIN, RELAX_PENALTY
+
+# ------------------------------------------------------------ 1: the active set never cycles
+
+
+def test_the_reviewers_three_conflicting_halfspaces_are_relaxed():
+    # review finding 1: three hard rows with no common point raised "no answer after 200 steps".
+    bars = [
+        HalfspaceBarrier([-1.4, -0.6], -1.9),
+        HalfspaceBarrier([1.0, -0.7], -0.4),
+        HalfspaceBarrier([0.1, 0.4], 2.1),
+    ]
+    result = SafetyFilter(SingleIntegrator(2), bars).filter([-1.0, -0.1], 0.0, [0.7, -0.6])
+    assert result.status is FilterStatus.RELAXED
+    # the three normalized rows miss by the same amount (phase 1's shared slack t is tight on
+    # all three: 3 rows, 3 unknowns u0, u1, t); t = 1.12506... agrees with the numpy-array
+    # solver below, which never re-adds an active row
+    slacks = [c.slack for c in result.constraints]
+    assert max(slacks) - min(slacks) < 1e-5 and all(c.active for c in result.constraints)
+
+
+def test_phase_one_of_the_reviewers_case_agrees_with_the_array_solver():
+    # The phase-1 data of the case above (rows -a_i with the shared slack column -1/sqrt(1e6)):
+    # the plain-float solver re-picked an active row (its slack rounded a few ulps below -tol)
+    # and added it twice. Both solvers now give the KKT point: y = -G^T lam, lam >= 0, tight rows.
+    G = [
+        [0.91914503, 0.3939193, -0.001],
+        [-0.81923192, 0.57346234, -0.001],
+        [-0.24253563, -0.9701425, -0.001],
+    ]
+    r = [1.79889813, 0.48334683, -5.84510856]
+    y_list = np.array(solve_projection_lists(G, r))
+    y, lam, active = solve_projection(np.array(G), np.array(r))
+    np.testing.assert_allclose(y_list, y, rtol=1e-9)
+    assert sorted(active) == [0, 1, 2] and np.all(lam >= 0)
+    np.testing.assert_allclose(-np.array(G).T @ lam, y, rtol=1e-9)
+    np.testing.assert_allclose(np.array(G) @ y, r, atol=1e-9)
+
+
+def _violation_cost(filt: SafetyFilter, x: list, t: float, w: np.ndarray, u: np.ndarray) -> float:
+    """Phase 1's objective at u: M max(0, largest normalized violation)^2 + ||u - w||_R^2 with
+    M = relax_penalty (the best effort minimizes it over U, up to RELAX_MARGIN)."""
+    viol = 0.0
+    for _, base, lg, norm in filt._rows(x, t):
+        if norm > filt.degenerate_tol:
+            viol = max(viol, -(base + float(np.dot(lg, u))) / norm)
+    d = u - w
+    return RELAX_PENALTY * viol**2 + float(d @ filt.R @ d)
+
+
+@settings(max_examples=150)
+@given(seed=st.integers(0, 2**32 - 1), unicycle=st.booleans(), weighted=st.booleans())
+def test_random_infeasible_problems_give_the_best_effort_never_an_exception(
+    seed, unicycle, weighted
+):
+    # Random hard halfspace rows (2-5) and input limits; before the fix 29 of 3000 such
+    # unicycle calls and 25 of 2000 double-integrator calls raised RuntimeError. The answer must
+    # be in U, RELAXED when no input meets every row, and (the best effort's definition) no point
+    # of U may have a smaller phase-1 cost: checked against the vertices of U and against
+    # Clarabel's solution of the same phase-1 problem (cvxpy), each with a relative slack of
+    # 1e-5 (phase 2 moves u1 by at most RELAX_MARGIN per row: a change of 2 M t RELAX_MARGIN).
+    cp = pytest.importorskip("cvxpy")
+    rng = np.random.default_rng(seed)
+    if unicycle:
+        dyn, U = Unicycle(), BoxInputSet.paper() & WheelSpeedLimit()
+        x = [*rng.uniform(-1, 1, 2), float(rng.uniform(-np.pi, np.pi))]
+    else:
+        dyn = SingleIntegrator(2)
+        A = rng.normal(size=(3, 2))
+        U = PolytopeInputSet(
+            np.vstack([A, np.eye(2), -np.eye(2)]),
+            np.r_[np.abs(rng.normal(size=3)) + 0.5, 1.5 * np.ones(4)],
+        )
+        x = list(rng.uniform(-1, 1, 2))
+    bars = [
+        HalfspaceBarrier(rng.normal(size=2), float(rng.normal()), alpha=float(rng.uniform(0.5, 3)))
+        for _ in range(int(rng.integers(2, 6)))
+    ]
+    R = list(rng.uniform(0.1, 3, 2)) if weighted else None
+    w = rng.uniform(-0.5, 0.5, 2)
+    filt = SafetyFilter(dyn, bars, input_set=U, R=R)
+    result = filt.filter(x, 0.0, w)
+    assert np.all(np.isfinite(result.u)) and U.contains(result.u, tol=1e-9)
+    cost = _violation_cost(filt, x, 0.0, w, result.u)
+    rows = [row for row in filt._rows(x, 0.0) if row[3] > filt.degenerate_tol]
+    a = np.array([lg for _, _, lg, _ in rows]) / np.array([n for *_, n in rows])[:, None]
+    c = np.array([-b / n for _, b, _, n in rows])
+    An, bn = U.irredundant()
+    u, s = cp.Variable(2), cp.Variable()
+    cp.Problem(
+        cp.Minimize(RELAX_PENALTY * s**2 + cp.quad_form(u - w, filt.R)),
+        [a @ u + s >= c, An @ u <= bn],
+    ).solve(solver=cp.CLARABEL)
+    refs = list(U.vertices) + ([np.asarray(u.value)] if u.value is not None else [])
+    for ref in refs:
+        ref_cost = _violation_cost(filt, x, 0.0, w, np.asarray(ref))
+        assert cost <= ref_cost * (1 + 1e-5) + 4 * RELAX_PENALTY * RELAX_MARGIN
+    assert all(math.isfinite(r.slack) and math.isfinite(r.value) for r in result.constraints)
