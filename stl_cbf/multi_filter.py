@@ -37,7 +37,9 @@ m = 2, R proportional to I, U given and hard rows only, U's polygon clipped by e
 nearest boundary point, which also decides feasibility for every backend),
 ``"cvxopt"`` (the Robotarium server's solver) and ``"cvxpy"`` (Clarabel, DPP, the reference
 definition, imported only when chosen). A failing numerical backend falls back to the numpy
-answer (``fallback=True``).
+answer (``fallback=True``), and so does one whose u differs from the exact solver's by more than
+:data:`AGREE_TOL` (1 + max |u|): an interior-point method can report "optimal" far from the
+optimum on badly scaled data (a box 1e8 wide), so its answer is always compared.
 """
 
 from __future__ import annotations
@@ -68,12 +70,22 @@ from stl_cbf.filter_backends.multi import (
 from stl_cbf.input_sets import InputSet
 from stl_cbf.safety_filter import FEASIBILITY_TOL, FilterStatus, check_input_set
 
-__all__ = ["ACTIVE_TOL", "RELAX_PENALTY", "ConstraintReport", "SafetyFilter", "SafetyResult"]
+__all__ = [
+    "ACTIVE_TOL",
+    "AGREE_TOL",
+    "RELAX_PENALTY",
+    "ConstraintReport",
+    "SafetyFilter",
+    "SafetyResult",
+]
 
 #: penalty of the hard rows' shared slack when no input satisfies them all (input units^-2)
 RELAX_PENALTY = 1e6
 #: phase 2 of the best effort keeps a_i . u >= min(c_i, a_i . u_1) - RELAX_MARGIN  [input units]
 RELAX_MARGIN = 1e-6
+#: a numerical backend's u farther than this (times 1 + max |u|) from the exact solver's is
+#: replaced by it, flagged ``fallback``  [input units]
+AGREE_TOL = 1e-6
 #: a row whose normalized slack is at most this is reported active  [input units]
 ACTIVE_TOL = 1e-9
 
@@ -405,11 +417,18 @@ class SafetyFilter:
             )
         if self._backend is self._numpy:
             return self._u_of_y(data, y), relaxed, False
+        u_exact = self._u_of_y(data, y)
         try:
             y_backend = self._solve_backend(data)
         except BackendSolveError:
-            return self._u_of_y(data, y), relaxed, True
-        return self._u_of_y(data, y_backend), relaxed, False
+            return u_exact, relaxed, True
+        u_backend = self._u_of_y(data, y_backend)
+        # An interior-point answer is kept only if it is the exact solver's (an 'optimal' status
+        # is no proof: on a box 1e8 wide cvxopt's unit-size scaling ends 78 input units away)
+        scale = 1.0 + float(np.max(np.abs(u_exact)))
+        if not float(np.max(np.abs(u_backend - u_exact))) <= AGREE_TOL * scale:
+            return u_exact, relaxed, True
+        return u_backend, relaxed, False
 
     def _planar_solve(self, w: list, rows: list, enabled: list) -> tuple | None:
         """Projection of u_nom onto U cut by the hard rows, for m = 2 and R = r I: U's polygon

@@ -46,6 +46,9 @@ CHECK_SEED = 0
 #: allowed |map(theta) - cvxpy(theta)| relative to 1 + max |cvxpy(theta)| (float rounding only)
 MAP_RTOL = 1e-12
 
+#: random points tried for construction's fast-path check (the first that Clarabel solves counts)
+CHECK_POINTS = 5
+
 #: allowed |u_fast - u_cvxpy| at construction's check point  [input units]
 SOLUTION_TOL = 1e-8
 
@@ -249,21 +252,32 @@ class Backend:
             name: _Canonical(cp, clarabel, scipy.sparse, name, problem, params[name], u)
             for name, problem in self.problems.items()
         }
-        # the fast path's u equals problem.solve's at a random point of each problem
+        # the fast path's u equals problem.solve's at a random point of each problem. Clarabel
+        # may not reach Solved on a badly scaled U (a box 1e-9 wide, or at 1e6 from the origin):
+        # then up to CHECK_POINTS points are tried, and if none solves, the unchecked fast path is
+        # not used (every call goes through problem.solve; its failures fall back as any other)
         rng = np.random.default_rng(CHECK_SEED)
         for name, canonical in self.canonical.items():
-            theta = rng.uniform(-1.0, 1.0, size=canonical.k)
-            if canonical.k > m:  # a unit, c = a . p at a point p of U, a . w < c: active
-                p = np.zeros(m) if input_set is None else np.mean(input_set.vertices, axis=0)
-                theta[:m] += p
-                a = theta[m : 2 * m] / np.linalg.norm(theta[m : 2 * m])
-                theta[m : 2 * m] = -a if a @ (theta[:m] - p) > 0.0 else a
-                theta[2 * m] = float(theta[m : 2 * m] @ p)
-            fast = canonical.solve(theta)
-            if np.max(np.abs(fast - self.solve_with_cvxpy(name, theta))) > SOLUTION_TOL:
-                raise BackendSolveError(  # pragma: no cover - guards the variable offset
-                    f"the Clarabel fast path of {name!r} disagrees with problem.solve"
-                )
+            for _ in range(CHECK_POINTS):
+                theta = rng.uniform(-1.0, 1.0, size=canonical.k)
+                if canonical.k > m:  # a unit, c = a . p at a point p of U, a . w < c: active
+                    p = np.zeros(m) if input_set is None else np.mean(input_set.vertices, axis=0)
+                    theta[:m] += p
+                    a = theta[m : 2 * m] / np.linalg.norm(theta[m : 2 * m])
+                    theta[m : 2 * m] = -a if a @ (theta[:m] - p) > 0.0 else a
+                    theta[2 * m] = float(theta[m : 2 * m] @ p)
+                try:
+                    fast = canonical.solve(theta)
+                    reference = self.solve_with_cvxpy(name, theta)
+                except BackendSolveError:  # not Solved at this point: no comparison possible
+                    continue
+                if np.max(np.abs(fast - reference)) > SOLUTION_TOL:
+                    raise BackendSolveError(  # pragma: no cover - guards the variable offset
+                        f"the Clarabel fast path of {name!r} disagrees with problem.solve"
+                    )
+                break
+            else:
+                self.fast = False
 
     def solve_with_cvxpy(self, name: str, theta: np.ndarray) -> np.ndarray:
         """u (m,) from plain ``problem.solve(solver=cp.CLARABEL)`` at theta, not polished."""

@@ -118,3 +118,57 @@ def test_random_infeasible_problems_give_the_best_effort_never_an_exception(
         ref_cost = _violation_cost(filt, x, 0.0, w, np.asarray(ref))
         assert cost <= ref_cost * (1 + 1e-5) + 4 * RELAX_PENALTY * RELAX_MARGIN
     assert all(math.isfinite(r.slack) and math.isfinite(r.value) for r in result.constraints)
+
+
+# ------------------------------------------- 2, 3: interior-point answers are checked or replaced
+
+
+def _tube():
+    from stl_cbf import ExpertTube
+
+    k = np.arange(41)[:, None] * 0.25
+    expert = np.hstack([0.1 * k, 0 * k, 0 * k])
+    return ExpertTube(expert, dt=0.25, rho=0.1, lipschitz=1.0, Q=[1, 1, 0])
+
+
+@pytest.mark.parametrize("backend", ["cvxopt", "cvxpy"])
+def test_a_box_1e8_wide_gives_the_exact_answer_or_says_fallback(backend):
+    # review finding 2: cvxopt returned u = (-78.03, 0), status OK, fallback False. The exact
+    # answer (numpy, and by hand: the tube row alone is active, u0 = 0.15) is (0.15, 0).
+    from stl_cbf import DiscBarrier, TubeBarrier
+
+    pytest.importorskip(backend)
+    U = BoxInputSet([-1e8, -1e8], [1e8, 1e8])
+    bars = [TubeBarrier(_tube()), DiscBarrier([0.3, 0.08], 0.05)]
+    args = ([0.1, 0.05, np.pi / 2], 1.0, [0.2, 0.0])
+    exact = SafetyFilter(Unicycle(), bars, input_set=U, R=[1.0, 0.1]).filter(*args)
+    got = SafetyFilter(Unicycle(), bars, input_set=U, R=[1.0, 0.1], backend=backend).filter(*args)
+    np.testing.assert_allclose(exact.u, [0.15, 0.0], atol=1e-12)
+    assert np.max(np.abs(got.u - exact.u)) <= 1e-6 or got.fallback
+    if got.fallback:
+        assert got.backend == "numpy" and np.array_equal(got.u, exact.u)
+
+
+@pytest.mark.parametrize(
+    "box",
+    [
+        BoxInputSet([0.1, 0.0], [0.1 + 1e-9, 1e-9]),
+        BoxInputSet([1e6, 1e6], [1e6 + 1, 1e6 + 1]),
+        BoxInputSet([-1e5, -1e5], [1e5, 1e5]),
+    ],
+)
+def test_clarabel_without_solved_at_construction_falls_back_never_raises(box):
+    # review finding 3: CBFFilter(..., backend="cvxpy") raised BackendSolveError ("AlmostSolved",
+    # "InsufficientProgress") from construction's fast-path check. Now it is built, and each call
+    # gives the closed form's answer (fallback=True) or agrees with it.
+    from stl_cbf import CBFFilter
+
+    pytest.importorskip("cvxpy")
+    args = ([0.1, 0.05, np.pi / 2], 1.0, [0.2, 0.0], _tube())
+    exact = CBFFilter(Unicycle(), input_set=box, mode="qp").filter_tube(*args)
+    got = CBFFilter(Unicycle(), input_set=box, mode="qp", backend="cvxpy").filter_tube(*args)
+    assert got.status is exact.status
+    if got.fallback:
+        assert got.backend == "closed_form" and np.array_equal(got.u, exact.u)
+    else:
+        np.testing.assert_allclose(got.u, exact.u, atol=1e-6)
