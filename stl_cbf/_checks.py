@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["is_real", "real_vector"]
+__all__ = ["check_flag", "is_real", "real_vector"]
 
 
 def is_real(value: Any) -> bool:
@@ -66,3 +66,13 @@ def real_vector(value: Any, name: str, error: type[Exception], size: int | None 
     if not all(map(math.isfinite, items)):
         raise error(f"{name} = {items} is not finite; pass finite numbers")
     return items
+
+
+def check_flag(value: Any, name: str, error: type[Exception]) -> bool:
+    """``value`` as a bool if it is one (a Python or numpy bool), else raise ``error`` naming it.
+
+    ``bool("no")`` is True: a string, number or None given for a switch is a caller bug.
+    """
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    raise error(f"{name} = {value!r}: pass True or False")

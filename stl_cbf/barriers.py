@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from stl_cbf._checks import is_real, real_vector
+from stl_cbf._checks import check_flag, is_real, real_vector
 from stl_cbf._sums import left_dot, left_sum
 from stl_cbf.errors import FilterError
 
@@ -118,24 +118,33 @@ class Barrier:
         alpha: class-K function of this constraint: a gain k > 0 (alpha(h) = k h) or a callable.
         soft: if True the constraint may be violated by a slack delta >= 0 (in units of h_dot)
             at the cost ``penalty * delta**2`` (see :mod:`stl_cbf.multi_filter`).
-        penalty: the slack penalty of a soft constraint, > 0 (ignored unless ``soft``).
+        penalty: the slack penalty of a soft constraint, > 0 (None: :data:`DEFAULT_PENALTY`);
+            only with ``soft=True`` (a hard barrier has no slack to price).
         name: label in the filter's result (default: the class name and its index).
     """
 
     #: state indices this barrier reads (None: the whole state, for FunctionBarrier)
     coords: tuple[int, ...] | None = None
+    #: the alpha used when none is passed
+    DEFAULT_ALPHA = 1.0
 
     def __init__(
         self,
         *,
         alpha: float | Callable[[float], float] = 1.0,
         soft: bool = False,
-        penalty: float = DEFAULT_PENALTY,
+        penalty: float | None = None,
         name: str | None = None,
     ) -> None:
         self.gain, self.alpha_function = check_alpha(alpha)
-        if not isinstance(soft, (bool, np.bool_)):
-            raise FilterError(f"soft = {soft!r}: pass True or False")
+        soft = check_flag(soft, "soft", FilterError)
+        if penalty is None:
+            penalty = DEFAULT_PENALTY
+        elif not soft:
+            raise FilterError(
+                f"penalty = {penalty!r} on a hard barrier (soft=False) would be ignored; pass "
+                "soft=True with it, or leave it out"
+            )
         if not (is_real(penalty) and math.isfinite(penalty) and penalty > 0):
             raise FilterError(f"penalty = {penalty!r}: the slack penalty must be finite and > 0")
         if name is not None and not isinstance(name, str):
@@ -147,6 +156,9 @@ class Barrier:
     def alpha(self, h: float) -> float:
         """alpha(h) of this constraint."""
         return self.gain * h if self.gain is not None else float(self.alpha_function(h))
+
+    def check_dynamics(self, dynamics: Any) -> None:
+        """Raise FilterError if this barrier cannot be used with ``dynamics`` (any, here)."""
 
     def required_dimension(self) -> int:
         """Smallest state dimension n this barrier can read (max coordinate + 1)."""
@@ -191,10 +203,12 @@ class TubeBarrier(Barrier):
         **kwargs: ``alpha`` (default 2.0, the paper's), ``soft``, ``penalty``, ``name``.
     """
 
+    DEFAULT_ALPHA = 2.0  # the paper's (Eq. (30))
+
     def __init__(
         self, tube: Any, t0: float = 0.0, coords: Sequence[int] | None = None, **kwargs: Any
     ) -> None:
-        kwargs.setdefault("alpha", 2.0)
+        kwargs.setdefault("alpha", self.DEFAULT_ALPHA)
         super().__init__(**kwargs)
         self.coords = None
         self.reset(tube, t0, coords)
@@ -284,7 +298,7 @@ class DiscBarrier(Barrier):
         if not (is_real(radius) and math.isfinite(radius) and radius >= 0):
             raise FilterError(f"radius = {radius!r}: must be a finite number >= 0")
         self.radius = float(radius)
-        self.inside = bool(inside)
+        self.inside = check_flag(inside, "inside", FilterError)
         self.move(center, velocity, t)
 
     def move(
@@ -529,6 +543,17 @@ class HighOrderBarrier(Barrier):
                 f"barrier = {barrier!r}: pass a built-in barrier with coordinates (a "
                 "FunctionBarrier has no second derivatives: write psi_1 as one instead)"
             )
+        if barrier.soft:
+            raise FilterError(
+                f"barrier = {barrier!r} is soft: psi_1 is the constraint the filter sees, so pass "
+                "soft=True (and penalty) to the HighOrderBarrier instead"
+            )
+        if barrier.alpha_function is not None or barrier.gain != type(barrier).DEFAULT_ALPHA:
+            raise FilterError(
+                f"barrier = {barrier!r} has its own alpha, which a HighOrderBarrier does not use "
+                "(psi_1 = h_dot + alpha1 h, then alpha_2 on psi_1): pass alpha1= and alpha= to "
+                "the HighOrderBarrier instead"
+            )
         if not (is_real(alpha1) and math.isfinite(alpha1) and alpha1 > 0):
             raise FilterError(f"alpha1 = {alpha1!r}: the gain of psi_1 must be finite and > 0")
         if velocity_offset is not None and (
@@ -541,6 +566,23 @@ class HighOrderBarrier(Barrier):
         self.alpha1 = float(alpha1)
         self.velocity_offset = None if velocity_offset is None else int(velocity_offset)
         self.coords = barrier.coords
+
+    def check_dynamics(self, dynamics: Any) -> None:
+        """Raise FilterError unless ``dynamics`` is a DoubleIntegrator with this layout: psi_1
+        reads x[i + velocity_offset] as the velocity of position i, true only there."""
+        from stl_cbf.dynamics import DoubleIntegrator  # dynamics does not import barriers
+
+        if not isinstance(dynamics, DoubleIntegrator):
+            raise FilterError(
+                f"{self!r} needs DoubleIntegrator dynamics (it reads x[i + n/2] as the velocity "
+                f"of position i); got {dynamics!r}. For other dynamics write psi_1 as a "
+                "FunctionBarrier"
+            )
+        if self.velocity_offset is not None and self.velocity_offset != dynamics.d:
+            raise FilterError(
+                f"velocity_offset = {self.velocity_offset}: {dynamics!r} keeps the velocities "
+                f"at offset {dynamics.d}"
+            )
 
     def required_dimension(self) -> int:
         top = 1 + max(self.coords)

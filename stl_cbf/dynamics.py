@@ -23,7 +23,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from stl_cbf._checks import is_real
+from stl_cbf._checks import check_flag, is_real
 from stl_cbf._sums import left_sum
 from stl_cbf.errors import FilterError
 
@@ -160,7 +160,7 @@ class Unicycle(ControlAffine):
 
     def __init__(self, wrap_angle: bool = True) -> None:
         super().__init__(self._drift, self._input_matrix, n=3, m=2)
-        self.wrap_angle = bool(wrap_angle)
+        self.wrap_angle = check_flag(wrap_angle, "wrap_angle", FilterError)
 
     @staticmethod
     def _drift(x: np.ndarray) -> np.ndarray:

@@ -202,6 +202,7 @@ class SafetyFilter:
         for i, b in enumerate(barriers):
             if not isinstance(b, Barrier):
                 raise FilterError(f"barriers[{i}] = {b!r} is not a Barrier (stl_cbf.barriers)")
+            b.check_dynamics(dynamics)
             if b.required_dimension() > dynamics.n:
                 raise FilterError(
                     f"barriers[{i}] = {b!r} reads state index {b.required_dimension() - 1}; the "

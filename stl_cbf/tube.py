@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from stl_cbf._checks import is_real
+from stl_cbf._checks import check_flag, is_real
 from stl_cbf._sums import left_dot as _dot
 from stl_cbf.errors import TubeError
 
@@ -91,6 +91,7 @@ class ExpertTube:
         window: tuple[float, float] | None = None,
         degenerate: bool = False,
     ) -> None:
+        degenerate = check_flag(degenerate, "degenerate", TubeError)
         raw = np.asarray(expert_values)
         if raw.dtype.kind not in "fiu":
             raise TubeError(

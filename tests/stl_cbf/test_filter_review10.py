@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -172,3 +173,71 @@ def test_clarabel_without_solved_at_construction_falls_back_never_raises(box):
         assert got.backend == "closed_form" and np.array_equal(got.u, exact.u)
     else:
         np.testing.assert_allclose(got.u, exact.u, atol=1e-6)
+
+
+# ------------------------------------------- 4, 5, 16: switches, HighOrderBarrier, penalty
+
+
+@pytest.mark.parametrize("bad", ["no", 1, 0, None, 1.0, "False"])
+def test_switches_accept_only_bools(bad):
+    # review finding 4: DiscBarrier(inside="no").inside was True (bool("no")); ExpertTube
+    # (degenerate="no") silenced the warning; Unicycle(wrap_angle="no") wrapped.
+    from stl_cbf import DiscBarrier, ExpertTube, TubeError
+    from stl_cbf.errors import FilterError
+
+    with pytest.raises(FilterError, match=rf"inside = {bad!r}: pass True or False"):
+        DiscBarrier([0, 0], 0.1, inside=bad)
+    with pytest.raises(FilterError, match=rf"wrap_angle = {bad!r}: pass True or False"):
+        Unicycle(wrap_angle=bad)
+    with pytest.raises(TubeError, match=rf"degenerate = {bad!r}: pass True or False"):
+        ExpertTube(np.zeros((3, 2)), dt=0.1, rho=0.0, lipschitz=1.0, degenerate=bad)
+
+
+def test_switches_take_numpy_bools():
+    from stl_cbf import DiscBarrier
+
+    assert DiscBarrier([0, 0], 0.1, inside=np.bool_(True)).inside is True
+    assert Unicycle(wrap_angle=np.bool_(False)).wrap_angle is False
+
+
+def test_high_order_barrier_refuses_other_dynamics_and_names_them():
+    # review finding 5: on SingleIntegrator(4) it read x[2:4] as velocities and returned a command
+    from stl_cbf import DiscBarrier, DoubleIntegrator, HighOrderBarrier
+    from stl_cbf.errors import FilterError
+
+    hocbf = HighOrderBarrier(DiscBarrier([1, 0], 0.3), alpha1=1.0)
+    for dynamics in (SingleIntegrator(4), Unicycle()):
+        with pytest.raises(
+            FilterError, match=r"needs DoubleIntegrator dynamics.*" + re.escape(repr(dynamics))
+        ):
+            SafetyFilter(dynamics, [hocbf])
+    offset = HighOrderBarrier(DiscBarrier([1, 0], 0.3), velocity_offset=3)
+    with pytest.raises(FilterError, match=r"velocity_offset = 3: DoubleIntegrator\(d=2\)"):
+        SafetyFilter(DoubleIntegrator(2), [offset])
+    SafetyFilter(DoubleIntegrator(2), [hocbf])  # its own dynamics: accepted
+
+
+def test_high_order_barrier_refuses_the_inner_barriers_soft_and_alpha():
+    # review finding 5: DiscBarrier(..., soft=True) inside was filtered as hard, its alpha unused
+    from stl_cbf import DiscBarrier, HighOrderBarrier, TubeBarrier
+    from stl_cbf.errors import FilterError
+
+    with pytest.raises(FilterError, match=r"is soft: .* pass soft=True \(and penalty\) to the"):
+        HighOrderBarrier(DiscBarrier([1, 0], 0.3, soft=True))
+    with pytest.raises(FilterError, match=r"alpha=3.0\) has its own alpha"):
+        HighOrderBarrier(DiscBarrier([1, 0], 0.3, alpha=3.0))
+    with pytest.raises(FilterError, match=r"has its own alpha"):
+        HighOrderBarrier(DiscBarrier([1, 0], 0.3, alpha=lambda h: h**3))
+    # the class defaults (1.0; a tube's 2.0, the paper's) are no choice of the user's: accepted
+    HighOrderBarrier(TubeBarrier(_tube(), coords=(0, 1, 2)))
+    soft = HighOrderBarrier(DiscBarrier([1, 0], 0.3), soft=True, penalty=7.0)
+    assert soft.soft and soft.penalty == 7.0
+
+
+def test_penalty_on_a_hard_barrier_is_refused():
+    # review finding 16: penalty= without soft=True was silently ignored
+    from stl_cbf.errors import FilterError
+
+    with pytest.raises(FilterError, match=r"penalty = 5.0 on a hard barrier"):
+        HalfspaceBarrier([1.0, 0.0], 0.0, penalty=5.0)
+    assert HalfspaceBarrier([1.0, 0.0], 0.0, soft=True, penalty=5.0).penalty == 5.0
