@@ -111,9 +111,19 @@ class InputSet:
         norms = np.linalg.norm(self.A, axis=1)
         self._An = self.A / norms[:, None]
         self._bn = self.b / norms
-        self.vertices = self._compute_vertices()  # (p, m)
+        self._vertices = self._compute_vertices()  # (p, m)
         if self.m == 2:
             self._setup_planar()
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """U's vertices, shape (p, m) (counter-clockwise for m = 2)."""
+        if self._vertices is None:
+            self._vertices = self._lazy_vertices()
+        return self._vertices
+
+    def _lazy_vertices(self) -> np.ndarray:  # pragma: no cover - only boxes defer them
+        return self._compute_vertices()
 
     # ----------------------------------------------------------------------------- geometry
     def _compute_vertices(self) -> np.ndarray:
@@ -363,13 +373,36 @@ class BoxInputSet(InputSet):
             raise FilterError(f"box bounds must be finite; got lower={lo}, upper={hi}")
         if np.any(lo > hi):
             raise FilterError(f"box lower {lo.tolist()} exceeds upper {hi.tolist()}; swap them")
+        if lo.shape[0] == 0:
+            raise FilterError("lower and upper are empty; a box needs at least one input (m >= 1)")
         self.lower = lo
         self.upper = hi
         m = lo.shape[0]
         eye = np.eye(m)
-        super().__init__(np.vstack([eye, -eye]), np.concatenate([hi, -lo]))
+        if m <= 2:
+            super().__init__(np.vstack([eye, -eye]), np.concatenate([hi, -lo]))
+        else:
+            # Non-empty and bounded by construction; its 2^m vertices are listed only if asked
+            # (the generic enumeration tries C(2m, m) row subsets: minutes at m = 13). Support
+            # and projection are coordinate-wise, so the filter never needs them.
+            self.A, self.b = np.vstack([eye, -eye]), np.concatenate([hi, -lo])
+            self.m = m
+            self._An, self._bn = self.A, self.b
+            self._vertices = None
         self._lo = tuple(float(v) for v in lo)
         self._hi = tuple(float(v) for v in hi)
+
+    #: a box with more inputs lists no vertices (2^m of them)
+    MAX_VERTEX_DIMENSION = 16
+
+    def _lazy_vertices(self) -> np.ndarray:
+        if self.m > self.MAX_VERTEX_DIMENSION:
+            raise FilterError(
+                f"{self!r} has 2^{self.m} vertices; listing them is refused above m = "
+                f"{self.MAX_VERTEX_DIMENSION} (support() and project() need none)"
+            )
+        corners = itertools.product(*zip(self.lower.tolist(), self.upper.tolist(), strict=True))
+        return np.unique(np.array(list(corners), dtype=float), axis=0)
 
     @classmethod
     def paper(cls) -> BoxInputSet:

@@ -241,3 +241,45 @@ def test_penalty_on_a_hard_barrier_is_refused():
     with pytest.raises(FilterError, match=r"penalty = 5.0 on a hard barrier"):
         HalfspaceBarrier([1.0, 0.0], 0.0, penalty=5.0)
     assert HalfspaceBarrier([1.0, 0.0], 0.0, soft=True, penalty=5.0).penalty == 5.0
+
+
+# ------------------------------------------------------------ 14, 16: boxes of many inputs
+
+
+def test_a_box_of_40_inputs_is_built_and_filters_at_once():
+    # review finding 14: BoxInputSet enumerated C(2n, n) row subsets (n = 13: > 10 min). By
+    # hand: the row sum(u) >= 0 at x = 0 (h = 0) from u_nom = -2 (1, ..., 1) projects to u = 0,
+    # inside the box [-1, 1]^40.
+    import time
+
+    n = 40
+    start = time.perf_counter()
+    box = BoxInputSet(-np.ones(n), np.ones(n))
+    row = HalfspaceBarrier(np.ones(n), 0.0, coords=tuple(range(n)))
+    result = SafetyFilter(SingleIntegrator(n), [row], input_set=box).filter(
+        np.zeros(n), 0.0, -2 * np.ones(n)
+    )
+    assert time.perf_counter() - start < 5.0  # a bound against the hang, not a speed figure
+    np.testing.assert_allclose(result.u, np.zeros(n), atol=1e-12)
+    assert result.status is FilterStatus.OK
+    assert box.support(np.r_[1.0, -2.0, np.zeros(n - 2)]) == 3.0  # 1 * 1 + (-2) * (-1)
+    np.testing.assert_array_equal(box.project(np.r_[5.0, -0.5, np.zeros(n - 2)])[:2], [1.0, -0.5])
+
+
+def test_box_vertices_on_request_and_refused_above_the_limit():
+    from stl_cbf.errors import FilterError
+
+    corners = BoxInputSet([0, 0, 0], [1, 2, 3]).vertices
+    assert corners.shape == (8, 3) and {tuple(c) for c in corners} == {
+        (a, b, c) for a in (0.0, 1.0) for b in (0.0, 2.0) for c in (0.0, 3.0)
+    }
+    with pytest.raises(FilterError, match=r"has 2\^17 vertices; listing them is refused"):
+        _ = BoxInputSet(np.zeros(17), np.ones(17)).vertices
+
+
+def test_an_empty_box_names_its_bounds_not_a_matrix():
+    # review finding 16: BoxInputSet([], []) complained about "A has shape (0, 0)"
+    from stl_cbf.errors import FilterError
+
+    with pytest.raises(FilterError, match=r"lower and upper are empty"):
+        BoxInputSet([], [])
