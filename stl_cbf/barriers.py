@@ -50,7 +50,7 @@ import numpy as np
 
 from stl_cbf._checks import check_flag, is_real, real_vector
 from stl_cbf._sums import left_dot, left_sum
-from stl_cbf.errors import FilterError
+from stl_cbf.errors import FilterError, TubeError
 
 __all__ = [
     "DEFAULT_PENALTY",
@@ -234,15 +234,29 @@ class TubeBarrier(Barrier):
         self._whole = self.coords if self.coords == tuple(range(tube.n)) else None
 
     def local(self, p: list[float], t: float) -> tuple[float, list[float], float]:
-        h, g, h_t = self.tube.evaluate_floats(p, t - self.t0)
+        try:
+            h, g, h_t = self.tube.evaluate_floats(p, t - self.t0)
+        except TubeError as error:
+            raise self._time_error(t, error) from error
         return h, list(g), h_t
 
     def evaluate(self, x: Sequence[float], t: float) -> tuple[float, list[float], float]:
         coords = self.coords
         if coords is self._whole and len(x) == len(coords):
-            h, g, h_t = self.tube.evaluate_floats(x, t - self.t0)  # the whole state: no scatter
+            try:  # the whole state: no scatter
+                h, g, h_t = self.tube.evaluate_floats(x, t - self.t0)
+            except TubeError as error:
+                raise self._time_error(t, error) from error
             return h, list(g), h_t
         return super().evaluate(x, t)
+
+    def _time_error(self, t: float, error: Exception) -> Exception:
+        """The tube's error at tube time t - t0, restated with the filter's t and this t0."""
+        return TubeError(
+            f"{self.name or 'TubeBarrier'}: filter time t = {t!r} with t0 = {self.t0!r} is tube "
+            f"time t - t0 = {t - self.t0!r} ({error}); a tube starts at t0 (reset(tube, t0) at "
+            "each query)"
+        )
 
     def second_order(self, p: list[float], t: float) -> tuple:
         # h = rho^2 - L^2 e^T Q e, e = p - s: d2h/dp2 = -2 L^2 Q, d2h/dpdt = 2 L^2 Q s_dot,

@@ -213,7 +213,10 @@ class ExpertTube:
 
     def _segment(self, t: float) -> tuple[tuple[float, ...], tuple[float, ...] | None, float]:
         """(s_k, slope_k or None, tau) with s(t) = s_k + tau * slope_k."""
-        t = float(t)
+        if type(t) is not float:
+            if not is_real(t):  # float() would take "1", True, np.str_; 1j or None: TypeError
+                raise TubeError(f"t = {t!r}: the tube time must be a real number [s]")
+            t = float(t)
         if not t >= -1e-9 * self.dt:  # also rejects NaN
             raise TubeError(f"t = {t}: tube time must be >= 0 [s] (seconds since expert start)")
         # The 1e-9 guard puts t = k dt (up to rounding) on segment k, as the right derivative needs.

@@ -283,3 +283,36 @@ def test_an_empty_box_names_its_bounds_not_a_matrix():
 
     with pytest.raises(FilterError, match=r"lower and upper are empty"):
         BoxInputSet([], [])
+
+
+# ------------------------------------------------------------ 8, 13: tube time
+
+
+@pytest.mark.parametrize("bad", ["1", True, 1j, None, [1.0], np.array([1.0])])
+def test_tube_time_must_be_a_real_number(bad):
+    # review finding 8: tube.value(x, "1") and (x, True) returned -0.8; 1j, None, [1.0] raised
+    # a bare TypeError; CBFFilter.filter_tube(x, "1", ...) returned a command
+    from stl_cbf import CBFFilter, TubeError
+
+    tube = _tube()
+    match = r"t = " + re.escape(repr(bad)) + r": the tube time must be a real number"
+    for call in (
+        lambda: tube.value([1, 0, 0], bad),
+        lambda: tube.evaluate_floats([1, 0, 0], bad),
+        lambda: CBFFilter(Unicycle()).filter_tube([0, 0.05, 0], bad, [0.1, 0], tube),
+    ):
+        with pytest.raises(TubeError, match=match):
+            call()
+    # real numbers of any type still work: h at x = (1, 0, 0), t = 1 is rho^2 - L^2 |x - s(1)|^2
+    # = 0.01 - (1 - 0.1)^2 = -0.8 (s(1) = (0.1, 0, 0): sample k = 4 of 0.025 k)
+    assert tube.value([1, 0, 0], np.float32(1.0)) == pytest.approx(-0.8)
+    assert tube.value([1, 0, 0], np.int64(1)) == pytest.approx(-0.8)
+
+
+def test_a_tube_barrier_before_its_t0_names_t_and_t0():
+    # review finding 13: "TubeError t = -4.0: tube time must be >= 0" named neither t nor t0
+    from stl_cbf import TubeBarrier, TubeError
+
+    filt = SafetyFilter(SingleIntegrator(2), [TubeBarrier(_tube(), t0=5.0, coords=(0, 1, 0))])
+    with pytest.raises(TubeError, match=r"filter time t = 1.0 with t0 = 5.0 is tube time t - t0"):
+        filt.filter([0.0, 0.0], 1.0, [0.1, 0.0])
