@@ -313,6 +313,6 @@ def test_a_tube_barrier_before_its_t0_names_t_and_t0():
     # review finding 13: "TubeError t = -4.0: tube time must be >= 0" named neither t nor t0
     from stl_cbf import TubeBarrier, TubeError
 
-    filt = SafetyFilter(SingleIntegrator(2), [TubeBarrier(_tube(), t0=5.0, coords=(0, 1, 0))])
+    filt = SafetyFilter(SingleIntegrator(3), [TubeBarrier(_tube(), t0=5.0)])
     with pytest.raises(TubeError, match=r"filter time t = 1.0 with t0 = 5.0 is tube time t - t0"):
-        filt.filter([0.0, 0.0], 1.0, [0.1, 0.0])
+        filt.filter([0.0, 0.0, 0.0], 1.0, [0.1, 0.0, 0.0])
