@@ -316,3 +316,39 @@ def test_a_tube_barrier_before_its_t0_names_t_and_t0():
     filt = SafetyFilter(SingleIntegrator(3), [TubeBarrier(_tube(), t0=5.0)])
     with pytest.raises(TubeError, match=r"filter time t = 1.0 with t0 = 5.0 is tube time t - t0"):
         filt.filter([0.0, 0.0, 0.0], 1.0, [0.1, 0.0, 0.0])
+
+
+# ------------------------------------------------------------ 11: docs/filter.md's claim
+
+
+def test_one_hard_row_relaxes_like_the_cbf_filter_within_the_stated_bound():
+    # docs/filter.md: SafetyFilter with one hard row gives CBFFilter's best effort up to phase
+    # 1's penalty: a . u1 >= m* - D^2 / (2 M t*), and over these 300 calls (the review's cf.py,
+    # seed 3, mode "qp") the two differ by at most 4e-8 input units (measured 3.4e-8; before the
+    # active-set fix 1.1e-4, from rows added twice in phase 1).
+    from stl_cbf import CBFFilter, TubeBarrier
+
+    rng = np.random.default_rng(3)
+    tube = _tube()
+    U = BoxInputSet.paper() & WheelSpeedLimit()
+    old = CBFFilter(Unicycle(), input_set=U, mode="qp")
+    new = SafetyFilter(Unicycle(), [TubeBarrier(tube)], input_set=U)
+    worst, relaxed = 0.0, 0
+    for _ in range(300):
+        t = float(rng.uniform(0, 10))
+        s, _ = tube.reference(t)
+        x = s + np.r_[rng.normal(scale=0.1, size=2), rng.uniform(-np.pi, np.pi)]
+        w = rng.uniform(-0.4, 0.4, 2)
+        a, b = old.filter_tube(x, t, w, tube), new.filter(x, t, w)
+        worst = max(worst, float(np.max(np.abs(a.u - b.u))))
+        if b.status is FilterStatus.RELAXED:
+            relaxed += 1
+            _, base, lg, norm = new._rows(x.tolist(), t)[0]
+            unit = np.array(lg) / norm
+            best = U.support(unit)
+            t_star = -base / norm - best
+            D2 = max(float((v - w) @ (v - w)) for v in U.vertices)  # >= D^2 (R = I)
+            bound = RELAX_MARGIN + D2 / (2 * RELAX_PENALTY * t_star) + 1e-12
+            assert float(unit @ b.u) >= best - bound
+    assert relaxed > 50  # the claim is exercised (the measured count is printed on failure)
+    assert worst <= 4e-8, worst
