@@ -515,7 +515,15 @@ class FunctionBarrier(Barrier):
         h = self._h(xa, t)
         if not (is_real(h) and math.isfinite(h)):
             raise FilterError(f"{label}: h(x, t) = {h!r} is not a finite real number")
-        grad = real_vector(np.asarray(self._grad(xa, t), dtype=float).ravel(), "grad", FilterError)
+        raw = self._grad(xa, t)
+        array = np.asarray(raw)
+        # dtype=float would turn ["1", 0] or [True, False] into numbers and ravel a (n, 1) column
+        if array.dtype.kind not in "fiu" or array.ndim != 1:
+            raise FilterError(
+                f"{label}: grad(x, t) = {raw!r} (dtype {array.dtype}, shape {array.shape}): "
+                "return a flat sequence of n real numbers"
+            )
+        grad = real_vector(array.astype(float), "grad", FilterError)
         if len(grad) != len(x):
             raise FilterError(
                 f"{label}: grad(x, t) has {len(grad)} entries; the state has {len(x)}"

@@ -43,6 +43,28 @@ def _vector(value: object, size: int, name: str) -> np.ndarray:
     return array
 
 
+def _output(value: object, shape: tuple, name: str) -> np.ndarray:
+    """A user callable's output as a finite float array of ``shape``, or raise FilterError (a
+    complex g would lose its imaginary part with only a ComplexWarning)."""
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "fiu":
+        raise FilterError(f"{name} = {value!r}: expected real numbers, got dtype {raw.dtype}")
+    if raw.shape != shape:
+        raise FilterError(f"{name} has shape {raw.shape}; expected {shape}")
+    array = raw.astype(float)
+    if not np.all(np.isfinite(array)):
+        raise FilterError(f"{name} = {array.tolist()} is not finite")
+    return array
+
+
+def _check_lengths(x: object, dh_dx: object, n: int) -> None:
+    """Raise FilterError unless x and dh_dx both have n entries (the fast formulas index them)."""
+    if len(x) != n or len(dh_dx) != n:
+        raise FilterError(
+            f"x has {len(x)} entries and dh_dx has {len(dh_dx)}; the dynamics have n = {n}"
+        )
+
+
 class ControlAffine:
     """A generic control-affine system x_dot = f(x) + g(x) u, Eq. (1).
 
@@ -82,10 +104,7 @@ class ControlAffine:
         Returns:
             f(x), shape (n,).
         """
-        value = np.asarray(self._f(np.asarray(x, dtype=float)), dtype=float)
-        if value.shape != (self.n,):
-            raise FilterError(f"f(x) has shape {value.shape}; expected ({self.n},)")
-        return value
+        return _output(self._f(np.asarray(x, dtype=float)), (self.n,), "f(x)")
 
     def g(self, x: np.ndarray) -> np.ndarray:
         """Input matrix g(x).
@@ -96,10 +115,7 @@ class ControlAffine:
         Returns:
             g(x), shape (n, m).
         """
-        value = np.asarray(self._g(np.asarray(x, dtype=float)), dtype=float)
-        if value.shape != (self.n, self.m):
-            raise FilterError(f"g(x) has shape {value.shape}; expected ({self.n}, {self.m})")
-        return value
+        return _output(self._g(np.asarray(x, dtype=float)), (self.n, self.m), "g(x)")
 
     def lie_derivatives(self, x: np.ndarray, dh_dx: np.ndarray) -> tuple[float, tuple[float, ...]]:
         """Lie derivatives of h along f and g: L_f h = dh/dx . f(x), L_g h = dh/dx^T g(x).
@@ -242,6 +258,7 @@ class SingleIntegrator(ControlAffine):
         Returns:
             ``(0.0, tuple(dh_dx))``.
         """
+        _check_lengths(x, dh_dx, self.n)
         return 0.0, tuple(float(v) for v in dh_dx)
 
     def __repr__(self) -> str:
@@ -281,6 +298,7 @@ class DoubleIntegrator(ControlAffine):
             ``(L_f h, L_g h (d floats))``.
         """
         d = self.d
+        _check_lengths(x, dh_dx, 2 * d)
         lf = left_sum([float(dh_dx[i]) * float(x[d + i]) for i in range(d)])
         return lf, tuple(float(dh_dx[d + i]) for i in range(d))
 

@@ -352,3 +352,42 @@ def test_one_hard_row_relaxes_like_the_cbf_filter_within_the_stated_bound():
             assert float(unit @ b.u) >= best - bound
     assert relaxed > 50  # the claim is exercised (the measured count is printed on failure)
     assert worst <= 4e-8, worst
+
+
+# ------------------------------------------------------------ 9, 16: user callables, lengths
+
+
+@pytest.mark.parametrize(
+    "grad, shown",
+    [(["a", 0], "['a', 0]"), ([True, False], "[True, False]"), (np.zeros((2, 1)), "shape (2, 1)")],
+)
+def test_function_barrier_gradient_of_the_wrong_kind_is_refused(grad, shown):
+    # review finding 9: strings gave a bare ValueError; bools and a (2, 1) column were accepted
+    from stl_cbf import FunctionBarrier
+    from stl_cbf.errors import FilterError
+
+    barrier = FunctionBarrier(lambda x, t: 1.0, lambda x, t: grad, name="user")
+    with pytest.raises(FilterError, match=r"(?s)user: grad\(x, t\) = .*" + re.escape(shown)):
+        SafetyFilter(SingleIntegrator(2), [barrier]).filter([0.0, 0.0], 0.0, [0.0, 0.0])
+
+
+def test_dynamics_refuse_wrong_lengths_and_complex_outputs():
+    # review finding 16: DoubleIntegrator(2).lie_derivatives(zeros(3), zeros(4)) raised a bare
+    # IndexError; a complex g gave only a ComplexWarning and its real part was used
+    from stl_cbf import ControlAffine, DoubleIntegrator
+    from stl_cbf.errors import FilterError
+
+    with pytest.raises(FilterError, match=r"x has 3 entries and dh_dx has 4; .* n = 4"):
+        DoubleIntegrator(2).lie_derivatives(np.zeros(3), np.zeros(4))
+    with pytest.raises(FilterError, match=r"x has 2 entries and dh_dx has 3; .* n = 2"):
+        SingleIntegrator(2).lie_derivatives(np.zeros(2), np.zeros(3))
+    complex_g = ControlAffine(lambda x: np.zeros(2), lambda x: 1j * np.eye(2), 2, 2)
+    with pytest.raises(
+        FilterError, match=r"(?s)g\(x\) = .*expected real numbers, got dtype complex"
+    ):
+        complex_g.g(np.zeros(2))
+    # by hand: DoubleIntegrator(1), x = (p, v) = (0, 3), dh/dx = (2, 5): L_f h = 2 * 3, L_g h = 5
+    assert DoubleIntegrator(1).lie_derivatives(np.array([0.0, 3.0]), np.array([2.0, 5.0])) == (
+        6.0,
+        (5.0,),
+    )
