@@ -6,14 +6,16 @@ The Robotarium accepts files only, no folders (the Robotarium user guide, §1.3)
 
 * the main file, byte-identical;
 * for each local package it imports (found by walking imports transitively from the main file,
-  through the repository), ONE generated top-level file ``<package>.py`` that carries the source
-  of every module of the package and registers a meta-path finder, so the same import lines work
-  (``import stl_cbf``, ``import stl_cbf.errors``, ``from stl_cbf.maze.trial import run_trial``,
-  relative imports) and each module runs only when it is first imported (``import stl_cbf`` loads
-  no more than the package's ``__init__`` does). Tracebacks name the original files
-  (``stl_cbf/maze/trial.py [bundled in stl_cbf.py]``, also each module's ``__file__``) and show
-  their lines (the file installs a ``sys.excepthook`` that prints with :mod:`traceback`, which
-  asks the loader for source lines, if the hook is still the interpreter's default);
+  through the repository; ``stl_cbf`` comes from this repository when the main file's folder has
+  none, e.g. a main file in /tmp), ONE generated top-level file ``<package>.py`` that carries the
+  source of every module of the package and registers a meta-path finder, so the same import
+  lines work (``import stl_cbf``, ``import stl_cbf.errors``,
+  ``from stl_cbf.maze.trial import run_trial``, relative imports) and each module runs only when
+  it is first imported (``import stl_cbf`` loads no more than the package's ``__init__`` does).
+  Tracebacks name the original files (``stl_cbf/maze/trial.py [bundled in stl_cbf.py]``, also
+  each module's ``__file__``) and show their lines (the file installs a ``sys.excepthook`` that
+  prints with :mod:`traceback`, which asks the loader for source lines, if the hook is still the
+  interpreter's default);
 * local plain modules it imports (``helpers.py``), byte-identical; files passed with ``--include``;
 * a hidden manifest ``.manifest.json`` (NOT uploaded; the preflight reads it): the files to
   upload with their sha256, the main file, the declared robot count and duration.
@@ -91,6 +93,12 @@ def _collect_package(root: Path, name: str) -> LocalPackage:
     return pkg
 
 
+#: the folder holding rps_shim/ and stl_cbf/
+REPOSITORY_ROOT = Path(__file__).resolve().parent.parent
+#: packages taken from REPOSITORY_ROOT when the main file's folder has none of that name
+REPOSITORY_PACKAGES = ("stl_cbf",)
+
+
 def _local_kind(root: Path, top: str) -> str | None:
     """Kind of a top-level import name as seen from ``root``: "package", "module" or None.
 
@@ -164,8 +172,15 @@ def find_local_imports(
             if top in packages or top in modules:
                 continue
             kind = _local_kind(root, top)
+            source_root = root
+            if kind is None and top in REPOSITORY_PACKAGES:
+                # a main file outside the repository (e.g. /tmp/x/myscen.py) still uploads this
+                # repository's package: the server has no stl_cbf, and a bundle without it only
+                # fails later, at verify or on the server
+                source_root = REPOSITORY_ROOT
+                kind = _local_kind(source_root, top)
             if kind == "package":
-                pkg = _collect_package(root, top)
+                pkg = _collect_package(source_root, top)
                 packages[top] = pkg
                 for mod, (is_pkg, rel, data) in pkg.modules.items():
                     todo.append((_decode(data), rel, package_of(mod, is_pkg)))

@@ -246,3 +246,21 @@ def test_bundle_of_main_py_keeps_import_stl_cbf_light(tmp_path: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"  # CONTRACTS: import stl_cbf loads none of these
+
+
+def test_a_main_file_outside_the_repository_still_gets_stl_cbf(tmp_path: Path) -> None:
+    # review finding 17: /tmp/x/myscen.py importing stl_cbf was bundled without stl_cbf.py (and
+    # verify then said to bundle it). The package now comes from this repository.
+    main = tmp_path / "myscen.py"
+    main.write_text("import stl_cbf\nfrom stl_cbf.errors import FilterError\n", encoding="utf-8")
+    manifest = build_bundle(main, tmp_path / "up", robots=1, duration=12.0)
+    names = [entry["name"] for entry in manifest["upload"]]
+    assert names == ["myscen.py", "stl_cbf.py"]
+    modules = manifest["upload"][1]["modules"]
+    assert "stl_cbf" in modules and "stl_cbf.errors" in modules
+    local = tmp_path / "local"  # a folder with its own stl_cbf/ keeps using that one
+    (local / "stl_cbf").mkdir(parents=True)
+    (local / "stl_cbf" / "__init__.py").write_text("X = 1\n", encoding="utf-8")
+    (local / "main.py").write_text("import stl_cbf\n", encoding="utf-8")
+    manifest = build_bundle(local / "main.py", tmp_path / "up2", robots=1, duration=12.0)
+    assert list(manifest["upload"][1]["modules"]) == ["stl_cbf"]
