@@ -97,6 +97,8 @@ class ConstraintReport(NamedTuple):
         name: the barrier's name.
         h: h_i(x, t) (psi_1 for a :class:`~stl_cbf.barriers.HighOrderBarrier`).
         value: L_f h_i + L_g h_i . u + dh_i/dt + alpha_i(h_i) at u; >= 0: the CBF inequality holds.
+            A row that is tight at u can show a rounding residual below 0: a hard row counts as
+            held (status OK) while value >= -FEASIBILITY_TOL ||L_g h_i||.
         slack: delta_i used (h_dot units for a soft row, input units for a relaxed hard row).
         active: the row (with its slack) is tight at u.
         soft: the row is soft.

@@ -391,3 +391,19 @@ def test_dynamics_refuse_wrong_lengths_and_complex_outputs():
         6.0,
         (5.0,),
     )
+
+
+def test_an_ok_result_holds_every_hard_row_to_the_documented_tolerance():
+    # review finding 16 / docs/filter.md: an active row may show value = -2.8e-17 (rounding);
+    # the documented guarantee of status OK is value >= -FEASIBILITY_TOL ||L_g h|| per hard row
+    from stl_cbf.safety_filter import FEASIBILITY_TOL
+
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        bars = [HalfspaceBarrier(rng.normal(size=2), float(rng.normal())) for _ in range(3)]
+        filt = SafetyFilter(SingleIntegrator(2), bars, input_set=BoxInputSet([-2, -2], [2, 2]))
+        x = list(rng.uniform(-1, 1, 2))
+        result = filt.filter(x, 0.0, list(rng.uniform(-1, 1, 2)))
+        if result.status is FilterStatus.OK:
+            for report, (*_, norm) in zip(result.constraints, filt._rows(x, 0.0), strict=True):
+                assert report.value >= -FEASIBILITY_TOL * norm
