@@ -175,6 +175,16 @@ def test_clarabel_without_solved_at_construction_falls_back_never_raises(box):
         np.testing.assert_allclose(got.u, exact.u, atol=1e-6)
 
 
+def test_a_fast_path_that_cannot_be_checked_is_not_used():
+    # the box at 1e6: Clarabel solves none of the 5 check points of 'qp', so every call goes
+    # through problem.solve (whose failures fall back); the 1e5 box is checked at a later point
+    from stl_cbf.filter_backends import make_backend
+
+    pytest.importorskip("cvxpy")
+    assert make_backend("cvxpy", 2, BoxInputSet([1e6, 1e6], [1e6 + 1, 1e6 + 1])).fast is False
+    assert make_backend("cvxpy", 2, BoxInputSet([-1e5, -1e5], [1e5, 1e5])).fast is True
+
+
 # ------------------------------------------- 4, 5, 16: switches, HighOrderBarrier, penalty
 
 
