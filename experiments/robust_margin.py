@@ -33,12 +33,20 @@ VARIANTS: dict[str, tuple[bool, bool]] = {
     "reach": (False, True),  # the predictor with the reachable hold (REACHABLE_HOLD)
     "clear": (False, True),  # reach with clearance_tubes (CLEARANCE_TUBES)
     "clearplan": (False, True),  # clear with clearance_planner
+    "slow": (False, True),  # clear with slow_creep (SLOW_CREEP)
+    "slowplan": (False, True),  # slow with clearance_planner
+    "turn": (False, True),  # slow with turning_hold (TURNING_HOLD)
+    "turnplan": (False, True),  # turn with clearance_planner
 }
 #: The variants that switch on ``reachable_hold`` (docs/hardware_like.md, "Reachable hold tubes").
-REACHABLE_HOLD = frozenset({"reach", "clear", "clearplan"})
+REACHABLE_HOLD = frozenset({"reach", "clear", "clearplan", "slow", "slowplan", "turn", "turnplan"})
 #: The variants that switch on ``clearance_tubes`` (docs/hardware_like.md, "Tubes thicker than
 #: the noise"), with ``clearance_radius`` = ``hold_radius``.
-CLEARANCE_TUBES = frozenset({"clear", "clearplan"})
+CLEARANCE_TUBES = frozenset({"clear", "clearplan", "slow", "slowplan", "turn", "turnplan"})
+#: The variants that switch on ``slow_creep`` (docs/hardware_like.md, "The slow creep").
+SLOW_CREEP = frozenset({"slow", "slowplan", "turn", "turnplan"})
+#: The variants that switch on ``turning_hold`` (docs/hardware_like.md, Eq. (T1)).
+TURNING_HOLD = frozenset({"turn", "turnplan"})
 HOLD_RADIUS_FLOOR = 0.01  # [m] the reachable hold's rho without noise (chosen, docs)
 
 __all__ = [
@@ -152,8 +160,12 @@ def compensation_overrides(
         out.update(reachable_hold=True, hold_radius=hold_radius(params, coverage))
     if variant in CLEARANCE_TUBES:
         out.update(clearance_tubes=True, clearance_radius=out["hold_radius"])
-    if variant == "clearplan":
+    if variant in ("clearplan", "slowplan", "turnplan"):
         out["clearance_planner"] = True
+    if variant in SLOW_CREEP:
+        out["slow_creep"] = True
+    if variant in TURNING_HOLD:
+        out["turning_hold"] = True
     return out
 
 

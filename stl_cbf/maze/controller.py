@@ -90,6 +90,10 @@ REACHABLE_HOLD_COUNTS = (
     "untrackable_tube",
     "untrackable_replaced",
 )
+#: Counts of ``slow_creep`` and ``turning_hold`` (only with the switch on): reachable holds
+#: sent as the slow creep, and those that turn in place first.
+SLOW_CREEP_COUNTS = ("slow_creep",)
+TURNING_HOLD_COUNTS = ("turning_hold",)
 
 #: Counts of ``clearance_tubes`` (only with it on): trackable expert tubes with 0 < rho <
 #: ``clearance_radius``, those replaced by a thicker reachable hold, and the queries (of every
@@ -200,6 +204,10 @@ class MazeController:
             self.counts.update(dict.fromkeys(REACHABLE_HOLD_COUNTS, 0))
         if p.clearance_tubes:
             self.counts.update(dict.fromkeys(CLEARANCE_COUNTS, 0))
+        if p.slow_creep:
+            self.counts.update(dict.fromkeys(SLOW_CREEP_COUNTS, 0))
+        if p.turning_hold:
+            self.counts.update(dict.fromkeys(TURNING_HOLD_COUNTS, 0))
         self._t_reset = 0.0
         self._plan: np.ndarray | None = None  # the last continuable expert signal
         self._t_plan = 0.0
@@ -402,7 +410,15 @@ class MazeController:
             if not trackable:
                 counts["untrackable_tube"] += 1
         samples = math.ceil(p.tube_window / self.dt - 1e-9) + 1
-        hold = comp.hold(query, ego, p.hold_radius, self.env.static_centers, samples)
+        hold = comp.hold(
+            query,
+            ego,
+            p.hold_radius,
+            self.env.static_centers,
+            samples,
+            spread=p.slow_creep,
+            turn=p.turning_hold,
+        )
         if rho > 0.0 and not trackable:
             counts["untrackable_replaced"] += hold is not None
         elif rho > 0.0:  # thin and trackable: the thicker of the two tubes
@@ -411,6 +427,10 @@ class MazeController:
             counts["thin_replaced"] += hold is not None
         else:
             counts["reachable_hold" if hold is not None else "reachable_hold_none"] += 1
+        if p.slow_creep and hold is not None:
+            counts["slow_creep"] += hold.spread > 1
+        if p.turning_hold and hold is not None:
+            counts["turning_hold"] += hold.turn_steps > 0
         if p.clearance_tubes:  # no tube with rho >= the radius was found (Eq. (C2))
             counts["below_clearance"] += (rho if hold is None else hold.rho) < p.clearance_radius
         return hold

@@ -138,15 +138,18 @@ class HoldCompensation:
         self._speed = [0.0, 0.0]  # w_{k+d-1} of the last prediction
 
     def hold(self, query: Any, pose: list[float], target: float, static_centers: Any,
-             samples: int) -> Any:  # fmt: skip
+             samples: int, spread: bool = False, turn: bool = False) -> Any:  # fmt: skip
         """The reachable hold reference of a holding query from the measured ``pose``
-        (``reachable_hold.hold_reference``, the predictor's speed and pending commands), or None."""
+        (``reachable_hold.hold_reference``, the predictor's speed and pending commands; ``spread``:
+        the slow creep of ``slow_creep``; ``turn``: the turn of ``turning_hold``, at U's
+        omega_max), or None."""
         from stl_cbf.maze.reachable_hold import hold_reference
 
         pr = self.predictor
         return hold_reference(
             query, pose, pr.speed, pr.pending, beta=pr.beta, dt=self.dt, target=target,
-            static_centers=static_centers, samples=samples,
+            static_centers=static_centers, samples=samples, spread=spread,
+            turn_rate=self.omega_max if turn else 0.0,
         )  # fmt: skip
 
     def trackable(self, tube: Any, pose: list[float], alpha: float, steps: int) -> bool:
@@ -284,6 +287,15 @@ def check_parameters(params: Any) -> None:
         raise ScenarioError(
             f"hold_radius = {p.hold_radius!r} is used only by reachable_hold, which is off: switch "
             "it on or leave the value at 0"
+        )
+    if p.turning_hold and not p.reachable_hold:
+        raise ScenarioError(
+            "turning_hold adds turned creeps to the reachable hold: it needs reachable_hold = true"
+        )
+    if p.slow_creep and not p.reachable_hold:
+        raise ScenarioError(
+            "slow_creep spreads the reachable hold's creep over the horizon: it needs "
+            "reachable_hold = true"
         )
     if p.clearance_tubes and not p.reachable_hold:
         raise ScenarioError(

@@ -9,8 +9,9 @@ Two kinds of fields:
 * the switches of our additions, listed in :data:`ADDITIONS`: on by default (the ``paper_fig3``
   config) except those of :data:`OFF_BY_DEFAULT`: the three of :data:`GUARANTEE`
   (docs/guarantee.md; on in the ``guarantee`` config) and ``robust_margin``,
-  ``latency_predictor``, ``reachable_hold`` and ``clearance_tubes`` (for the hardware-like
-  mode, docs/hardware_like.md: they need bounds and an actuation model); all off is the
+  ``latency_predictor``, ``reachable_hold``, ``clearance_tubes``, ``slow_creep`` and
+  ``turning_hold`` (for the hardware-like mode, docs/hardware_like.md: they need bounds and an
+  actuation model); all off is the
   paper's method as it states it
   (:meth:`TrialParameters.paper_literal`, the ``paper_literal`` config). Each switch names the
   function that implements it, whose docstring says what it does, why, and its derivation.
@@ -59,6 +60,8 @@ ADDITIONS: dict[str, str] = {
     "latency_predictor": "stl_cbf.maze.latency.LatencyPredictor",  # off by default
     "reachable_hold": "stl_cbf.maze.reachable_hold.hold_reference",  # off by default
     "clearance_tubes": "stl_cbf.maze.controller.MazeController._reachable_hold",  # off by default
+    "slow_creep": "stl_cbf.maze.reachable_hold.hold_reference",  # off by default
+    "turning_hold": "stl_cbf.maze.reachable_hold.hold_reference",  # off by default
 }
 #: The guarantee stage (docs/guarantee.md): off by default (the maze's default results stay
 #: those of the stage before it), on in experiments/configs/guarantee.toml.
@@ -66,7 +69,14 @@ GUARANTEE = ("held_step", "trackable_switch", "obstacles_keep_clear")
 
 #: The compensations of the hardware-like mode (docs/hardware_like.md; they need bounds and an
 #: actuation model).
-HARDWARE_COMPENSATION = ("robust_margin", "latency_predictor", "reachable_hold", "clearance_tubes")
+HARDWARE_COMPENSATION = (
+    "robust_margin",
+    "latency_predictor",
+    "reachable_hold",
+    "clearance_tubes",
+    "slow_creep",
+    "turning_hold",
+)
 
 #: The additions that are off by default: "ours" (paper_fig3) runs without them.
 OFF_BY_DEFAULT = frozenset(GUARANTEE + HARDWARE_COMPENSATION)
@@ -155,6 +165,14 @@ class TrialParameters:
             every obstacle inflated by ``clearance_radius`` (``ExpertPlanner(inflation=...)``),
             so its signals stay that much clearer of them.
         clearance_radius: the radius L (2 nu_bar + phi_bar D) of Eq. (H5) [m] (clearance_tubes).
+        slow_creep: (off by default) the reachable hold's creep of N steps at v_c is sent as
+            k N steps at v_c / k over psi's 10 s horizon: the same end point and rho, the ego
+            k times slower along it, so each query spends 1/k of the progress that keeps
+            rho at ``hold_radius`` (docs/hardware_like.md, "The slow creep"); needs
+            ``reachable_hold``.
+        turning_hold: (off by default) when no creep along the heading reaches
+            ``hold_radius``, the reachable hold also tries a turn in place towards the goal
+            centre before the creep (docs/hardware_like.md, Eq. (T1)); needs ``reachable_hold``.
 
     The guarantee stage (:data:`GUARANTEE`, docs/guarantee.md; off by default):
 
@@ -215,6 +233,8 @@ class TrialParameters:
     clearance_tubes: bool = False
     clearance_planner: bool = False
     clearance_radius: float = 0.0  # [m]
+    slow_creep: bool = False
+    turning_hold: bool = False
     number_of_robots: int = 5
     show_figure: bool = False
     sim_in_real_time: bool = False

@@ -34,6 +34,7 @@ tube that fails it by the reachable hold (when that has rho > 0).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -56,6 +57,8 @@ class HoldReference:
         commands: (n, 2) the open-loop commands u_j (v, omega) that produce ``values``.
         rho: rho(s, 0) of the reference (> 0), the tube radius.
         creep_steps: N; ``direction``: sigma (+1 forward, -1 backward).
+        spread: k, the creep sent as k N steps at v_c / k (``slow_creep``); 1: as N steps at v_c.
+        turn_steps: M, the steps of the turn in place before the creep (``turning_hold``).
     """
 
     values: np.ndarray
@@ -64,6 +67,8 @@ class HoldReference:
     rho: float
     creep_steps: int
     direction: int
+    spread: int = 1
+    turn_steps: int = 0
 
 
 def open_loop_poses(
@@ -113,6 +118,8 @@ def hold_reference(
     static_centers: np.ndarray,
     samples: int,
     creep_speed: float = CREEP_SPEED,
+    spread: bool = False,
+    turn_rate: float = 0.0,
 ) -> HoldReference | None:
     """The reachable hold reference of a query whose expert holds (module docstring).
 
@@ -126,6 +133,14 @@ def hold_reference(
         static_centers: (S, 2) static obstacle centres (OA).
         samples: rows of the tube's reference (the tube window in control steps).
         creep_speed: v_c [m/s].
+        spread: (``TrialParameters.slow_creep``) the chosen creep of N steps at v_c is sent as
+            k N steps at v_c / k, k = floor((m - settle) / N) (m: the commands of the horizon):
+            the same distance along the same heading, spread over psi's horizon, which reads
+            Delta P only at its end (docs/hardware_like.md, Eq. (S1)-(S3)); used when its own
+            rho is at least min(rho of the fast creep, ``target``), else the fast creep.
+        turn_rate: (``TrialParameters.turning_hold``; 0: off) when no straight creep reaches
+            ``target``, also the creeps after a turn in place at this rate [rad/s] that points
+            the creep at the goal centre (Eq. (T1)); the best of all is kept.
 
     Returns:
         The :class:`HoldReference` with rho > 0, or None when no candidate has rho > 0.
@@ -138,32 +153,84 @@ def hold_reference(
     obstacles = query.obstacles
     max_n = max(1, math.ceil(MAX_CREEP / (creep_speed * dt)))
     settle = 1 if beta >= 1.0 else math.ceil(math.log(SETTLE_FRACTION) / math.log1p(-beta))
-    best = None
+
+    def score_of(cmd: np.ndarray) -> float:
+        poses = open_loop_poses(pose, speed, pending, cmd, beta, dt)
+        oa = float(np.min(obstacle_avoidance(poses, static_centers, obstacles)))
+        return min(float(pd.difference(poses[-1, :2])), oa)
+
+    best = None  # (score, n, sigma, turn steps M, turn rate)
     for n in range(max_n + 1):
         for sigma in (1, -1) if n else (1,):
             # scored on the first d + n + settle steps: after ``settle`` steps of zero the lag
             # keeps < 1e-12 of any speed, so the end point is the 10 s one to below a nanometre
-            cmd = np.zeros((min(m, n + settle), 2))
-            cmd[:n, 0] = sigma * creep_speed
-            poses = open_loop_poses(pose, speed, pending, cmd, beta, dt)
-            oa = float(np.min(obstacle_avoidance(poses, static_centers, obstacles)))
-            score = min(float(pd.difference(poses[-1, :2])), oa)
+            score = score_of(_creep_commands(min(m, n + settle), 0, 0.0, n, sigma * creep_speed))
             if best is None or score > best[0] + 1e-12:
-                best = (score, n, sigma)
+                best = (score, n, sigma, 0, 0.0)
             if score >= target:
                 break
         if best[0] >= target:
             break
+    if turn_rate and best[0] < target:  # turning_hold: turn towards the goal centre first
+        turn = _turn_towards(pose, speed, pending, pd.center, beta, dt, settle, turn_rate)
+        if turn is not None:
+            steps, rate, sigma = turn
+            for n in range(1, min(max_n, m - steps - settle) + 1):
+                cmd = _creep_commands(steps + n + settle, steps, rate, n, sigma * creep_speed)
+                score = score_of(cmd)
+                if score > best[0] + 1e-12:
+                    best = (score, n, sigma, steps, rate)
+                if score >= target:
+                    break
     if best[0] <= 0.0:
         return None
-    _, n, sigma = best
-    cmd = np.zeros((m, 2))
-    cmd[:n, 0] = sigma * creep_speed
+    _, n, sigma, steps, rate = best
+    cmd = _creep_commands(m, steps, rate, n, sigma * creep_speed)
     poses = open_loop_poses(pose, speed, pending, cmd, beta, dt)
-    return _finish(query, poses, cmd, n, sigma, dt, samples, static_centers)
+    fast = _finish(query, poses, cmd, n, sigma, dt, samples, static_centers, steps)
+    k = (m - settle - steps) // n if spread and n else 1
+    if fast is None or k <= 1:
+        return fast
+    # the slow creep (Eq. (S2)): k n steps at v_c / k cover the creep's n dt v_c (the lag has
+    # unit gain) and settle within the horizon, so psi's Delta P at 10 s is the fast creep's
+    cmd = _creep_commands(m, steps, rate, n * k, sigma * creep_speed / k)
+    poses = open_loop_poses(pose, speed, pending, cmd, beta, dt)
+    slow = _finish(query, poses, cmd, n, sigma, dt, samples, static_centers, steps)
+    if slow is not None and slow.rho >= min(fast.rho, target):
+        return dataclasses.replace(slow, spread=k)
+    return fast
 
 
-def _finish(query, poses, cmd, n, sigma, dt, samples, static_centers) -> HoldReference | None:
+def _creep_commands(length: int, turn: int, rate: float, n: int, v: float) -> np.ndarray:
+    """(length, 2) commands: ``turn`` steps of (0, rate), then n steps of (v, 0), then zero."""
+    cmd = np.zeros((length, 2))
+    cmd[:turn, 1] = rate
+    cmd[turn : turn + n, 0] = v
+    return cmd
+
+
+def _turn_towards(pose, speed, pending, centre, beta, dt, settle, turn_rate):
+    """(M, rate, sigma) of the turn in place that points the creep at ``centre`` (Eq. (T1)):
+    the heading the model settles at once zero is sent, turned by M steps of ``rate`` (the lag
+    has unit gain: M dt rate) to face the centre (sigma = +1) or to face away from it (sigma =
+    -1, the creep backward), whichever is the smaller turn; None if that turn is under one
+    step."""
+    rest = open_loop_poses(pose, speed, pending, np.zeros((settle, 2)), beta, dt)[-1]
+    bearing = math.atan2(centre[1] - rest[1], centre[0] - rest[0])
+    delta = math.atan2(math.sin(bearing - rest[2]), math.cos(bearing - rest[2]))
+    sigma = 1
+    if abs(delta) > math.pi / 2:  # backing up needs the smaller turn
+        sigma = -1
+        delta = math.atan2(math.sin(delta - math.pi), math.cos(delta - math.pi))
+    steps = round(abs(delta) / (dt * turn_rate))
+    if steps < 1:
+        return None
+    return steps, math.copysign(abs(delta) / (steps * dt), delta), sigma
+
+
+def _finish(
+    query, poses, cmd, n, sigma, dt, samples, static_centers, turn=0
+) -> HoldReference | None:
     """rho of the chosen reference from the formula itself, min OA at every control step."""
     from stl_cbf.signal import Signal
 
@@ -187,6 +254,7 @@ def _finish(query, poses, cmd, n, sigma, dt, samples, static_centers) -> HoldRef
         rho=rho,
         creep_steps=int(n),
         direction=int(sigma),
+        turn_steps=int(turn),
     )
 
 

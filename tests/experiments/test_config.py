@@ -58,6 +58,7 @@ def test_every_shipped_config_file_is_covered():
         "hardware_like",
         "hardware_like_reach",
         "hardware_like_clear",
+        "hardware_like_turn",
         "patrol",
         "patrol_ten",
         "guarantee",

@@ -78,6 +78,20 @@ def test_clear_config_is_the_clear_variant_at_the_documented_defaults():
     assert got.clearance_tubes and not got.clearance_planner
 
 
+def test_turn_config_is_the_turnplan_variant_at_the_documented_defaults():
+    from experiments.robust_margin import compensation_overrides
+
+    config = load_config("hardware_like_turn")
+    clear = load_config("hardware_like_clear")
+    assert dict(config.hardware_like) == dict(clear.hardware_like)
+    assert (config.campaign.trials, config.campaign.seed) == (145, 12)
+    want = compensation_overrides(HardwareLikeParams(), "turnplan")
+    got = config.trial.parameters(env_seed=0)
+    for name, value in want.items():
+        assert getattr(got, name) == pytest.approx(value, abs=5e-5), name
+    assert got.slow_creep and got.turning_hold and got.clearance_planner
+
+
 @pytest.mark.parametrize(
     ("override", "fragments"),
     [

@@ -143,3 +143,24 @@ def test_reach_variant_and_the_hold_radius_by_hand() -> None:
                      "latency_predictor": True, "reachable_hold": True,
                      "hold_radius": hold_radius(params)}  # fmt: skip
     TrialParameters(**reach)  # valid trial parameters
+
+
+def test_slow_and_turn_variants_add_their_switches_to_clear() -> None:
+    """``slow`` = ``clear`` + slow_creep, ``turn`` = ``slow`` + turning_hold, the ``...plan``
+    variants with clearance_planner (docs/hardware_like.md, "The slow creep and the turn")."""
+    from stl_cbf.maze.parameters import TrialParameters
+
+    params = HardwareLikeParams()
+    clear = compensation_overrides(params, "clear")
+    assert compensation_overrides(params, "slow") == {**clear, "slow_creep": True}
+    slowplan = compensation_overrides(params, "slowplan")
+    assert slowplan == {**clear, "slow_creep": True, "clearance_planner": True}
+    turn = compensation_overrides(params, "turn")
+    assert turn == {**clear, "slow_creep": True, "turning_hold": True}
+    turnplan = compensation_overrides(params, "turnplan")
+    assert turnplan == {**turn, "clearance_planner": True}
+    for overrides in (turn, turnplan, slowplan):
+        TrialParameters(**overrides)  # valid trial parameters
+    assert "slow_creep" not in clear and "turning_hold" not in compensation_overrides(
+        params, "slow"
+    )
