@@ -10,8 +10,10 @@ the first-order lag τ = 0.1 s), once per compensation variant of
 ``experiments.robust_margin.VARIANTS``: ``plain`` (the controller as in paper_fig3), ``margin``
 (``TrialParameters.robust_margin``), ``predictor`` (``latency_predictor``), ``both``, ``reach``
 (the predictor with ``reachable_hold``, docs/hardware_like.md Eq. (H1)-(H7)), ``clear`` (reach
-with ``clearance_tubes``, Eq. (C1)-(C3)) and ``clearplan`` (clear with ``clearance_planner``,
-Eq. (C4)). Each trial
+with ``clearance_tubes``, Eq. (C1)-(C3)), ``clearplan`` (clear with ``clearance_planner``,
+Eq. (C4)), ``slow`` (clear with ``slow_creep``, Eq. (S2)), ``slowplan`` (slow with
+``clearance_planner``), ``turn`` (slow with ``turning_hold``, Eq. (T1)) and ``turnplan`` (turn with
+``clearance_planner``). Each trial
 carries its level as a ``[hardware_like]`` section would (``TrialTask.hardware_like``), so its
 noise comes from its own ``sim_seed``, and the variant as ``[trial]`` overrides
 (``compensation_overrides``: the level's latency and lag as the actuation model, the noise's

@@ -410,15 +410,11 @@ class MazeController:
             if not trackable:
                 counts["untrackable_tube"] += 1
         samples = math.ceil(p.tube_window / self.dt - 1e-9) + 1
-        hold = comp.hold(
-            query,
-            ego,
-            p.hold_radius,
-            self.env.static_centers,
-            samples,
-            spread=p.slow_creep,
-            turn=p.turning_hold,
-        )
+        # slow_creep, turning_hold (Eq. (S2), (T1)): passed only when on, the call is as before
+        extra = {"spread": True} if p.slow_creep else {}
+        if p.turning_hold:
+            extra["turn"] = True
+        hold = comp.hold(query, ego, p.hold_radius, self.env.static_centers, samples, **extra)
         if rho > 0.0 and not trackable:
             counts["untrackable_replaced"] += hold is not None
         elif rho > 0.0:  # thin and trackable: the thicker of the two tubes
