@@ -213,8 +213,8 @@ def _turn_towards(pose, speed, pending, centre, beta, dt, settle, turn_rate):
     """(M, rate, sigma) of the turn in place that points the creep at ``centre`` (Eq. (T1)):
     the heading the model settles at once zero is sent, turned by M steps of ``rate`` (the lag
     has unit gain: M dt rate) to face the centre (sigma = +1) or to face away from it (sigma =
-    -1, the creep backward), whichever is the smaller turn; None if that turn is under one
-    step."""
+    -1, the creep backward), whichever is the smaller turn, in the fewest steps M with
+    |rate| <= ``turn_rate``; None if the turn is under half a step of ``turn_rate``."""
     rest = open_loop_poses(pose, speed, pending, np.zeros((settle, 2)), beta, dt)[-1]
     bearing = math.atan2(centre[1] - rest[1], centre[0] - rest[0])
     delta = math.atan2(math.sin(bearing - rest[2]), math.cos(bearing - rest[2]))
@@ -222,9 +222,10 @@ def _turn_towards(pose, speed, pending, centre, beta, dt, settle, turn_rate):
     if abs(delta) > math.pi / 2:  # backing up needs the smaller turn
         sigma = -1
         delta = math.atan2(math.sin(delta - math.pi), math.cos(delta - math.pi))
-    steps = round(abs(delta) / (dt * turn_rate))
-    if steps < 1:
+    if abs(delta) < 0.5 * dt * turn_rate:  # under half a step of the rate: no turn
         return None
+    # the fewest steps with |rate| <= turn_rate (U's omega_max: no command the filter would clip)
+    steps = math.ceil(abs(delta) / (dt * turn_rate) - 1e-9)
     return steps, math.copysign(abs(delta) / (steps * dt), delta), sigma
 
 

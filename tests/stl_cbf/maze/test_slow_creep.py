@@ -109,8 +109,8 @@ def test_turning_hold_turns_towards_the_goal_when_no_straight_creep_reaches_it()
     # along the heading the distance to c shrinks only to second order: not to 1 cm in 0.1 m
     assert straight is None or straight.rho < 0.01
     turned = _hold(env, q, pose, turn_rate=OMEGA_MAX)
-    # Delta = -pi/2 (from rest the settled heading is th): M = round(1.5708 / 0.025918) = 61
-    steps = round((math.pi / 2) / (DT * OMEGA_MAX))
+    # Delta = -pi/2 (from rest the settled heading is th): M = ceil(1.5708 / 0.025918) = 61
+    steps = math.ceil((math.pi / 2) / (DT * OMEGA_MAX))
     assert steps == 61 and turned.turn_steps == steps and turned.direction == 1
     rate = -(math.pi / 2) / (steps * DT)  # the turn to the right, |rate| <= omega_max
     assert abs(rate) <= OMEGA_MAX
@@ -130,6 +130,26 @@ def test_turning_hold_turns_towards_the_goal_when_no_straight_creep_reaches_it()
     full = open_loop_poses(pose, [0.0, 0.0], [], cmd, BETA, DT)
     assert np.array_equal(turned.values, full[:40])  # the model's own trajectory
     assert full[-1, 2] == pytest.approx(_heading_to_goal(q), abs=1e-9)  # the lag's unit gain
+
+
+def test_the_turn_never_asks_for_more_than_omega_max():
+    from stl_cbf.maze.reachable_hold import _turn_towards
+
+    # 0.03 rad is 1.16 steps of omega_max: 2 steps of 0.03 / (2 * 0.033) = 0.4545 rad/s (one
+    # step would need 0.909 > pi/4, which the filter's U would clip and the model not follow)
+    steps, rate, sigma = _turn_towards([0.0, 0.0, 0.0], [0.0, 0.0], [], [1.0, math.tan(0.03)],
+                                       BETA, DT, SETTLE, OMEGA_MAX)  # fmt: skip
+    assert (steps, sigma) == (2, 1) and rate == pytest.approx(0.03 / (2 * DT), rel=1e-12)
+    # behind the ego: back up (sigma = -1) with the smaller turn, pi - 2.5 = 0.6416 rad to the
+    # right; 0.6416 / 0.025918 = 24.76 -> 25 steps
+    centre = [math.cos(2.5), math.sin(2.5)]
+    steps, rate, sigma = _turn_towards([0.0, 0.0, 0.0], [0.0, 0.0], [], centre, BETA, DT,
+                                       SETTLE, OMEGA_MAX)  # fmt: skip
+    assert (steps, sigma) == (25, -1) and rate == pytest.approx(-(math.pi - 2.5) / (25 * DT))
+    assert abs(rate) <= OMEGA_MAX
+    # under half a step of omega_max (0.013 rad): no turn
+    tiny = [1.0, math.tan(0.01)]
+    assert _turn_towards([0.0, 0.0, 0.0], [0.0, 0.0], [], tiny, BETA, DT, SETTLE, OMEGA_MAX) is None
 
 
 def test_turning_hold_with_the_slow_creep():
