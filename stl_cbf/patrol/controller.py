@@ -168,7 +168,7 @@ class PatrolController:
         radius = max(1e-3, self.params.robot_distance + 0.05 - self.params.clearance)
         rests = [Disc(float(x[0, j]), float(x[1, j]), radius) for j in range(self.N) if j != i]
         demo = None
-        if self.params.coordination == "spacetime":
+        if self.params.coordination in ("spacetime", "grid"):
             moving = [self.demos[j].values[k:, :2] for j in range(self.N) if j != i]
             demo = replan_spacetime(
                 i, self.instance, self._replan_params, self.specs[i], x[:, i], moving, k,

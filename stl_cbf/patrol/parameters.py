@@ -16,7 +16,7 @@ ARENA = (-1.6, 1.6, -1.0, 1.0)  # [m] x_min, x_max, y_min, y_max (rps BOUNDARIES
 TIME_STEP = 0.033  # [s] rps ARobotarium.TIME_STEP
 MAX_ROBOTS = 10
 MAX_HORIZON = 600.0  # [s] longest spec horizon (and window end) of a trial
-COORDINATIONS = ("spacetime", "delays")  # PatrolParameters.coordination
+COORDINATIONS = ("spacetime", "delays", "grid")  # PatrolParameters.coordination
 
 
 @dataclasses.dataclass(frozen=True)

@@ -112,7 +112,7 @@ class GridPlanner:
                 return False
         return True
 
-    def _cell(self, p: np.ndarray) -> tuple[int, int]:
+    def nearest_cell(self, p: np.ndarray) -> tuple[int, int]:
         """The nearest free cell to p (ScenarioError if the grid has none)."""
         idx = np.argwhere(self.free)
         if idx.size == 0:
@@ -130,7 +130,7 @@ class GridPlanner:
         p, q = np.asarray(p, float), np.asarray(q, float)
         if self.segment_clear(p, q):
             return [p, q]
-        start, goal = self._cell(p), self._cell(q)
+        start, goal = self.nearest_cell(p), self.nearest_cell(q)
         cells = self._astar(start, goal)
         if cells is None:
             raise PlanningError(
@@ -384,7 +384,7 @@ def plan_all(
         PlanningError: A robot has no demonstration with rho >= min_rho (strict: that keeps
             ``separation`` from the robots planned before it; the message names it).
     """
-    if params.coordination == "spacetime":
+    if params.coordination in ("spacetime", "grid"):
         return _plan_spacetime(instance, params, specs, poses, min_rho, strict)
     demos: list[Demonstration] = []
     for i in range(instance.n_robots):
@@ -423,9 +423,12 @@ def _plan_spacetime(
     A robot the prioritized planner leaves without a demonstration raises (``strict``) or gets
     the delay planner's demonstration that comes closest to ``separation`` from the others.
     """
-    from stl_cbf.patrol.spacetime import plan_prioritized  # it imports this module
+    # both import this module
+    from stl_cbf.patrol.gridtime import plan_grid
+    from stl_cbf.patrol.spacetime import plan_prioritized
 
-    demos, order = plan_prioritized(instance, params, specs, poses, min_rho)
+    plan = plan_grid if params.coordination == "grid" else plan_prioritized
+    demos, order = plan(instance, params, specs, poses, min_rho)
     for i in order:
         if demos[i] is not None:
             continue

@@ -1,0 +1,401 @@
+"""Space-time grid planning: paths that side-step and wait, against a reservation table.
+
+With ``coordination = "grid"`` a robot's demonstration is a walk on a graph in space-time: the
+cells of the planner's grid (``GridPlanner``: ``grid`` m cells that keep ``clearance`` from the
+discs and the ``arena`` box) at **layers** t = 0, 1, ..., L, one layer every ``tau`` samples of
+dt = 0.033 s. From layer to layer a robot waits or moves to one of its 8 neighbours, so it may
+leave the straight line to let another robot pass, or wait anywhere. ``tau`` is the samples a
+move of the mean of a side and a diagonal, g (1 + sqrt 2) / 2, takes at ``plan_speed``: with
+g = 0.04 m, 0.15 m/s, tau = 10 (0.33 s), a side move runs at 0.121 m/s, a diagonal at 0.171 m/s,
+inside the 0.19 m/s of the input set. The demonstration interpolates the cell centres linearly
+between layers (layer 0: the robot's exact start).
+
+**Reservation table** (:class:`SpaceTimeGrid`): ``blocked[t]`` marks the cells within
+R = separation + g sqrt(2) / 2 + 0.2 m/s * dt of any reserved robot at any sample between
+layers t - 1 and t + 1. A walk on unblocked cells keeps ``separation`` from every reserved robot
+at every sample: between two layers the robot is within g sqrt(2) / 2 of one of the two cells,
+and the reserved positions are checked every other sample (0.2 m/s * 2 dt / 2 of slack).
+
+**One robot** (:meth:`SpaceTimeGrid.plan`): stages 0 (A_i not yet visited), 1 (A_i visited),
+2 (B_i visited). A forward sweep over the layers gives the reachable (stage, cell) sets, one
+numpy dilation per stage and layer; stage 0 -> 1 at a cell within ``goal_tolerance`` of A_i's
+centre at a layer in A_i's window, 1 -> 2 likewise at B_i. The robot first turns in place at
+its start (|heading change towards A_i| / ``turn_rate``). At the last layer it **parks**: of the
+stage-2 cells it can reach, the one farthest (up to ``separation`` + 0.1 m) from the straight
+paths start -> A -> B of the robots not planned yet, and of those the nearest to B_i, so a robot
+that has finished waits off the others' way rather than at its B centre. The walk is traced back
+from there, waiting as late as the reachable sets allow (it drives early, waits late) and
+choosing among the moves the one nearest to the stage's origin (start, A_i, B_i): near-straight
+walks. Then rho(s, 0) >= ``min_rho`` is checked with the robot's spec.
+
+**Priorities** (:func:`plan_grid`): decreasing straight-line travel time (least slack first);
+a robot is planned first around the starts of the robots not planned yet (blocked throughout),
+then without them; a robot with neither gets priority 0 and planning restarts (at most N
+restarts), as in ``stl_cbf.patrol.spacetime``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from stl_cbf import Formula, Signal
+from stl_cbf.patrol.instance import PatrolInstance
+from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
+from stl_cbf.patrol.planner import Demonstration, GridPlanner, PlanningError, gap
+from stl_cbf.patrol.spacetime import nominal_duration
+
+OPTIMISTIC_MARGIN = 0.0  # [m] the first reservation table: cells separation from reserved samples
+BLEED = 3  # moves over which a robot's start offset from its cell is taken out
+MAX_SPEED = 0.2  # [m/s] bound on a reserved robot's speed (the Robotarium's), for the slack
+
+
+def layer_samples(params: PatrolParameters, dt: float = TIME_STEP) -> int:
+    """tau: samples per layer, so that a diagonal move g sqrt 2 is no faster than plan_speed."""
+    return max(1, math.ceil(params.grid * math.sqrt(2.0) / params.plan_speed / dt - 1e-9))
+
+
+#: (di, dj) of heading h * 45 deg, h = 0 .. 7
+DIRECTIONS = ((1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1))
+
+
+def _shift(a: np.ndarray, di: int, dj: int) -> np.ndarray:
+    """out[i + di, j + dj] = a[i, j] (False where nothing shifts in)."""
+    out = np.zeros_like(a)
+    nx, ny = a.shape
+    out[max(di, 0) : nx + min(di, 0), max(dj, 0) : ny + min(dj, 0)] = a[
+        max(-di, 0) : nx + min(-di, 0), max(-dj, 0) : ny + min(-dj, 0)
+    ]
+    return out
+
+
+def _polyline_distance(px: np.ndarray, py: np.ndarray, points: Sequence[np.ndarray]) -> np.ndarray:
+    """Distance from every (px, py) to the polyline through ``points``."""
+    out = np.full(px.shape, np.inf)
+    for p, q in itertools.pairwise(points):
+        d = q - p
+        dd = float(d @ d)
+        s = np.zeros(px.shape) if dd == 0 else ((px - p[0]) * d[0] + (py - p[1]) * d[1]) / dd
+        s = np.clip(s, 0.0, 1.0)
+        out = np.minimum(out, np.hypot(px - p[0] - s * d[0], py - p[1] - s * d[1]))
+    return out
+
+
+class SpaceTimeGrid:
+    """The space-time graph of one instance and its reservation table (module docstring).
+
+    Args:
+        instance: The instance (discs, arena box, horizon).
+        params: grid, clearance, separation, plan_speed, turn_rate.
+        separation: Distance to keep from reserved robots [m] (default ``params.separation``).
+    """
+
+    def __init__(
+        self,
+        instance: PatrolInstance,
+        params: PatrolParameters,
+        separation: float | None = None,
+        goal_tolerance: float = 0.03,
+        margin: float | None = None,
+    ) -> None:
+        self.instance = instance
+        self.params = params
+        self.planner = GridPlanner(instance, params)
+        self.free = self.planner.free
+        self.xs, self.ys = self.planner.xs, self.planner.ys
+        self.gx, self.gy = np.meshgrid(self.xs, self.ys, indexing="ij")
+        self.tau = layer_samples(params)
+        self.n_samples = instance.horizon_samples + 1
+        self.L = (self.n_samples - 1) // self.tau
+        self.separation = params.separation if separation is None else separation
+        g = params.grid
+        kernel = np.convolve(np.ones(self.tau + 1), np.ones(self.tau + 1))
+        self.kernel = kernel / kernel.sum()
+        offsets = np.abs(np.arange(kernel.size) - self.tau)
+        # a smoothed sample is a kernel average of samples j away, each within j moves of at
+        # most g sqrt 2 / tau: it moves at most that times the kernel's mean |j|
+        self.smooth_bound = float(self.kernel @ offsets) * g * math.sqrt(2.0) / self.tau
+        bound = g * math.sqrt(2.0) / 2.0 + MAX_SPEED * TIME_STEP + self.smooth_bound
+        self.radius = self.separation + (bound if margin is None else margin)
+        self.goal_tolerance = goal_tolerance
+        self.blocked = np.zeros((self.L + 1, *self.free.shape), dtype=bool)
+
+    # --- reservation -------------------------------------------------------------------------
+    def _stamp(self, mask: np.ndarray, points: np.ndarray, radius: float) -> None:
+        """Mark in ``mask`` (nx, ny) the cells within ``radius`` of any of ``points`` (M, 2)."""
+        g = self.params.grid
+        lo = np.floor((points.min(axis=0) - radius - self.planner.lo) / g).astype(int)
+        hi = np.ceil((points.max(axis=0) + radius - self.planner.lo) / g).astype(int) + 1
+        lo = np.maximum(lo, 0)
+        hi = np.minimum(hi, self.free.shape)
+        if np.any(hi <= lo):
+            return
+        px = self.gx[lo[0] : hi[0], lo[1] : hi[1]]
+        py = self.gy[lo[0] : hi[0], lo[1] : hi[1]]
+        d2 = (px[..., None] - points[:, 0]) ** 2 + (py[..., None] - points[:, 1]) ** 2
+        mask[lo[0] : hi[0], lo[1] : hi[1]] |= np.any(d2 < radius * radius, axis=-1)
+
+    def reserve(self, positions: np.ndarray, k0: int = 0) -> None:
+        """Reserve a robot's (T, 2) positions at samples k0 .. k0 + T - 1 (module docstring)."""
+        positions = np.asarray(positions, float)[:, :2]
+        tau = self.tau
+        for t in range(self.L + 1):
+            a = max(k0, (t - 1) * tau)
+            b = self.n_samples - 1 if t == self.L else min(self.n_samples - 1, (t + 1) * tau)
+            if b < a or a - k0 >= len(positions):
+                continue
+            window = positions[a - k0 : b - k0 + 1 : 2]
+            if (b - a) % 2:
+                window = np.vstack([window, positions[min(b - k0, len(positions) - 1)]])
+            self._stamp(self.blocked[t], window, self.radius)
+
+    def block_point(self, point: np.ndarray, until: int | None = None) -> np.ndarray:
+        """(L + 1, nx, ny) cells within the radius of ``point`` at layers < ``until`` (all)."""
+        out = np.zeros_like(self.blocked)
+        disc = np.zeros(self.free.shape, dtype=bool)
+        self._stamp(disc, np.asarray(point, float)[None, :2], self.radius)
+        out[: self.L + 1 if until is None else until] = disc
+        return out
+
+    # --- one robot ---------------------------------------------------------------------------
+    def _cells_near(self, point: np.ndarray) -> np.ndarray:
+        near = np.hypot(self.gx - point[0], self.gy - point[1]) <= self.goal_tolerance
+        near &= self.free
+        if not near.any():  # the nearest free cell
+            i, j = self.planner.nearest_cell(np.asarray(point, float))
+            near[i, j] = True
+        return near
+
+    def plan(
+        self,
+        i: int,
+        spec: Formula,
+        pose: np.ndarray,
+        extra_blocked: np.ndarray | None = None,
+        avoid: Sequence[Sequence[np.ndarray]] = (),
+        min_rho: float = 0.02,
+    ) -> Demonstration | None:
+        """Robot i's demonstration from ``pose`` at sample 0 (module docstring), or None.
+
+        Args:
+            i: Robot index.
+            spec: Its parsed spec.
+            pose: (3,) its pose at sample 0.
+            extra_blocked: (L + 1, nx, ny) more blocked cells (starts of robots not planned).
+            avoid: Polylines (lists of (2,) points) its parking cell keeps away from.
+            min_rho: Smallest acceptable rho(s, 0) [m].
+        """
+        task = self.instance.robots[i]
+        params = self.params
+        tau, L = self.tau, self.L
+        dt = TIME_STEP
+        blocked = self.blocked if extra_blocked is None else self.blocked | extra_blocked
+        ok = self.free[None] & ~blocked
+        here = np.asarray(pose[:2], float)
+        try:
+            s0 = self.planner.nearest_cell(here)
+        except PlanningError:
+            return None
+        a_centre, b_centre = task.region_a.center, task.region_b.center
+        goals = [self._cells_near(a_centre), self._cells_near(b_centre)]
+        windows = [
+            (math.ceil(w[0] / (tau * dt) - 1e-9), math.floor(w[1] / (tau * dt) + 1e-9))
+            for w in (task.window_a, task.window_b)
+        ]
+        h0 = round(float(pose[2]) / (math.pi / 4)) % 8  # its heading, to the nearest 45 deg
+        # it first turns in place towards A_i at turn_rate (a random start heading may be
+        # pi away; 45 deg per layer would be faster than the tracker turns)
+        d = a_centre - here
+        turn = abs((math.atan2(d[1], d[0]) - float(pose[2]) + math.pi) % (2 * math.pi) - math.pi)
+        n_still = max(2, math.ceil(turn / params.turn_rate / (tau * dt) - 1e-9))
+        shape = self.free.shape
+        reach = np.zeros((L + 1, 3, 8, *shape), dtype=bool)
+        reach[0, 0, h0][s0] = True
+        for t in range(1, L + 1):
+            for s in range(3):
+                prev = reach[t - 1, s]
+                if not prev.any():
+                    continue
+                for h in range(8):
+                    near = prev[h] | prev[(h - 1) % 8] | prev[(h + 1) % 8]
+                    if not near.any():
+                        continue
+                    # wait (turning in place by at most 45 deg) or move along heading h
+                    row = near if t <= n_still else near | _shift(near, *DIRECTIONS[h])
+                    reach[t, s, h] = row & ok[t]
+            for s in range(2):
+                lo, hi = windows[s]
+                if lo <= t <= hi:
+                    reach[t, s + 1] |= reach[t, s] & goals[s][None]
+            if t > windows[0][1]:
+                reach[t, 0] = False
+            if t > windows[1][1]:
+                reach[t, 1] = False
+            if not reach[t].any():
+                return None
+        final = reach[L, 2].any(axis=0)
+        if not final.any():
+            return None
+        cells = self._trace(reach, final, goals, windows, avoid, b_centre)
+        positions = np.c_[self.xs[cells[:, 0]], self.ys[cells[:, 1]]]
+        # it waits at its exact start, off its cell by at most half a diagonal, and takes the
+        # offset out over its first BLEED moves (a step onto the cell alone would be a slow
+        # move the tracker turns towards); plan_grid checks the separation of the result
+        offset = here - positions[0]
+        changed = np.flatnonzero(np.any(cells[1:] != cells[:-1], axis=1))
+        m = int(changed[0]) + 1 if changed.size else L + 1
+        w = np.clip(1.0 - (np.arange(L + 1) - m + 1) / BLEED, 0.0, 1.0)
+        positions += w[:, None] * offset
+        values = self._samples(positions, float(pose[2]))
+        rho = float(spec.robustness(Signal(values, dt=dt), 0))
+        if rho < min_rho:
+            return None
+        k_a = int(np.argmax(np.hypot(*(values[:, :2] - a_centre).T) <= self.goal_tolerance))
+        return Demonstration(values, dt, rho, (0.0, round(k_a * dt, 3)))
+
+    def _trace(self, reach, final, goals, windows, avoid, b_centre) -> np.ndarray:
+        """(L + 1, 2) cell indices of the walk that ends parked in ``final`` (module docstring)."""
+        L = self.L
+        if avoid:
+            score = np.min([_polyline_distance(self.gx, self.gy, line) for line in avoid], axis=0)
+        else:
+            score = np.full(self.free.shape, np.inf)
+        cap = self.separation + 0.1
+        b = b_centre
+        key = np.where(
+            final, -np.minimum(score, cap) * 1e3 + np.hypot(self.gx - b[0], self.gy - b[1]), np.inf
+        )
+        c = np.unravel_index(int(np.argmin(key)), final.shape)
+        h = int(np.argmax(reach[L, 2][(slice(None), *c)]))
+        out = np.empty((L + 1, 2), dtype=int)
+        s = 2
+        for t in range(L, 0, -1):
+            out[t] = c
+            while s > 0 and windows[s - 1][0] <= t <= windows[s - 1][1]:
+                if goals[s - 1][c] and reach[t, s - 1, h][c]:
+                    s -= 1  # visited its region here: the walk before is of the stage before
+                else:
+                    break
+            prev = reach[t - 1, s]
+            turns = (h, (h - 1) % 8, (h + 1) % 8)  # straight on first
+            waited = next((g for g in turns if prev[g][c]), None)
+            if waited is not None:  # wait: drive early, wait late
+                h = waited
+                continue
+            di, dj = DIRECTIONS[h]
+            c = (c[0] - di, c[1] - dj)
+            moved = next((g for g in turns if prev[g][c]), None)
+            if moved is None:  # cannot happen: reach[t] comes from reach[t - 1]
+                raise PlanningError("space-time trace lost its way")
+            h = moved
+        out[0] = c
+        return out
+
+    def _samples(self, positions: np.ndarray, heading0: float) -> np.ndarray:
+        """(n_samples, 3) values: positions interpolated between layers, headings of the moves.
+
+        While it waits the heading is already that of its next move (it turns in place); after
+        its last move it keeps that move's heading.
+        """
+        tau, n = self.tau, self.n_samples
+        k = np.arange(n)
+        t_layer = np.arange(self.L + 1) * tau
+        x = np.interp(k, t_layer, positions[:, 0])
+        y = np.interp(k, t_layer, positions[:, 1])
+        steps = np.diff(positions, axis=0)
+        # a move of less than half a cell (the start onto its cell) gives no heading
+        moving = np.hypot(*steps.T) > 0.5 * self.params.grid
+        head = np.arctan2(steps[:, 1], steps[:, 0])
+        layer_heading = np.empty(self.L)
+        nxt = head[np.flatnonzero(moving)[-1]] if moving.any() else heading0
+        for t in range(self.L - 1, -1, -1):  # a waiting layer takes its next move's heading
+            if moving[t]:
+                nxt = head[t]
+            layer_heading[t] = nxt
+        idx = np.minimum(k // tau, self.L - 1)
+        theta = layer_heading[idx]
+        # a triangular moving average over 2 tau + 1 samples rounds the walk's corners and
+        # ramps its speed, which the unicycle follows; ends padded (it rests there)
+        smooth = [
+            np.convolve(np.pad(v, tau, mode="edge"), self.kernel, mode="valid") for v in (x, y)
+        ]
+        moved = float(np.max(np.hypot(smooth[0] - x, smooth[1] - y)))
+        if moved > self.smooth_bound + 1e-9:  # cannot happen (__init__)
+            raise PlanningError(f"smoothing moved a sample {moved:.3f} m")
+        return np.c_[smooth[0], smooth[1], theta]
+
+
+def plan_grid(
+    instance: PatrolInstance,
+    params: PatrolParameters,
+    specs: Sequence[Formula],
+    poses: np.ndarray,
+    min_rho: float = 0.02,
+) -> tuple[list[Demonstration | None], list[int]]:
+    """One demonstration per robot by prioritized space-time grid planning (module docstring).
+
+    Args:
+        instance: The instance.
+        params: Planner parameters.
+        specs: Each robot's parsed spec.
+        poses: (3, N) poses at t = 0.
+        min_rho: Smallest acceptable rho(s, 0) [m].
+
+    Returns:
+        Per robot its demonstration (None: none found in the last ordering tried) and the
+        order of that last attempt.
+    """
+    N = instance.n_robots
+    order = sorted(range(N), key=lambda i: (-nominal_duration(i, instance, params), i))
+    lines = [
+        [poses[:2, j].astype(float), t.region_a.center, t.region_b.center]
+        for j, t in enumerate(instance.robots)
+    ]
+    demos: list[Demonstration | None] = [None] * N
+    # the optimistic table first (its walks are checked exactly), then the guaranteed one
+    grids = [
+        SpaceTimeGrid(instance, params, margin=OPTIMISTIC_MARGIN),
+        SpaceTimeGrid(instance, params),
+    ]
+    quarter = grids[0].L // 4
+    start_blocks = [[g.block_point(poses[:2, j]) for j in range(N)] for g in grids]
+    for _restart in range(2 * N + 1):
+        for grid in grids:
+            grid.blocked[:] = False
+        demos = [None] * N
+        failed = None
+        for rank, i in enumerate(order):
+            unplanned = order[rank + 1 :]
+            avoid = [lines[j] for j in unplanned]
+            others = [demos[j].values for j in order[:rank]]
+            demo = None
+            for mode in ("all", "early", "none"):
+                for grid, blocks_of in zip(grids, start_blocks, strict=True):
+                    extra = np.zeros_like(grid.blocked)
+                    if mode != "none":
+                        for j in unplanned:
+                            extra |= blocks_of[j]
+                        if mode == "early":
+                            extra[quarter:] = False
+                    demo = grid.plan(i, specs[i], poses[:, i], extra, avoid, min_rho)
+                    g = -math.inf if demo is None else gap(demo.values, others)
+                    if g >= params.separation:
+                        break
+                    demo = None
+                if demo is not None:
+                    break
+            if demo is None:
+                failed = i
+                break
+            demos[i] = Demonstration(demo.values, demo.dt, demo.rho, demo.delays, g)
+            for grid in grids:
+                grid.reserve(demo.values)
+        if failed is None:
+            return demos, order
+        if order[0] == failed:
+            return demos, order
+        order = [failed] + [j for j in order if j != failed]
+    return demos, order
