@@ -28,8 +28,9 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
 4. **Re-planning**: if a robot's QP cannot keep every row (status ``RELAXED``, or ``SOFTENED``:
    the tube gave way) and ``replan`` is on, its demonstration is re-planned from its current
    pose, at most once per ``replan_period``, by the planner of ``coordination``: with
-   ``"spacetime"`` ``spacetime.replan_spacetime`` times a path around the other robots' current
-   positions against their remaining demonstrations (``robot_distance`` + 0.05 m apart), and if
+   ``"spacetime"`` or ``"grid"`` ``spacetime.replan_spacetime`` times a path around the other
+   robots' current positions against their remaining demonstrations (``robot_distance`` +
+   0.05 m apart), and if
    that finds none, or with ``"delays"``, ``planner.plan_robot`` tries start delays (else the
    closest); the executed samples are the past. The new tube is centred on the robot now
    (h = rho^2), and the command is filtered again against it. A failed re-plan keeps the old

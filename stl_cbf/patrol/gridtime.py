@@ -1,37 +1,43 @@
-"""Space-time grid planning: paths that side-step and wait, against a reservation table.
+"""Space-time grid planning: walks that side-step and wait, against a reservation table.
 
 With ``coordination = "grid"`` a robot's demonstration is a walk on a graph in space-time: the
 cells of the planner's grid (``GridPlanner``: ``grid`` m cells that keep ``clearance`` from the
 discs and the ``arena`` box) at **layers** t = 0, 1, ..., L, one layer every ``tau`` samples of
-dt = 0.033 s. From layer to layer a robot waits or moves to one of its 8 neighbours, so it may
-leave the straight line to let another robot pass, or wait anywhere. ``tau`` is the samples a
-move of the mean of a side and a diagonal, g (1 + sqrt 2) / 2, takes at ``plan_speed``: with
-g = 0.04 m, 0.15 m/s, tau = 10 (0.33 s), a side move runs at 0.121 m/s, a diagonal at 0.171 m/s,
-inside the 0.19 m/s of the input set. The demonstration interpolates the cell centres linearly
-between layers (layer 0: the robot's exact start).
+dt = 0.033 s, ``tau`` the samples a diagonal move g sqrt 2 takes at ``plan_speed`` (g = 0.04 m,
+0.15 m/s: tau = 12, 0.396 s; a diagonal runs at 0.143 m/s, a side move at 0.101 m/s). A state
+is (cell, heading h * 45 deg): from layer to layer a robot waits, turning in place by at most
+45 deg, or moves one cell along its heading, turned by at most 45 deg; so it may leave the
+straight line to let another robot pass, or wait anywhere, and never turns sharper than the
+unicycle's tracker follows. It first turns in place at its start (|heading change towards
+A_i| / ``turn_rate``). The demonstration interpolates the cell centres linearly between layers,
+its heading that of the next move; the robot waits at its exact start (at most half a diagonal
+off its cell) and takes that offset out over its first ``BLEED`` moves; a triangular moving
+average over 2 tau + 1 samples rounds the walk's corners and ramps its speed (it moves a sample
+by at most ``smooth_bound`` ~ 0.02 m).
 
 **Reservation table** (:class:`SpaceTimeGrid`): ``blocked[t]`` marks the cells within
-R = separation + g sqrt(2) / 2 + 0.2 m/s * dt of any reserved robot at any sample between
-layers t - 1 and t + 1. A walk on unblocked cells keeps ``separation`` from every reserved robot
-at every sample: between two layers the robot is within g sqrt(2) / 2 of one of the two cells,
-and the reserved positions are checked every other sample (0.2 m/s * 2 dt / 2 of slack).
+R = separation + margin of any reserved robot's samples between layers t - 1 and t + 1 (every
+other sample). With the full margin g sqrt(2) / 2 + 0.2 m/s * dt + ``smooth_bound`` a walk on
+free cells keeps ``separation`` from every reserved robot at every sample: between two layers
+the robot is within g sqrt(2) / 2 of one of the two cells, the reserved positions are checked
+every other sample, and the smoothing moves it by at most ``smooth_bound``. ``plan_grid`` uses
+an optimistic table (margin ``OPTIMISTIC_MARGIN`` = 0) first and checks the walk's distance
+to every reserved demonstration exactly, then the full one.
 
 **One robot** (:meth:`SpaceTimeGrid.plan`): stages 0 (A_i not yet visited), 1 (A_i visited),
-2 (B_i visited). A forward sweep over the layers gives the reachable (stage, cell) sets, one
-numpy dilation per stage and layer; stage 0 -> 1 at a cell within ``goal_tolerance`` of A_i's
-centre at a layer in A_i's window, 1 -> 2 likewise at B_i. The robot first turns in place at
-its start (|heading change towards A_i| / ``turn_rate``). At the last layer it **parks**: of the
-stage-2 cells it can reach, the one farthest (up to ``separation`` + 0.1 m) from the straight
-paths start -> A -> B of the robots not planned yet, and of those the nearest to B_i, so a robot
-that has finished waits off the others' way rather than at its B centre. The walk is traced back
-from there, waiting as late as the reachable sets allow (it drives early, waits late) and
-choosing among the moves the one nearest to the stage's origin (start, A_i, B_i): near-straight
-walks. Then rho(s, 0) >= ``min_rho`` is checked with the robot's spec.
+2 (B_i visited). A forward sweep over the layers gives the reachable (stage, heading, cell)
+sets, numpy shifts of boolean grids; stage 0 -> 1 at a cell within ``goal_tolerance`` of A_i's
+centre at a layer in A_i's window, 1 -> 2 likewise at B_i. At the last layer it **parks**: of
+the stage-2 cells it can reach, the one farthest (up to ``separation`` + 0.1 m) from the
+straight paths start -> A -> B of the robots not planned yet, and of those the nearest to B_i,
+so a robot that has finished waits off the others' way rather than at its B centre. The walk is
+traced back from there, waiting whenever the reachable sets allow (it drives early, waits late)
+and going straight on where it can. Then rho(s, 0) >= ``min_rho`` is checked with its spec.
 
 **Priorities** (:func:`plan_grid`): decreasing straight-line travel time (least slack first);
-a robot is planned first around the starts of the robots not planned yet (blocked throughout),
-then without them; a robot with neither gets priority 0 and planning restarts (at most N
-restarts), as in ``stl_cbf.patrol.spacetime``.
+a robot is planned around the starts of the robots not planned yet (blocked throughout), then
+around them for the first quarter of the trial, then without them; a robot with none gets
+priority 0 and planning restarts (at most 2N restarts).
 """
 
 from __future__ import annotations

@@ -53,8 +53,10 @@ class PatrolParameters:
         max_delay: Longest start or dwell delay the planner tries [s].
         coordination: How the planner keeps demonstrations ``separation`` apart:
             ``"spacetime"`` (prioritized planning, each robot's path timed sample by sample
-            against the robots planned before it, ``stl_cbf.patrol.spacetime``) or ``"delays"``
-            (a start delay and a dwell at A_i only, ``stl_cbf.patrol.planner.plan_robot``).
+            against the robots planned before it, ``stl_cbf.patrol.spacetime``), ``"grid"``
+            (prioritized planning of walks on the space-time grid, which side-step, wait and
+            park off the others' paths, ``stl_cbf.patrol.gridtime``) or ``"delays"`` (a start
+            delay and a dwell at A_i only, ``stl_cbf.patrol.planner.plan_robot``).
         strict_separation: The generator keeps only draws whose demonstrations keep
             ``separation`` (False: every robot has a demonstration with rho > 0; at run time the
             barriers and re-planning keep the robots apart). The controller's own plan always

@@ -15,7 +15,8 @@ Robotarium's step, so the executed trajectory is judged on the same grid), built
    holds its last sample).
 3. **Coordination** (:func:`plan_all`): with ``coordination = "spacetime"`` (the default)
    prioritized space-time planning, ``stl_cbf.patrol.spacetime`` (a path timed sample by sample
-   against the robots planned before it). With ``"delays"``: robots are planned in index
+   against the robots planned before it); with ``"grid"`` walks on the space-time grid,
+   ``stl_cbf.patrol.gridtime``. With ``"delays"``: robots are planned in index
    order; robot j gets the first (start delay, dwell at A) pair, by total delay, whose
    demonstration has rho(s, 0) >= ``min_rho`` and keeps ``separation`` m from every
    demonstration planned before it at every sample. If none does, the positions where the
