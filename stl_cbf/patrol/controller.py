@@ -28,8 +28,9 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
 4. **Re-planning**: if a robot's QP cannot keep every row (status ``RELAXED``, or ``SOFTENED``:
    the tube gave way) and ``replan`` is on, its demonstration is re-planned from its current
    pose, at most once per ``replan_period``, by the planner of ``coordination``: with
-   ``"spacetime"`` ``spacetime.replan_spacetime`` times a path around the other robots' current
-   positions against their remaining demonstrations (``robot_distance`` + 0.05 m apart), and if
+   ``"spacetime"`` or ``"grid"`` ``spacetime.replan_spacetime`` times a path around the other
+   robots' current positions against their remaining demonstrations (``robot_distance`` +
+   0.05 m apart), and if
    that finds none, or with ``"delays"``, ``planner.plan_robot`` tries start delays (else the
    closest); the executed samples are the past. The new tube is centred on the robot now
    (h = rho^2), and the command is filtered again against it. A failed re-plan keeps the old
@@ -168,7 +169,7 @@ class PatrolController:
         radius = max(1e-3, self.params.robot_distance + 0.05 - self.params.clearance)
         rests = [Disc(float(x[0, j]), float(x[1, j]), radius) for j in range(self.N) if j != i]
         demo = None
-        if self.params.coordination == "spacetime":
+        if self.params.coordination in ("spacetime", "grid"):
             moving = [self.demos[j].values[k:, :2] for j in range(self.N) if j != i]
             demo = replan_spacetime(
                 i, self.instance, self._replan_params, self.specs[i], x[:, i], moving, k,
