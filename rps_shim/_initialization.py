@@ -65,8 +65,14 @@ class HybridReplica:
         return 0.0, 0.0
 
 
-def drive(robotarium, initial_conditions: np.ndarray, controller, barrier, rng) -> None:
-    """Run rps's initialization loop on ``robotarium`` (3, N) → ``initial_conditions``."""
+def drive(
+    robotarium, initial_conditions: np.ndarray, controller, barrier, rng, max_steps=None
+) -> None:
+    """Run rps's initialization loop on ``robotarium`` (3, N) → ``initial_conditions``.
+
+    ``max_steps`` (None: no cap, rps's behaviour) ends a loop that has not converged after that
+    many steps with a RuntimeError naming the robots still away from their pose.
+    """
     r = robotarium
     N = r.number_of_robots
     bounds = r.BOUNDARIES
@@ -137,5 +143,12 @@ def drive(robotarium, initial_conditions: np.ndarray, controller, barrier, rng) 
                 timers[i] = step
                 last[i] = list(pose)
         step += 1
+        if max_steps is not None and step > max_steps:
+            away = [int(i) for i in np.flatnonzero(~flags)]
+            raise RuntimeError(
+                f"initialization did not converge in {max_steps} steps under the hardware-like "
+                f"mode: robot(s) {away} never came within 5 cm / 0.2 rad of their initial "
+                "condition; lower the noise, lag or dead zones (docs/hardware_like.md)"
+            )
         r.set_velocities(ids, barrier(dxu, x))
         r.step()

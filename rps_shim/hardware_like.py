@@ -54,6 +54,20 @@ from rps_shim._rng import get_rng
 
 HARDWARE_LIKE_ENV = "RPS_SHIM_HARDWARE_LIKE"
 MAX_LATENCY_STEPS = 30  # ~1 s: beyond the robots' own 0.5 s command timeout, not a latency
+#: The Robotarium thresholds every wheel command here (rps 2.1.0 ``MAX_WHEEL_VELOCITY``) before
+#: the actuator chain sees it, so a larger ``wheel_speed_limit`` would have no effect.
+MAX_WHEEL_SPEED = 12.5
+#: Upper bounds of the command dead zone under which rps's initialization is never zeroed
+#: (docs/hardware_like.md "Dead-zone bounds"; the firmware's own are 1e-4 m/s and 0.01 rad/s): a
+#: robot more than 0.2 rad off turns with |ω| = 2 |heading error| > 0.4 rad/s, and one more than
+#: ε = 3 cm away drives with v = 0.8 d cos φ, where the heading error φ is < 1.5 dead_zone_omega
+#: whenever |ω| = (2/3) φ is inside the dead zone, so v ≥ 0.024 cos 0.45 > 0.0216 m/s.
+MAX_DEAD_ZONE_V = 0.02
+MAX_DEAD_ZONE_OMEGA = 0.3
+#: Steps after which rps's initialization under the hardware-like mode gives up (~200 s at
+#: 0.033 s per step; the ideal path has no cap): noise, lag or a dead zone can keep a robot from
+#: ever reaching 5 cm / 0.2 rad, which would otherwise loop forever.
+MAX_INITIALIZATION_STEPS = 6000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -109,8 +123,28 @@ class HardwareLikeParams:
                 f"HardwareLikeParams.wheel_speed_limit = {limit!r}: must be > 0 [rad/s] (the "
                 "GRITSbot's is 12.5)"
             )
-        if not math.isfinite(limit):
-            object.__setattr__(self, "wheel_speed_limit", math.inf)  # explicit: no saturation
+        if limit > MAX_WHEEL_SPEED:
+            raise ValueError(
+                f"HardwareLikeParams.wheel_speed_limit = {limit!r}: must be <= {MAX_WHEEL_SPEED} "
+                f"rad/s (the Robotarium clips every wheel at ±{MAX_WHEEL_SPEED} first, so more has "
+                "no effect)"
+            )
+        if self.wheel_dead_zone >= limit:
+            raise ValueError(
+                f"HardwareLikeParams.wheel_dead_zone = {self.wheel_dead_zone!r}: must be < "
+                f"wheel_speed_limit = {limit!r} rad/s (else every wheel command is zeroed and "
+                "the robots cannot move)"
+            )
+        for name, bound in (
+            ("dead_zone_v", MAX_DEAD_ZONE_V),
+            ("dead_zone_omega", MAX_DEAD_ZONE_OMEGA),
+        ):
+            if getattr(self, name) > bound:
+                raise ValueError(
+                    f"HardwareLikeParams.{name} = {getattr(self, name)!r}: must be <= {bound} "
+                    "(larger zeroes the commands rps's initialization ends with, and it never "
+                    "converges; docs/hardware_like.md)"
+                )
         steps = self.latency_steps
         if isinstance(steps, bool) or not isinstance(steps, int):
             raise TypeError(
@@ -173,6 +207,9 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     key = key.strip()
     if not sep or not key:
         raise ValueError(f"--hw {text!r}: expected KEY=VALUE, e.g. --hw latency_steps=2")
+    if raw.strip().lower() in ("inf", "+inf", "-inf", "infinity", "+infinity", "-infinity", "nan"):
+        # a number, just not a JSON one: the parameter's own check then names the bound
+        return key, float(raw)
     try:
         value = json.loads(raw)
     except json.JSONDecodeError:

@@ -42,6 +42,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
+from rps_shim import hardware_like as _hardware_like_module
 from rps_shim._config import is_headless, keeps_figures
 from rps_shim._errors import require
 from rps_shim._initialization import drive
@@ -230,6 +231,10 @@ class Robotarium(ARobotarium):
                 zorder=999,
             )
 
+        # the hardware-like mode may keep a robot from converging: cap it there only
+        cap = (
+            None if self._hardware_like is None else _hardware_like_module.MAX_INITIALIZATION_STEPS
+        )
         barrier = create_uni_barrier_certificate()
         controller = create_pose_controller_hybrid(
             angular_velocity_limit=np.pi / 3.0,
@@ -239,7 +244,7 @@ class Robotarium(ARobotarium):
         )
         # at_pose = create_at_pose(position_error=0.05, rotation_error=0.2), inlined in drive()
         with using(self._rng):  # the waypoints generate_random_poses draws inside drive()
-            drive(self, initial_conditions, controller, barrier, self._rng)
+            drive(self, initial_conditions, controller, barrier, self._rng, max_steps=cap)
 
         print("At initial conditions... Starting Experiment")
         if init_label is not None:

@@ -267,12 +267,67 @@ def test_the_shim_generator_is_not_advanced() -> None:
         ({"latency_steps": 31}, ValueError, r"latency_steps = 31: must be in \[0, 30\]"),
         ({"wheel_speed_limit": 0.0}, ValueError, "wheel_speed_limit = 0.0: must be > 0"),
         ({"wheel_radius_error": 0.6}, ValueError, "wheel_radius_error = 0.6"),
+        # the Robotarium clips each wheel at 12.5 rad/s first: more has no effect
+        ({"wheel_speed_limit": 13.0}, ValueError, r"wheel_speed_limit = 13.0: must be <= 12.5"),
+        ({"wheel_speed_limit": math.inf}, ValueError, r"wheel_speed_limit = inf: must be <= 12.5"),
+        # a wheel dead zone at or above the saturation zeroes every wheel command
+        ({"wheel_dead_zone": 20.0}, ValueError, r"wheel_dead_zone = 20.0: must be < wheel_speed"),
+        (
+            {"wheel_dead_zone": 5.0, "wheel_speed_limit": 5.0},
+            ValueError,
+            r"wheel_dead_zone = 5.0: must be < wheel_speed_limit = 5.0",
+        ),
+        # bounds from rps's initialization: 0.8 * 0.03 m * cos(1.5 * 0.3) = 0.0216 m/s > 0.02,
+        # and 2 * 0.2 rad = 0.4 rad/s > 0.3 (hardware_like.MAX_DEAD_ZONE_*)
+        ({"dead_zone_v": 0.05}, ValueError, r"dead_zone_v = 0.05: must be <= 0.02"),
+        ({"dead_zone_omega": 0.5}, ValueError, r"dead_zone_omega = 0.5: must be <= 0.3"),
         ({"seed": -1}, ValueError, "seed must be a non-negative int"),
     ],
 )
 def test_bad_parameters_name_the_value(kwargs, error, match) -> None:
     with pytest.raises(error, match=match):
         HardwareLikeParams(**kwargs)
+
+
+def test_dead_zone_bounds_are_accepted_and_initialization_converges() -> None:
+    params = HardwareLikeParams(dead_zone_v=0.02, dead_zone_omega=0.3, seed=0)
+    rps_shim.seed(0)
+    goal = np.array([[-0.5, 0.5], [0.3, -0.3], [1.0, -2.0]])
+    r = _robotarium(params, n=2, poses=goal, init=True)
+    err = np.arctan2(np.sin(r._poses[2] - goal[2]), np.cos(r._poses[2] - goal[2]))
+    # converged by rps's test (on the pose before the last step): within ~5 cm / 0.2 rad
+    assert np.all(np.hypot(*(r._poses[:2] - goal[:2])) < 0.06) and np.all(np.abs(err) < 0.25)
+
+
+def test_a_stalled_initialization_ends_with_a_message(monkeypatch) -> None:
+    # a wheel dead zone of 5 rad/s (allowed: < 12.5) zeroes every command near the goal
+    # (2 * 0.2 rad/s * 0.055 m / 0.016 m = 1.4 rad/s for the smallest turn), so rps's loop never
+    # ends; the hardware-like path caps it (a smaller cap keeps the test short; without the dead
+    # zone the same start converges within it)
+    monkeypatch.setattr(hl, "MAX_INITIALIZATION_STEPS", 800)
+    goal = np.array([[-0.5, 0.5], [0.3, -0.3], [1.0, -2.0]])
+    rps_shim.seed(0)
+    _robotarium(HardwareLikeParams(seed=0), n=2, poses=goal, init=True)
+    rps_shim.seed(0)
+    params = HardwareLikeParams(wheel_dead_zone=5.0, seed=0)
+    with pytest.raises(RuntimeError, match=r"did not converge in 800 steps.*robot\(s\) \[0, 1\]"):
+        _robotarium(params, n=2, poses=goal, init=True)
+
+
+def test_the_ideal_initialization_has_no_cap(monkeypatch) -> None:
+    monkeypatch.setattr(hl, "MAX_INITIALIZATION_STEPS", 0)  # read only by the hardware-like path
+    rps_shim.seed(0)
+    goal = np.array([[-0.5, 0.5], [0.3, -0.3], [1.0, -2.0]])
+    r = _robotarium(None, n=2, poses=goal, init=True)
+    assert r._iteration > 0
+
+
+def test_infinite_hw_value_gets_the_parameter_wording(capsys) -> None:
+    script = str(CASES / "good.py")
+    assert runner.main([script, "--hw", "position_noise=inf"]) == 2
+    err = capsys.readouterr().err
+    assert "position_noise = inf: must be finite and >= 0 (0 turns it off)" in err
+    assert "not a number" not in err
 
 
 def test_from_mapping_rejects_unknown_keys() -> None:
