@@ -54,6 +54,9 @@ PANELS = (
     ("goal_reached", "goal reached"),
 )
 TRIAL_OVERRIDES = (("duration", 60.0), ("skip_initialization", True))  # as paper_fig3
+#: The swept parameters and the option that sets their levels (``--hw`` of them is refused: it
+#: would override every level and keep the levels' names).
+SWEPT = {"position_noise": "--noise", "heading_noise": "--noise", "latency_steps": "--latency"}
 REPORT_SEED = 12  # campaign seed of the reported sweep: never used for development
 DEVELOPMENT_SEED = 1  # campaign seed the compensations were developed and checked on
 
@@ -62,7 +65,17 @@ def levels(
     noise=NOISE_LEVELS, latency=LATENCY_LEVELS, fixed: dict[str, Any] | None = None
 ) -> list[tuple[str, dict[str, Any] | None]]:
     """``(name, hardware-like overrides or None for the ideal shim)`` of every level; ``fixed``:
-    overrides of the other parameters, the same at every level (e.g. ``time_constant``)."""
+    overrides of the other parameters, the same at every level (e.g. ``time_constant``).
+
+    Raises:
+        ValueError: when ``fixed`` sets a swept parameter (naming it and the option to use).
+    """
+    swept = sorted(set(fixed or {}) & set(SWEPT))
+    if swept:
+        raise ValueError(
+            f"--hw {swept[0]}={(fixed or {})[swept[0]]!r}: {swept[0]} is swept; set its levels "
+            f"with {SWEPT[swept[0]]} instead"
+        )
     out: list[tuple[str, dict[str, Any] | None]] = [("ideal", None)]
     for sigma in noise:
         for steps in latency:
@@ -290,8 +303,7 @@ def figure(table: dict[str, Any], stem: Path) -> list[Path]:
     hw0 = next(r["hardware_like"] for r in table["runs"] if r["hardware_like"])
     fig.suptitle(
         f"paper_fig3's trials (campaign seed {table['campaign_seed']}) under the hardware-like "
-        f"mode (lag τ = {hw0['time_constant']:g} s, other parameters at their defaults; "
-        "error bars: 95% lower bounds)",
+        f"mode ({fixed_description(hw0)}; error bars: 95% lower bounds)",
         fontsize=9,
     )
     fig.tight_layout()
@@ -302,6 +314,21 @@ def figure(table: dict[str, Any], stem: Path) -> list[Path]:
         written.append(path)
     plt.close(fig)
     return written
+
+
+def fixed_description(hw: dict[str, Any]) -> str:
+    """The non-swept parameters of one level's ``hardware_like`` dict, as a figure says them:
+    the lag τ always, then every other one that differs from its documented default."""
+    from rps_shim.hardware_like import HardwareLikeParams
+
+    default = HardwareLikeParams().as_dict()
+    changed = [
+        f"{key} = {value:g}" if isinstance(value, float) else f"{key} = {value}"
+        for key, value in sorted(hw.items())
+        if key not in SWEPT and key != "time_constant" and value != default.get(key)
+    ]
+    lag = f"lag τ = {hw['time_constant']:g} s"
+    return ", ".join([lag, *changed]) + ", other parameters at their defaults"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -335,7 +362,12 @@ def main(argv: list[str] | None = None) -> int:
     if any(not (math.isfinite(s) and s >= 0) for s in args.noise):
         print(f"error: --noise {args.noise}: each level must be finite and >= 0", file=sys.stderr)
         return 2
-    from rps_shim.hardware_like import parse_assignment
+    from rps_shim.hardware_like import MAX_LATENCY_STEPS, parse_assignment
+
+    if any(not 0 <= steps <= MAX_LATENCY_STEPS for steps in args.latency):
+        print(f"error: --latency {args.latency}: each level must be in [0, {MAX_LATENCY_STEPS}] "
+              "steps of 0.033 s", file=sys.stderr)  # fmt: skip
+        return 2
 
     try:
         fixed = dict(parse_assignment(a) for a in args.hw)

@@ -74,7 +74,20 @@ def test_bad_arguments(capsys) -> None:
     assert sweep.main(["--trials", "0", "--out", "/nonexistent/never"]) == 2
     assert "--trials 0: must be an int >= 1" in capsys.readouterr().err
     assert sweep.main(["--latency", "40", "--out", "/nonexistent/never"]) == 2
-    assert "latency_steps = 40: must be in [0, 30]" in capsys.readouterr().err
+    assert "--latency [40]: each level must be in [0, 30]" in capsys.readouterr().err
+    assert sweep.main(["--latency", "-1", "--out", "/nonexistent/never"]) == 2
+    assert "--latency [-1]: each level must be in [0, 30]" in capsys.readouterr().err
+    # --hw of a swept parameter would override every level under the levels' names
+    for hw, option in (
+        ("position_noise=0.002", "--noise"),
+        ("heading_noise=0.02", "--noise"),
+        ("latency_steps=2", "--latency"),
+    ):
+        assert sweep.main(["--hw", hw, "--out", "/nonexistent/never"]) == 2
+        key, _, value = hw.partition("=")
+        err = capsys.readouterr().err
+        assert f"--hw {key}={float(value) if '.' in value else int(value)!r}" in err
+        assert f"{key} is swept; set its levels with {option} instead" in err
     assert sweep.main(["--hw", "lag=1", "--out", "/nonexistent/never"]) == 2
     assert "unknown hardware-like parameter(s) ['lag']" in capsys.readouterr().err
     assert sweep.main(["--variants", "all", "--out", "/nonexistent/never"]) == 2
@@ -90,6 +103,18 @@ def test_fixed_parameters_join_every_level() -> None:
     assert names[3][1] == {
         "position_noise": 0.001, "heading_noise": 0.01, "latency_steps": 0, "time_constant": 0.0
     }  # fmt: skip
+
+
+def test_figure_title_names_the_fixed_parameters_that_differ_from_the_defaults() -> None:
+    default = HardwareLikeParams().as_dict()
+    assert sweep.fixed_description(default) == "lag τ = 0.1 s, other parameters at their defaults"
+    changed = HardwareLikeParams(time_constant=0.0, wheel_dead_zone=0.5, seed=3).as_dict()
+    assert sweep.fixed_description(changed) == (
+        "lag τ = 0 s, seed = 3, wheel_dead_zone = 0.5, other parameters at their defaults"
+    )
+    # the swept ones are on the x axis, not in the title
+    swept = HardwareLikeParams(position_noise=0.003, heading_noise=0.03, latency_steps=2)
+    assert sweep.fixed_description(swept.as_dict()) == sweep.fixed_description(default)
 
 
 def test_runs_are_the_ideal_shim_then_every_level_times_every_variant() -> None:
