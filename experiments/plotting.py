@@ -85,12 +85,19 @@ def _points(ax, records, color: str, size: float, alpha: float) -> None:
 
 
 def query_counts(records) -> tuple[int, int]:
-    """(expert queries, of which held: rho(s, 0) = 0, so h = 0 while the ego stays put)."""
+    """(expert queries, of which held: the expert's rho(s, 0) = 0), the summary's definition.
+
+    The held count is the controller's ``counts["hold_queries"]`` (the expert's rho = 0, so
+    h = 0 while the ego stays put); the recorded rho is not used for it where the count exists
+    because ``reachable_hold`` records its own hold tube's rho > 0 at such a query. A record
+    without counts falls back to its recorded rho == 0.
+    """
     queries = held = 0
     for record in records:
         rho = np.asarray(record.rho, float)[np.asarray(record.query, bool)]
         queries += rho.size
-        held += int(np.sum(rho == 0.0))
+        counts = record.metadata.get("counts", {}) if isinstance(record.metadata, dict) else {}
+        held += int(counts["hold_queries"]) if "hold_queries" in counts else int(np.sum(rho == 0))
     return queries, held
 
 
@@ -107,7 +114,7 @@ def figure3(sim_records, hardware_records=(), zoom: float = 0.02, title: str | N
         hardware_records: TrialRecords of hardware trials (black), drawn on top.
         zoom: Upper limit of the two magnified panels (the paper: 0.02).
         title: Figure title (default: the trial counts); the simulation trials' query counts
-            (how many held: rho = 0, h = 0) are appended.
+            (how many held: the expert's rho = 0, :func:`query_counts`) are appended.
 
     Returns:
         The matplotlib Figure (not shown; the caller saves it).
@@ -176,7 +183,7 @@ def figure3(sim_records, hardware_records=(), zoom: float = 0.02, title: str | N
             or f"Figure 3: {_trials(sim_records, 'simulation')}"
             + (f", {_trials(hardware_records, 'hardware')}" if hardware_records else "")
         )
-        + f"; {queries} expert queries, {held} held (rho = 0, h = 0)",
+        + f"; {queries} expert queries, {held} held (the expert's rho = 0)",
         x=0.01,
         ha="left",
     )

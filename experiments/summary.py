@@ -18,8 +18,9 @@ Per trial (``TrialMetrics``), from its TrialRecord:
   ``goal_tolerance <= 0.2`` m;
 * Robotarium events: the collision, boundary and actuator counts the Robotarium object kept.
 
-Per campaign it also counts the expert queries and those whose expert held (rho = 0, h = 0), and,
-for trials run with the guarantee stage (docs/guarantee.md), its counts (:data:`STAGE_COUNTS`).
+Per campaign it also counts the expert queries and those whose expert held (the expert's rho = 0:
+the controller's ``hold_queries``; h = 0 there unless ``reachable_hold`` replaced the hold tube),
+and, for trials run with the guarantee stage (docs/guarantee.md), its counts (:data:`STAGE_COUNTS`).
 
 A trial that raised counts as a failure of every criterion. For each criterion the table gives the
 exact one-sided 95% Clopper–Pearson upper bound on the probability that a new trial fails it.
@@ -209,7 +210,7 @@ class CampaignSummary:
 
     @property
     def queries(self) -> tuple[int, int]:
-        """(expert queries, of which held: rho = 0, h = 0) over all trials that ran."""
+        """(expert queries, of which held: the expert's rho = 0) over all trials that ran."""
         ran = [m for m in self.metrics if m.ran]
         return sum(m.queries for m in ran), sum(m.hold_queries for m in ran)
 
@@ -242,7 +243,7 @@ class CampaignSummary:
         queries, held = self.queries
         lines += [
             "",
-            f"Expert queries: {queries}, of which {held} held (rho = 0, h = 0).",
+            f"Expert queries: {queries}, of which {held} held (the expert's rho = 0).",
             "",
             "| Robotarium events | collisions | boundary | actuator |",
             "|---|---:|---:|---:|",

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from experiments.plotting import _runs, campaign_records, figure3
+from experiments.plotting import _runs, campaign_records, figure3, query_counts
 from tests.experiments.helpers import ROOT, TRIALS
 
 pytestmark = pytest.mark.slow
@@ -54,6 +54,24 @@ def test_runs_split_at_nan():
     assert _runs(t, np.full(6, np.nan)) == []
 
 
+class _Record:
+    """The three fields query_counts reads."""
+
+    def __init__(self, rho, query, metadata):
+        self.rho, self.query, self.metadata = np.array(rho), np.array(query), metadata
+
+
+def test_held_counts_are_the_controllers_hold_queries_as_in_the_summary():
+    # reachable_hold: the expert held (rho = 0) at the 2nd query, the record holds the reachable
+    # hold tube's rho = 0.004 there; the controller counted 1 hold query, so 1 held (summary too)
+    reachable = _Record([0.02, 0.004, 0.0], [True, True, False], {"counts": {"hold_queries": 1}})
+    assert query_counts([reachable]) == (2, 1)
+    # counts win over the recorded rho; without counts the recorded rho == 0 is the fallback
+    plain = _Record([0.0, 0.03, 0.0], [True, True, True], {})
+    assert query_counts([plain]) == (3, 2)
+    assert query_counts([reachable, plain]) == (5, 3)
+
+
 def test_figure3_has_the_six_panels_with_every_query_and_step(reference):
     import matplotlib.pyplot as plt
 
@@ -78,6 +96,10 @@ def test_figure3_has_the_six_panels_with_every_query_and_step(reference):
         # one hardware trial: singular; the legend sits below the panels, clear of the title
         title = fig._suptitle.get_text()
         assert title.startswith(f"Figure 3: {TRIALS} simulation trials, 1 hardware trial;")
+        queries, held = query_counts(records)
+        assert title.endswith(f"; {queries} expert queries, {held} held (the expert's rho = 0)")
+        # the same definition as the summary table's "of which N held"
+        assert held == sum(int(r.metadata["counts"]["hold_queries"]) for r in records)
         (legend,) = fig.legends
         texts = [t.get_text() for t in legend.get_texts()]
         assert texts == [f"simulation ({TRIALS} trials)", "hardware (1 trial)"]
