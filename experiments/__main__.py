@@ -260,6 +260,15 @@ def _cmd_plot(args) -> int:
     )
     for path in written:
         print(path)
+    if args.hardware is not None and not patrol:
+        # the figure draws the returned runs; their criteria side by side are compare-runs'
+        # (docs/deploy.md "What comes back")
+        import shlex
+
+        print(
+            "criteria side by side: python -m experiments compare-runs --sim "
+            f"{shlex.quote(str(args.campaign))} --returned {shlex.quote(str(args.hardware))}"
+        )
     return 0
 
 

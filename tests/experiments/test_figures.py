@@ -135,6 +135,11 @@ def test_plot_reads_saved_results_only(reference, tmp_path):
         'plot.formats=["png", "pdf"]',
     )
     assert result.returncode == 0, result.stderr
+    # the side-by-side table of the same criteria is compare-runs': the exact command is printed
+    assert result.stdout.splitlines()[-1] == (
+        f"criteria side by side: python -m experiments compare-runs --sim {reference} "
+        f"--returned {hardware}"
+    )
     for suffix in (".png", ".pdf"):
         path = stem.with_suffix(suffix)
         assert path.is_file() and path.stat().st_size > 1000
