@@ -105,6 +105,10 @@ def test_turn_config_is_the_turnplan_variant_at_the_documented_defaults():
         ("hardware_like.time_constant=fast", ["time_constant", "'fast'", "number"]),
         ("hardware_like.wheel_speed_limit=0", ["wheel_speed_limit = 0", "> 0"]),
         ("hardware_like.seed=-1", ["seed", "-1"]),
+        # a robot that cannot move: every wheel command below the dead zone
+        ("hardware_like.wheel_dead_zone=20", ["wheel_dead_zone = 20", "< wheel_speed_limit"]),
+        ("hardware_like.wheel_speed_limit=20", ["wheel_speed_limit = 20", "<= 12.5"]),
+        ("hardware_like.dead_zone_omega=0.5", ["dead_zone_omega = 0.5", "<= 0.3"]),
     ],
 )
 def test_bad_section_names_the_key_and_the_value(override, fragments):
