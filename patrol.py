@@ -5,12 +5,19 @@ out of the keep-out discs and inside the arena, written as text and parsed by ``
 
     F[0,20](in_A) & F[20,40](in_B) & G[0,40](!keep_out & arena)
 
-At t = 0 a space-time grid planner makes one demonstration per robot (checked rho(s, 0) > 0, timed
-sample by sample so that the demonstrations keep 0.3 m apart); each robot's tube CBF h = rho^2 -
+At t = 0 a space-time planner makes one demonstration per robot (checked rho(s, 0) > 0, kept 0.3 m
+apart from the others' at every sample); each robot's tube CBF h = rho^2 -
 ||x - s(t)||^2_Q (Q = diag(1, 1, 0)), the arena walls and the other robots (discs of 0.2 m, the
 pairwise barrier shared in halves) filter its Lyapunov tracking command in one QP per robot, inside
 the wheel limits; a robot whose QP cannot keep its tube re-plans from where it is. docs/patrol.md
 has the details and the campaign's numbers.
+
+Crowded arenas: with more than 4 robots (``--robots`` or an instance file's) the run takes the
+settings of ``experiments/configs/patrol_ten.toml`` (``CROWDED``): the space-time grid planner
+(walks that side-step, wait and park off the others' paths), pairwise barrier gain 3, start turn
+at 2 rad/s, no strict separation, and for a generated instance its two keep-out discs of radius
+0.10-0.15 m; so ``--robots 10 --seed S`` runs the instance and parameters of that campaign's
+trial with instance seed S. Up to 4 robots: the defaults (straight paths timed sample by sample).
 
 Usage:
     python patrol.py                        # the testbed configuration: figure, real time,
@@ -22,7 +29,9 @@ Usage:
 Flags (defaults: ``PatrolParameters``):
     --headless      show_figure=False and sim_in_real_time=False
     --seed N        instance seed, an integer >= 0 (default 0)
-    --robots N      robots of a generated instance, in [1, 10] (default 4); not with --instance
+    --robots N      robots of a generated instance, in [1, 10] (default ``ROBOTS`` = 4; an
+                    upload, which gets no arguments, sets ``ROBOTS``); not with --instance;
+                    above 4 the crowded-arena settings (``CROWDED``)
     --instance F    a TOML instance file (regions, discs, specs) instead of a generated one
                     (its [[robots]] tables say how many robots)
     --no-replan     never re-plan a demonstration
@@ -74,6 +83,22 @@ from stl_cbf.robotarium import make_robotarium, robotarium_axes, robotarium_repo
 
 DEFAULT_OUT = "patrol_trial.npy"
 TRACEBACK_ENV = "STL_CBF_TRACEBACK"
+#: Robots of a generated instance without ``--robots``. The Robotarium runs the main file without
+#: arguments, so an upload of another count sets it here (docs/patrol.md "Upload").
+ROBOTS = 4
+#: Runs with more robots than this take ``CROWDED`` (docs/patrol.md, "Ten robots").
+CROWDED_ABOVE = 4
+#: The [trial] settings of experiments/configs/patrol_ten.toml besides n_robots (a test keeps
+#: them equal): 10 robots met every criterion only with these; 4 robots keep the defaults, with
+#: which docs/patrol.md's four-robot campaign ran.
+CROWDED = {
+    "coordination": "grid",  # side-steps, waits, parks off the others' paths
+    "robot_alpha": 3.0,  # the pairwise barriers hold robots back only within ~0.25 m
+    "turn_rate": 2.0,  # [rad/s] the start turn (1: robots wait at their starts too long)
+    "strict_separation": False,  # barriers and re-planning keep apart what planning could not
+    "n_discs": 2,  # a generated instance: the campaign's two keep-out discs
+    "disc_radius": (0.1, 0.15),
+}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -120,8 +145,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--robots",
         type=_int_in(1, MAX_ROBOTS, "e.g. --robots 4"),
         default=None,
-        help=f"robots of a generated instance, in [1, {MAX_ROBOTS}] (default 4); not with "
-        "--instance",
+        help=f"robots of a generated instance, in [1, {MAX_ROBOTS}] (default {ROBOTS}); not with "
+        f"--instance; above {CROWDED_ABOVE} the crowded-arena settings of patrol_ten.toml",
     )
     parser.add_argument("--instance", default=None, help="TOML instance file")
     parser.add_argument("--no-replan", action="store_true", help="never re-plan")
@@ -135,8 +160,27 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             f"{args.instance} gives its own robots (its [[robots]] tables): drop --robots"
         )
     if args.robots is None:
-        args.robots = PatrolParameters.n_robots
+        args.robots = ROBOTS
     return args
+
+
+def parameters(args: argparse.Namespace, n_robots: int) -> PatrolParameters:
+    """The run's parameters: the command line's, and ``CROWDED`` above ``CROWDED_ABOVE`` robots.
+
+    Args:
+        args: The parsed command line (``parse_args``).
+        n_robots: Robots of the run (``--robots``, or the instance file's).
+    """
+    crowded = CROWDED if n_robots > CROWDED_ABOVE else {}
+    return PatrolParameters(
+        instance_seed=args.seed,
+        n_robots=n_robots,
+        replan=not args.no_replan,
+        show_figure=not args.headless,  # the figure is projected onto the testbed
+        sim_in_real_time=not args.headless,
+        skip_initialization=args.skip_init,
+        **crowded,
+    )
 
 
 def load_instance(path: str) -> PatrolInstance:
@@ -169,19 +213,12 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     stage = "setup"
     try:
-        params = PatrolParameters(
-            instance_seed=args.seed,
-            n_robots=args.robots,
-            replan=not args.no_replan,
-            show_figure=not args.headless,  # the figure is projected onto the testbed
-            sim_in_real_time=not args.headless,
-            skip_initialization=args.skip_init,
-            strict_separation=args.robots <= 4,  # crowded arenas: barriers and re-planning
-        )
-        if args.instance is not None:
+        if args.instance is not None:  # the file says how many robots, and so which settings
             instance, attempt = load_instance(args.instance), 0
+            params = parameters(args, instance.n_robots)
             plan_all(instance, params, instance.specs(), instance.initial_poses(), strict=False)
         else:
+            params = parameters(args, args.robots)
             instance, attempt = feasible_instance(params)
         stage = "run"
         return experiment(args, params, instance, attempt)

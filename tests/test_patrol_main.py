@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 from pathlib import Path
 
 import pytest
 
+from experiments.config import load_config
+from stl_cbf.patrol.parameters import PatrolParameters
 from stl_cbf.patrol.record import PatrolRecord
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,6 +33,63 @@ def test_headless_run_satisfies_every_spec(patrol, tmp_path, capsys):
     record = PatrolRecord.load(out)
     v = record.verdicts()
     assert v["spec_ok"] and v["h_ok"] and v["no_events"]
+
+
+def test_four_robots_keep_the_defaults_and_more_take_the_patrol_ten_settings(patrol):
+    # up to 4 robots: PatrolParameters' defaults, those of the four-robot campaign (patrol.toml)
+    four = patrol.parameters(patrol.parse_args(["--headless", "--seed", "3"]), 4)
+    assert four == PatrolParameters(instance_seed=3, show_figure=False, sim_in_real_time=False)
+    assert four == load_config("patrol").trial.parameters(env_seed=3)
+    # above 4: exactly the [trial] of patrol_ten.toml (its n_robots = 10 aside), the grid planner
+    for n in (5, 10):
+        args = patrol.parse_args(["--headless", "--robots", str(n), "--seed", "3"])
+        ten = load_config("patrol_ten").trial.parameters(env_seed=3)
+        assert patrol.parameters(args, n) == dataclasses.replace(ten, n_robots=n)
+    assert patrol.parameters(args, 10).coordination == "grid"
+
+
+def test_robots_constant_is_the_count_without_arguments(patrol, monkeypatch):
+    # the Robotarium passes no arguments: an upload of 10 robots sets ROBOTS = 10 (docs/patrol.md)
+    source = (ROOT / "patrol.py").read_text("utf-8")
+    assert "\nROBOTS = 4\n" in source  # the line the docs' sed command edits
+    assert patrol.parse_args([]).robots == 4
+    monkeypatch.setattr(patrol, "ROBOTS", 10)
+    args = patrol.parse_args([])
+    assert args.robots == 10
+    assert patrol.parameters(args, args.robots).coordination == "grid"
+
+
+def test_ten_robots_run_with_the_grid_planner(patrol, tmp_path, capsys):
+    # instance seed 1: a development seed (docs/patrol.md "Development")
+    out = tmp_path / "ten.npy"
+    argv = ["--headless", "--skip-init", "--robots", "10", "--seed", "1", "--out", str(out)]
+    assert patrol.main(argv) == 0
+    assert "Patrol seed 1, 10 robots: spec satisfied by " in capsys.readouterr().out
+    record = PatrolRecord.load(out)
+    ten = load_config("patrol_ten").trial.parameters(env_seed=1)
+    assert record.metadata["params"] == dataclasses.replace(ten, skip_initialization=True).to_dict()
+    assert record.n_robots == 10 and record.verdicts()["no_events"]
+
+
+def test_a_file_of_more_than_four_robots_takes_the_crowded_settings(patrol, tmp_path, monkeypatch):
+    # the file's robot count decides, not --robots' default 4: five robots of the shipped file
+    text = (ROOT / "experiments" / "instances" / "patrol_four.toml").read_text("utf-8")
+    fifth = (
+        "\n[[robots]]\nstart = [0.0, -0.8, 1.5708]\nA = [0.5, -0.6, 0.12]\nB = [-0.5, 0.6, 0.12]\n"
+        "window_A = [0.0, 20.0]\nwindow_B = [20.0, 40.0]\n"
+    )
+    path = tmp_path / "five.toml"
+    path.write_text(text + fifth, encoding="utf-8")
+    seen = {}
+
+    def capture(args, params, instance, attempt):
+        seen["params"], seen["n"] = params, instance.n_robots
+        return 0
+
+    monkeypatch.setattr(patrol, "experiment", capture)
+    assert patrol.main(["--headless", "--instance", str(path)]) == 0
+    assert seen["n"] == 5 and seen["params"].n_robots == 5
+    assert seen["params"].coordination == "grid" and not seen["params"].strict_separation
 
 
 def test_the_shipped_instance_file_runs(patrol, tmp_path, capsys):
