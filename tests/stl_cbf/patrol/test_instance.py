@@ -198,3 +198,27 @@ def test_eleven_robots_are_counted_not_listed():
     raw["robots"] = raw["robots"] * 11
     with pytest.raises(ScenarioError, match=r"give 1 to 10 \[\[robots\]\] tables, got 11$"):
         PatrolInstance.from_dict(raw)
+
+
+BIG = 10**400 - 1  # 400 nines: TOML reads it as an int; float(BIG) raises OverflowError
+
+
+@pytest.mark.parametrize(
+    ("raw", "words"),
+    [
+        (table(start=[-1.3, 0.7, BIG]), "start = [-1.3, 0.7, 999"),
+        (table(window_A=[0, BIG]), "window_A = [0, 999"),
+        (table(A=[0.0, 0.5, BIG]), "A = [0.0, 0.5, 999"),
+        ({**table(), "arena_margin": BIG}, "arena_margin = 999"),
+    ],
+)
+def test_an_int_too_large_for_a_float_is_refused_by_name(raw, words):
+    with pytest.raises(ScenarioError) as info:
+        PatrolInstance.from_dict(raw, where="file.toml")
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("name", ["separation", "arena_margin"])
+def test_parameters_refuse_an_int_too_large_for_a_float(name):
+    with pytest.raises(ScenarioError, match=f"PatrolParameters {name} = 999"):
+        PatrolParameters(**{name: BIG})
