@@ -28,6 +28,7 @@ from stl_cbf import BallDistance, BoxDistance, Formula, Or, ScenarioError, Speci
 from stl_cbf.patrol.parameters import ARENA, MAX_HORIZON, MAX_ROBOTS, TIME_STEP, PatrolParameters
 
 MAX_HEADING = 2.0 * math.pi  # [rad] a start heading beyond this is refused (give it wrapped)
+MAX_RADIUS = 1.0  # [m] a disc radius beyond this is refused: half the arena's height
 
 
 @dataclasses.dataclass(frozen=True)
@@ -188,26 +189,43 @@ class PatrolInstance:
             raise ScenarioError(f"{where}: keep_out must be a list of [x, y, r], got {discs!r}")
         keep_out = tuple(_disc(d, f"{where}: keep_out[{k}]") for k, d in enumerate(discs))
         robots = raw.get("robots")
-        if not isinstance(robots, list) or not 1 <= len(robots) <= 10:
+        if not isinstance(robots, list) or not 1 <= len(robots) <= MAX_ROBOTS:
             got = (
                 f"{len(robots)}"
                 if isinstance(robots, list)
                 else "none"
                 if robots is None
-                else repr(robots)
+                else f"robots = {robots!r}, not a list of tables"
             )
             raise ScenarioError(f"{where}: give 1 to {MAX_ROBOTS} [[robots]] tables, got {got}")
         tasks = []
         for i, table in enumerate(robots):
             at = f"{where}: robots[{i}]"
             keys = {"start", "A", "B", "window_A", "window_B"}
-            if not isinstance(table, dict) or not keys <= set(table) <= keys | {"spec"}:
-                got = sorted(table) if isinstance(table, dict) else table
+            if not isinstance(table, dict):
                 raise ScenarioError(
-                    f"{at}: expected the keys start, A, B, window_A, window_B and optionally "
-                    f"spec; got {got}"
+                    f"{at}: expected a table with the keys start, A, B, window_A, window_B and "
+                    f"optionally spec; got {table!r}"
+                )
+            missing = sorted(keys - set(table))
+            unknown = sorted(set(table) - keys - {"spec"})
+            if missing or unknown:
+                named = "; ".join(
+                    f"{what} key(s) {', '.join(names)}"
+                    for what, names in (("missing", missing), ("unknown", unknown))
+                    if names
+                )
+                raise ScenarioError(
+                    f"{at}: {named}; the keys are start, A, B, window_A, window_B and "
+                    "optionally spec"
                 )
             windows = [_window(table[k], f"{at}: {k}") for k in ("window_A", "window_B")]
+            if windows[0][1] > windows[1][1]:
+                raise ScenarioError(
+                    f"{at}: window_A = {list(windows[0])} ends after window_B = "
+                    f"{list(windows[1])}: the planner visits A_i, then B_i, and window_B's end "
+                    "is the robot's horizon; give window_A ending no later than window_B"
+                )
             start = table["start"]
             if not (isinstance(start, list) and len(start) == 3 and all(map(_real, start))):
                 raise ScenarioError(f"{at}: start = {start!r}: give [x, y, theta]")
@@ -240,7 +258,10 @@ class PatrolInstance:
 
         Raises:
             ScenarioError: A spec that does not parse or whose horizon exceeds
-                ``MAX_HORIZON``; a start, or the centre of a region A or B, inside a keep-out
+                ``MAX_HORIZON`` or is shorter than its window_B's end (the planner's
+                demonstration visits B_i in window_B, so the spec must last that long);
+                a start or the centre of a region A or B outside the ``arena`` box (the
+                arena shrunk by ``arena_margin``), or inside a keep-out
                 disc; two starts closer than
                 ``PatrolParameters.separation`` (the Robotarium's initialization drives the
                 robots there through its own inter-robot barrier, which never lets them
@@ -253,6 +274,30 @@ class PatrolInstance:
                     f"{spec.horizon:g} s, longer than the {MAX_HORIZON:g} s a trial may last; "
                     "shorten its time intervals"
                 )
+            end = self.robots[i].window_b[1]
+            if spec.horizon < end:
+                raise ScenarioError(
+                    f"{where}: robots[{i}]: spec {self.robots[i].spec_text!r} has horizon "
+                    f"{spec.horizon:g} s, shorter than its window_B = "
+                    f"{list(self.robots[i].window_b)} (the planner visits A_i in window_A and "
+                    "B_i in window_B, within the spec's horizon); give windows inside the "
+                    "spec's time intervals"
+                )
+        x0, x1, y0, y1 = self.arena_box()
+        box = f"[{x0:g}, {x1:g}] x [{y0:g}, {y1:g}]"
+        for i, task in enumerate(self.robots):
+            points = (
+                ("start", list(task.start[:2])),
+                ("A", [task.region_a.x, task.region_a.y, task.region_a.radius]),
+                ("B", [task.region_b.x, task.region_b.y, task.region_b.radius]),
+            )
+            for name, value in points:
+                if not (x0 < value[0] < x1 and y0 < value[1] < y1):
+                    raise ScenarioError(
+                        f"{where}: robots[{i}]: {name} {value} is outside the arena box {box} "
+                        f"(the arena shrunk by arena_margin = {self.arena_margin:g}); move it "
+                        "inside or lower arena_margin"
+                    )
         for i, task in enumerate(self.robots):
             for k, disc in enumerate(self.keep_out):
                 if disc.distance(task.start) <= 0:
@@ -396,8 +441,11 @@ def _disc(value: Any, where: str) -> Disc:
     if not (isinstance(value, list) and len(value) == 3 and all(map(_real, value))):
         raise ScenarioError(f"{where} = {value!r}: give [x, y, radius] in metres")
     x, y, r = (float(v) for v in value)
-    if r <= 0 or abs(x) > ARENA[1] or abs(y) > ARENA[3]:
-        raise ScenarioError(f"{where} = {value!r}: radius must be > 0 and the centre in the arena")
+    if not 0 < r <= MAX_RADIUS or abs(x) > ARENA[1] or abs(y) > ARENA[3]:
+        raise ScenarioError(
+            f"{where} = {value!r}: radius must be in (0, {MAX_RADIUS:g}] m and the centre in "
+            "the arena"
+        )
     return Disc(x, y, r)
 
 
@@ -406,7 +454,10 @@ def _window(value: Any, where: str) -> tuple[float, float]:
         isinstance(value, list)
         and len(value) == 2
         and all(map(_real, value))
-        and 0 <= value[0] <= value[1] <= 600
+        and 0 <= value[0] <= value[1] <= MAX_HORIZON
     ):
-        raise ScenarioError(f"{where} = {value!r}: give [start, end] in seconds, 0 <= start <= end")
+        raise ScenarioError(
+            f"{where} = {value!r}: give [start, end] in seconds, "
+            f"0 <= start <= end <= {MAX_HORIZON:g} (the longest trial)"
+        )
     return (float(value[0]), float(value[1]))

@@ -130,6 +130,12 @@ class PatrolParameters:
             object.__setattr__(self, name, (float(pair[0]), float(pair[1])))
         if self.window_b[1] > MAX_HORIZON:
             raise bad("window_b", f"within {MAX_HORIZON:g} s")
+        if self.window_a[1] > self.window_b[1]:  # duration = window_b's end: A's window too
+            raise bad(
+                "window_b",
+                f"ending no earlier than window_a = {list(self.window_a)} (the robots visit "
+                "A_i, then B_i; window_b's end is the trial's duration)",
+            )
         positive = (
             "start_spacing", "max_leg", "region_radius", "arena_margin", "clearance", "grid",
             "plan_speed", "turn_rate",

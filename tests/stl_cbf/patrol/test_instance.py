@@ -62,7 +62,7 @@ def test_toml_round_trip():
         (table(spec="F[0,10](in_C)"), "robot 0: spec"),
         (table(spec="F[0,10 (in_A)"), "does not parse"),
         (table(A=[0.0, 0.5]), "give [x, y, radius]"),
-        (table(A=[0.0, 0.5, -0.1]), "radius must be > 0"),
+        (table(A=[0.0, 0.5, -0.1]), "radius must be in (0, 1] m"),
         (table(start=[5.0, 0.0, 0.0]), "outside the arena"),
         (table(window_A=[10.0, 5.0]), "0 <= start <= end"),
         ({**table(), "arena_margin": 2.0}, "arena_margin"),
@@ -222,3 +222,67 @@ def test_an_int_too_large_for_a_float_is_refused_by_name(raw, words):
 def test_parameters_refuse_an_int_too_large_for_a_float(name):
     with pytest.raises(ScenarioError, match=f"PatrolParameters {name} = 999"):
         PatrolParameters(**{name: BIG})
+
+
+def test_parameters_refuse_window_b_ending_before_window_a():
+    # the review's campaign --set: A in [25, 35] s, B in [0, 20] s; the duration would be 20 s
+    with pytest.raises(ScenarioError, match=r"window_b = \(0.0, 20.0\): must be ending no earlier"):
+        PatrolParameters(window_a=(25.0, 35.0), window_b=(0.0, 20.0))
+
+
+@pytest.mark.parametrize(
+    ("raw", "words"),
+    [
+        # window_B ends (20 s) before window_A starts (25 s)
+        (
+            table(window_A=[25.0, 35.0], window_B=[0.0, 20.0]),
+            "window_A = [25.0, 35.0] ends after window_B = [0.0, 20.0]",
+        ),
+        # the spec lasts 10 s, window_B asks for a visit to B in [20, 35] s
+        (
+            table(spec="F[0,10](in_A)", window_B=[20.0, 35.0]),
+            "has horizon 10 s, shorter than its window_B = [20.0, 35.0]",
+        ),
+        (table(spec="F[0,2](in_A)"), "has horizon 2 s, shorter than its window_B = [10.0, 20.0]"),
+    ],
+)
+def test_windows_that_disagree_with_the_spec_are_refused(raw, words):
+    with pytest.raises(ScenarioError) as info:
+        PatrolInstance.from_dict(raw, where="file.toml")
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("raw", "words"),
+    [
+        # arena_margin 0.1 (table()): the box is [-1.5, 1.5] x [-0.9, 0.9]
+        (table(start=[-1.59, 0.99, 0.0]), "start [-1.59, 0.99] is outside the arena box"),
+        (table(B=[1.58, 0.0, 0.05]), "B [1.58, 0.0, 0.05] is outside the arena box"),
+        # margin 0.89: the box is [-0.71, 0.71] x [-0.11, 0.11]; the start (-1, 0) is outside
+        ({**table(), "arena_margin": 0.89}, "[-0.71, 0.71] x [-0.11, 0.11]"),
+        (table(A=[0.0, 0.5, 1e6]), "radius must be in (0, 1] m"),
+    ],
+)
+def test_points_outside_the_arena_box_are_refused_at_the_file_check(raw, words):
+    with pytest.raises(ScenarioError) as info:
+        PatrolInstance.from_dict(raw, where="file.toml")
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_missing_and_unknown_robot_keys_are_named():
+    raw = table(speed=1.0)
+    del raw["robots"][0]["B"]
+    with pytest.raises(
+        ScenarioError, match=r"robots\[0\]: missing key\(s\) B; unknown key\(s\) speed;"
+    ):
+        PatrolInstance.from_dict(raw, where="file.toml")
+
+
+def test_robots_given_as_a_number_says_so():
+    with pytest.raises(ScenarioError, match=r"got robots = 3, not a list of tables$"):
+        PatrolInstance.from_dict({"robots": 3})
+
+
+def test_a_window_past_600_s_names_the_limit():
+    with pytest.raises(ScenarioError, match=r"0 <= start <= end <= 600 \(the longest trial\)"):
+        PatrolInstance.from_dict(table(window_B=[20.0, 700.0]))
