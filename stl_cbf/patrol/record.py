@@ -175,6 +175,9 @@ def _atomic_write(path: Path, write: Any) -> Path:
     try:
         with os.fdopen(fd, "wb") as handle:
             write(handle)
+        mask = os.umask(0)  # read the umask (os.umask sets it; put it straight back)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # mkstemp creates 0600; give the usual permissions
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
+import stat
 
 import numpy as np
 import pytest
@@ -95,3 +97,16 @@ def test_npy_record_round_trips(tmp_path):
         assert np.array_equal(getattr(back, name), getattr(record, name), equal_nan=True), name
     assert back.metadata == json.loads(json.dumps(record.metadata))
     assert back.verdicts() == record.verdicts()
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_records_get_the_usual_permissions(tmp_path, umask):
+    # a file created by open() gets 0o666 & ~umask: 0o644 for umask 022, 0o600 for 077
+    record = small_record()
+    old = os.umask(umask)
+    try:
+        paths = [record.save_npz(tmp_path / "r.npz"), record.save_npy(tmp_path / "r.npy")]
+    finally:
+        os.umask(old)
+    for path in paths:
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~umask, path
