@@ -21,7 +21,7 @@ Usage:
 
 Flags (defaults: ``PatrolParameters``):
     --headless      show_figure=False and sim_in_real_time=False
-    --seed N        instance seed, an integer >= 0 (default 0)
+    --seed N        instance seed, an integer >= 0 (default 0); not with --instance
     --robots N      robots of a generated instance, in [1, 10] (default 4); not with --instance
     --instance F    a TOML instance file (regions, discs, specs) instead of a generated one
                     (its [[robots]] tables say how many robots)
@@ -84,19 +84,29 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-def _int_in(low: int, high: int, example: str):
+def _int_in(low: int, high: int | None, example: str):
+    """An int in [low, high] (no upper bound for ``high=None``)."""
+
     def check(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             value = low - 1
-        if not low <= value <= high:
-            raise argparse.ArgumentTypeError(
-                f"{text!r}: give an integer in [{low}, {high}], {example}"
-            )
+        if value < low or (high is not None and value > high):
+            want = f">= {low}" if high is None else f"in [{low}, {high}]"
+            raise argparse.ArgumentTypeError(f"{text!r}: give an integer {want}, {example}")
         return value
 
     return check
+
+
+def _instance(text: str) -> str:
+    if not text.strip():
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: give the path of a TOML instance file, e.g. "
+            "--instance experiments/instances/patrol_four.toml"
+        )
+    return text
 
 
 def _out(text: str) -> str:
@@ -112,9 +122,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--headless", action="store_true", help="no figure, not real time")
     parser.add_argument(
         "--seed",
-        type=_int_in(0, 2**31 - 1, "e.g. --seed 3"),
-        default=0,
-        help="instance seed of a generated instance, an integer >= 0 (default 0)",
+        # any int >= 0, as PatrolParameters.instance_seed and numpy.random.default_rng take
+        type=_int_in(0, None, "e.g. --seed 3"),
+        default=None,
+        help="instance seed of a generated instance, an integer >= 0 (default 0); not with "
+        "--instance",
     )
     parser.add_argument(
         "--robots",
@@ -123,7 +135,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help=f"robots of a generated instance, in [1, {MAX_ROBOTS}] (default 4); not with "
         "--instance",
     )
-    parser.add_argument("--instance", default=None, help="TOML instance file")
+    parser.add_argument("--instance", type=_instance, default=None, help="TOML instance file")
     parser.add_argument("--no-replan", action="store_true", help="never re-plan")
     parser.add_argument("--skip-init", action="store_true", help="skip the initialization phase")
     parser.add_argument("--out", type=_out, default=DEFAULT_OUT, help="record path (.npy)")
@@ -134,8 +146,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
             f"argument --robots: --robots {args.robots} is for generated instances; "
             f"{args.instance} gives its own robots (its [[robots]] tables): drop --robots"
         )
+    if args.instance is not None and args.seed is not None:  # nothing to generate
+        parser.error(
+            f"argument --seed: --seed {args.seed} is the seed of a generated instance; "
+            f"{args.instance} gives its own starts and regions: drop --seed"
+        )
     if args.robots is None:
         args.robots = PatrolParameters.n_robots
+    if args.seed is None:
+        args.seed = PatrolParameters.instance_seed
     return args
 
 
@@ -149,7 +168,7 @@ def load_instance(path: str) -> PatrolInstance:
     except OSError as exc:
         raise STLCBFError(f"{path}: cannot read ({exc.strerror})") from None
     try:
-        raw = tomllib.loads(data.decode("utf-8"))
+        raw = tomllib.loads(data.decode("utf-8-sig"))  # a UTF-8 BOM, as Windows editors write
     except UnicodeDecodeError as exc:
         line = data[: exc.start].count(b"\n") + 1
         raise STLCBFError(
@@ -245,8 +264,9 @@ def experiment(
     path = record.save_npy(args.out)
     v = record.verdicts()
     closest = "none (one robot)" if N == 1 else f"{v['min_distance']:.3f} m"
+    source = args.instance if args.instance is not None else f"seed {params.instance_seed}"
     print(
-        f"Patrol seed {params.instance_seed}, {N} robots: spec satisfied by "
+        f"Patrol {source}, {N} robot{'s' if N != 1 else ''}: spec satisfied by "
         f"{sum(rho >= 0 for rho in record.metadata['executed_rho'])}/{N} "
         f"(min rho {v['min_rho']:.3f} m), min h {v['min_h']:.4f}, "
         f"min distance {closest}, {v['replans']} re-plans; "

@@ -74,7 +74,13 @@ def test_bad_instances_exit_2_with_one_line(patrol, tmp_path, capsys, text, word
     ("argv", "words"),
     [
         (["--robots", "11"], "'11': give an integer in [1, 10]"),
-        (["--seed", "-1"], "'-1': give an integer in [0, "),
+        (["--seed", "-1"], "'-1': give an integer >= 0, e.g. --seed 3"),
+        (["--instance", ""], "'': give the path of a TOML instance file"),
+        (
+            ["--seed", "7", "--instance", "experiments/instances/patrol_four.toml"],
+            "--seed 7 is the seed of a generated instance; "
+            "experiments/instances/patrol_four.toml gives its own starts and regions: drop --seed",
+        ),
         (["--out", "/no/such/x.npy"], "folder /no/such does not exist; create it first"),
         (["--out", ""], "'' is empty: give a file name, e.g. run.npy"),
         (
@@ -184,3 +190,16 @@ def test_an_unexpected_error_is_one_line_with_its_class(patrol, tmp_path, capsys
         "patrol.py: error: ZeroDivisionError: division by zero (rerun with --traceback for the "
         "full trace)"
     )
+
+
+def test_seed_takes_every_campaign_instance_seed(patrol):
+    # trial 3 of patrol campaign seed 14 has instance seed 3083407493 > 2**31 - 1
+    assert patrol.parse_args(["--seed", "3083407493"]).seed == 3083407493
+    assert patrol.parse_args([]).seed == 0
+
+
+def test_an_instance_file_with_a_utf8_bom_is_read(patrol, tmp_path):
+    shipped = ROOT / "experiments" / "instances" / "patrol_four.toml"
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + shipped.read_bytes())
+    assert patrol.load_instance(str(path)) == patrol.load_instance(str(shipped))
