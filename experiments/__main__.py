@@ -207,13 +207,17 @@ def _cmd_run(args) -> int:
 
     if not args.no_table:
         print(write_summary(report.path).markdown())
-    per_sim = report.wall_time / report.sim_time if report.sim_time else float("nan")
+    simulated = (  # nothing simulated (all done, or no trial planned): no ratio, never NaN
+        f"{report.sim_time:.0f} s simulated "
+        f"({report.wall_time / report.sim_time:.4f} s wall per simulated s)"
+        if report.sim_time
+        else "nothing simulated"
+    )
     print(
         f"{report.path}: {report.ran} trials run ({report.skipped} already done) with "
         f"{report.backend}"
         + (f" x{report.workers}" if report.workers > 1 else "")
-        + f" in {report.wall_time:.1f} s wall, {report.sim_time:.0f} s simulated "
-        f"({per_sim:.4f} s wall per simulated s); failed trials: {report.failures}",
+        + f" in {report.wall_time:.1f} s wall, {simulated}; failed trials: {report.failures}",
         file=sys.stderr,
     )
     return 1 if report.failures else 0
@@ -249,6 +253,13 @@ def _cmd_plot(args) -> int:
     from experiments.patrol_campaign import is_patrol_campaign, plot_campaign_trials
 
     patrol = is_patrol_campaign(args.campaign)  # one figure per trial (docs/patrol.md)
+    if patrol and args.hardware is not None:
+        from experiments.config import ConfigError
+
+        raise ConfigError(
+            f"--hardware {args.hardware}: patrol campaigns are not supported by plot "
+            "--hardware (it overlays maze testbed runs); drop --hardware"
+        )
     written = (plot_campaign_trials if patrol else plot_campaign)(
         args.campaign,
         hardware=args.hardware,

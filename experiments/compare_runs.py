@@ -173,6 +173,16 @@ def run(args: argparse.Namespace) -> int:
     sources = {
         key: getattr(args, key) for key, _ in SOURCES if getattr(args, key, None) is not None
     }
+    from experiments.patrol_campaign import is_patrol_campaign
+
+    for key, path in sources.items():
+        if is_patrol_campaign(path):
+            print(
+                f"error: compare-runs: --{key.replace('_', '-')} {path} is a patrol campaign; "
+                "patrol campaigns are not supported by compare-runs (it compares maze records)",
+                file=sys.stderr,
+            )
+            return 2
     try:
         table = compare(sources)
     except ValueError as exc:

@@ -400,8 +400,11 @@ def main(argv: list[str] | None = None) -> int:
     fig.add_argument("campaign", type=Path)
     fig.add_argument("--trial", type=int, default=None, help="only this trial")
     fig.add_argument("--out", type=Path, default=None, help="folder (default DIR/figures)")
-    fig.add_argument("--dpi", type=int, default=110)
+    fig.add_argument("--dpi", type=int, default=110, help="resolution, in [50, 600]")
     args = parser.parse_args(argv)
+    if not 50 <= args.dpi <= 600:  # the range of plot.dpi (experiments.config.PlotConfig)
+        print(f"error: --dpi {args.dpi}: give an integer in [50, 600]", file=sys.stderr)
+        return 2
     from experiments.layout import CampaignLayout
     from stl_cbf.patrol.record import PatrolRecord
 

@@ -91,6 +91,31 @@ def test_a_patrol_campaign_runs_resumes_and_draws(tmp_path, capsys):
         "patrol_trial_00001.png",
     ]
     capsys.readouterr()
+    for dpi in ("0", "-5"):  # the range of plot.dpi
+        assert patrol_main(["figures", str(tmp_path / "c"), "--trial", "0", "--dpi", dpi]) == 2
+        assert (
+            capsys.readouterr().err.strip() == f"error: --dpi {dpi}: give an integer in [50, 600]"
+        )
+    hardware = tmp_path / "hw"
+    hardware.mkdir()
+    assert cli(["plot", str(tmp_path / "c"), "--hardware", str(hardware)]) == 2
+    assert "patrol campaigns are not supported by plot --hardware" in capsys.readouterr().err
+    assert cli(["compare-runs", "--sim", str(tmp_path / "c")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"error: compare-runs: --sim {tmp_path / 'c'} is a patrol campaign; patrol campaigns "
+        "are not supported by compare-runs (it compares maze records)"
+    )
+    toml = tmp_path / "p.toml"  # tiny() as a file: `run` resumes the finished campaign
+    toml.write_text(
+        '[campaign]\nname = "p"\nscenario = "patrol"\nreproduces = "test"\ntrials = 2\n'
+        "seed = 1\n[trial]\nwindow_a = [0.0, 20.0]\nwindow_b = [20.0, 24.0]\nn_robots = 2\n",
+        encoding="utf-8",
+    )
+    args = ["run", str(toml), "--out", str(tmp_path / "c"), "--no-progress", "--no-table"]
+    assert cli(args) == 0
+    err = capsys.readouterr().err
+    assert "0 trials run (2 already done)" in err and "nothing simulated;" in err
+    assert "nan" not in err
     for command in ("still", "animate"):  # maze pictures: refused, naming the patrol command
         assert cli([command, str(tmp_path / "c"), "--trial", "0"]) == 2
         assert capsys.readouterr().err.strip() == (
