@@ -271,11 +271,12 @@ class CampaignLayout:
         that the record is trial ``index``'s (env seed) and of the experiment ``expect``
         (parameters; ``env_seed`` excepted).
         """
-        from experiments.patrol_campaign import load_record  # the maze's or a patrol record
+        from experiments.patrol_campaign import is_patrol_record, load_record
+        from stl_cbf.maze.record import TrialRecord
 
         path = self.record_path(index)
-        try:
-            record = load_record(path)  # reads every array in full: zip CRCs checked
+        try:  # reads every array in full: zip CRCs checked
+            record = load_record(path) if is_patrol_record(path) else TrialRecord.load(path)
         except Exception as exc:  # any reader error means the same: not a usable record
             return f"unreadable ({type(exc).__name__}: {str(exc)[:200]})"
         if expect is None:

@@ -132,14 +132,10 @@ def is_patrol_record(path: Path | str) -> bool:
 
 
 def load_record(path: Path | str):
-    """A campaign's trial record: ``PatrolRecord`` for patrol files, else the maze's."""
-    if is_patrol_record(path):
-        from stl_cbf.patrol.record import PatrolRecord
+    """A patrol trial record (``PatrolRecord.load``); maze records are the maze's to read."""
+    from stl_cbf.patrol.record import PatrolRecord
 
-        return PatrolRecord.load(path)
-    from stl_cbf.maze.record import TrialRecord
-
-    return TrialRecord.load(path)
+    return PatrolRecord.load(path)
 
 
 def is_patrol_campaign(campaign_dir: Path | str) -> bool:

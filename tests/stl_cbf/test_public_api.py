@@ -35,7 +35,11 @@ SCENARIOS = {
     "maze": ("stl_cbf.maze", [*sorted((ROOT / "stl_cbf/maze").glob("*.py")), ROOT / "main.py"]),
     "patrol": (
         "stl_cbf.patrol",
-        [*sorted((ROOT / "stl_cbf/patrol").glob("*.py")), ROOT / "patrol.py"],
+        [
+            *sorted((ROOT / "stl_cbf/patrol").glob("*.py")),
+            ROOT / "patrol.py",
+            ROOT / "experiments/patrol_campaign.py",  # counted by benchmarks/scenario_lines.py
+        ],
     ),
 }
 SCENARIO_PACKAGES = tuple(package for package, _ in SCENARIOS.values())
@@ -72,20 +76,57 @@ def _resolve(node: ast.ImportFrom, module: str) -> str:
     return ".".join(parts + ([node.module] if node.module else []))
 
 
-def _attribute_chain(node: ast.AST) -> list[str] | None:
-    """``['stl_cbf', 'x', 'y']`` for the expression ``stl_cbf.x.y``, else None."""
+def _attribute_chain(node: ast.AST, aliases: dict[str, str]) -> list[str] | None:
+    """``['stl_cbf', 'x', 'y']`` for ``stl_cbf.x.y`` (or ``a.y`` with ``a`` bound to stl_cbf.x)."""
     names = []
     while isinstance(node, ast.Attribute):
         names.append(node.attr)
         node = node.value
-    if isinstance(node, ast.Name) and node.id == "stl_cbf":
-        return ["stl_cbf", *reversed(names)]
+    if isinstance(node, ast.Name) and node.id in aliases:
+        return [*aliases[node.id].split("."), *reversed(names)]
+    return None
+
+
+def _module_aliases(tree: ast.AST, module: str) -> dict[str, str]:
+    """Local names bound to a library module: ``import stl_cbf.tube as tb``, ``from stl_cbf
+    import tube`` (a submodule), ``import stl_cbf``."""
+    aliases = {"stl_cbf": "stl_cbf"}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name == "stl_cbf" or a.name.startswith("stl_cbf."):
+                    aliases[a.asname or "stl_cbf"] = a.name if a.asname else "stl_cbf"
+        elif isinstance(node, ast.ImportFrom):
+            target = _resolve(node, module)
+            if target == "stl_cbf" or target.startswith("stl_cbf."):
+                for a in node.names:
+                    try:
+                        found = importlib.util.find_spec(f"{target}.{a.name}")
+                    except (ImportError, ValueError):
+                        found = None
+                    if found is not None:
+                        aliases[a.asname or a.name] = f"{target}.{a.name}"
+    return aliases
+
+
+#: calls that read an attribute named by a string: getattr(obj, "_x"), object.__getattribute__
+ATTRIBUTE_READERS = ("getattr", "hasattr", "setattr", "delattr")
+DUNDER_READERS = ("__getattribute__", "__getattr__", "__setattr__", "__delattr__")
+
+
+def _called(node: ast.Call) -> str | None:
+    """The called function's last name (``f`` of ``f(...)`` or ``x.f(...)``)."""
+    if isinstance(node.func, ast.Name):
+        return node.func.id
+    if isinstance(node.func, ast.Attribute):
+        return node.func.attr
     return None
 
 
 def library_uses(source: str, path: str, module: str) -> tuple[list[Use], list[str]]:
     """The library names ``source`` uses, and its private-attribute reads (as messages)."""
     tree = ast.parse(source)
+    aliases = _module_aliases(tree, module)
     uses: list[Use] = []
     private: list[str] = []
     for node in ast.walk(tree):
@@ -98,7 +139,7 @@ def library_uses(source: str, path: str, module: str) -> tuple[list[Use], list[s
                 if alias.name.startswith("stl_cbf."):
                     uses.append(Use(path, node.lineno, alias.name, None))
         elif isinstance(node, ast.Attribute):
-            chain = _attribute_chain(node)
+            chain = _attribute_chain(node, aliases)
             if chain is not None and len(chain) >= 2 and not isinstance(node.ctx, ast.Store):
                 uses.append(Use(path, node.lineno, ".".join(chain[:-1]), chain[-1]))
             owner = node.value
@@ -110,8 +151,19 @@ def library_uses(source: str, path: str, module: str) -> tuple[list[Use], list[s
                 private.append(f"{path}:{node.lineno}: reads private attribute .{node.attr}")
         elif (
             isinstance(node, ast.Call)
-            and isinstance(node.func, ast.Name)
-            and node.func.id in ("getattr", "hasattr", "setattr")
+            and _called(node) in ("import_module", "__import__")
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+            and node.args[0].value.split(".")[0] == "stl_cbf"
+        ):  # importlib.import_module("stl_cbf.x"): the module x, as ``import stl_cbf.x``
+            uses.append(Use(path, node.lineno, node.args[0].value, None))
+        elif (
+            isinstance(node, ast.Call)
+            and (
+                (isinstance(node.func, ast.Name) and node.func.id in ATTRIBUTE_READERS)
+                or (isinstance(node.func, ast.Attribute) and node.func.attr in DUNDER_READERS)
+            )
             and len(node.args) >= 2
             and isinstance(node.args[1], ast.Constant)
             and isinstance(node.args[1].value, str)
@@ -119,7 +171,7 @@ def library_uses(source: str, path: str, module: str) -> tuple[list[Use], list[s
             and not node.args[1].value.startswith("__")
         ):
             private.append(
-                f"{path}:{node.lineno}: {node.func.id}(..., {node.args[1].value!r}) reads a "
+                f"{path}:{node.lineno}: {_called(node)}(..., {node.args[1].value!r}) reads a "
                 "private attribute"
             )
     return uses, private
@@ -210,6 +262,16 @@ def _check(source: str, docs: str, package: str = "stl_cbf.patrol") -> list[str]
         ("x = r._errors", "reads private attribute ._errors"),
         ("x = getattr(r, '_iteration', -1)", "getattr(..., '_iteration') reads a private"),
         ("from stl_cbf import NoSuchName", "not in stl_cbf.__all__"),
+        ("from stl_cbf import tube\nx = tube.np", "stl_cbf.tube.np: not in stl_cbf.tube.__all__"),
+        ("import stl_cbf.tube as tb\nx = tb.np", "stl_cbf.tube.np: not in stl_cbf.tube.__all__"),
+        ("import stl_cbf as s\nx = s.held_step._vector", "private (leading underscore)"),
+        (
+            "import importlib\nm = importlib.import_module('stl_cbf._checks')",
+            "stl_cbf._checks: private (leading underscore)",
+        ),
+        ("m = __import__('stl_cbf.maze.grid')", "another scenario's code"),
+        ("x = object.__getattribute__(r, '_errors')", "__getattribute__(..., '_errors') reads"),
+        ("x = setattr(r, '_errors', 1)", "setattr(..., '_errors') reads a private"),
     ],
 )
 def test_the_checker_catches_each_kind_of_reach(source, expected, docs):
