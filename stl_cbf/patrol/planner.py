@@ -405,7 +405,7 @@ def plan_all(
             keeps = f" that keeps {params.separation} m from robots 0..{i - 1}" if i else ""
             raise PlanningError(
                 f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m{keeps} (delays up to "
-                f"{params.max_delay} s tried); move its regions or widen its windows"
+                f"{params.max_delay} s tried); {_fix(instance, i)}"
             )
         demos.append(demo)
     return demos
@@ -437,7 +437,7 @@ def _plan_spacetime(
             raise PlanningError(
                 f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m that keeps "
                 f"{params.separation} m from the other robots at every sample (space-time "
-                f"planning, priority order {order}); move its regions or widen its windows"
+                f"planning, priority order {order}); {_fix(instance, i)}"
             )
         others = [d.values for d in demos if d is not None]
         demos[i] = plan_robot(
@@ -446,9 +446,20 @@ def _plan_spacetime(
         if demos[i] is None:
             raise PlanningError(
                 f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m (delays up to "
-                f"{params.max_delay} s tried); move its regions or widen its windows"
+                f"{params.max_delay} s tried); {_fix(instance, i)}"
             )
     return demos
+
+
+def _fix(instance: PatrolInstance, i: int) -> str:
+    """What to change when robot i has no demonstration: its regions, or its windows, which
+    the planner visits A_i and B_i in, and which must lie inside its spec's time intervals."""
+    task = instance.robots[i]
+    return (
+        f"move its regions or widen its windows (window_A = {list(task.window_a)}, window_B = "
+        f"{list(task.window_b)}: the planner visits A_i and B_i within them, so they must lie "
+        f"inside the intervals of its spec {task.spec_text!r})"
+    )
 
 
 def _rest(pose: np.ndarray, params: PatrolParameters) -> Disc:

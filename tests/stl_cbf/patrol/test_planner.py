@@ -90,3 +90,28 @@ def test_infeasible_instance_is_one_line():
     with pytest.raises(PlanningError) as info:  # 2.6 m in 2 s is 1.3 m/s
         plan_all(instance, PARAMS, instance.specs(), instance.initial_poses())
     assert "robot 0: no demonstration" in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_window_outside_its_spec_interval_is_named_when_planning_fails():
+    # the spec wants A within [0, 2] s, 1.3 m away (0.65 m/s > 0.2 m/s): no demonstration;
+    # window_A = [0, 20] is where the planner looks, wider than the spec's interval
+    raw = {
+        "robots": [
+            {
+                "start": [-1.3, 0, 0],
+                "A": [0.0, 0, 0.1],
+                "B": [1.0, 0.5, 0.1],
+                "window_A": [0, 20],
+                "window_B": [20, 35],
+                "spec": "F[0,2](in_A) & F[20,35](in_B)",
+            }
+        ]
+    }
+    instance = PatrolInstance.from_dict(raw)
+    with pytest.raises(PlanningError) as info:
+        plan_all(instance, PARAMS, instance.specs(), instance.initial_poses())
+    assert str(info.value).endswith(
+        "(window_A = [0.0, 20.0], window_B = [20.0, 35.0]: the planner visits A_i and B_i "
+        "within them, so they must lie inside the intervals of its spec "
+        "'F[0,2](in_A) & F[20,35](in_B)')"
+    )
