@@ -203,3 +203,16 @@ def test_an_instance_file_with_a_utf8_bom_is_read(patrol, tmp_path):
     path = tmp_path / "bom.toml"
     path.write_bytes(b"\xef\xbb\xbf" + shipped.read_bytes())
     assert patrol.load_instance(str(path)) == patrol.load_instance(str(shipped))
+
+
+def test_a_file_run_reports_its_file_and_one_robot(patrol, tmp_path, capsys):
+    path = tmp_path / "one.toml"
+    path.write_text(
+        "arena_margin = 0.1\n[[robots]]\nstart = [-1.0, 0.0, 0.0]\nA = [0.0, 0.5, 0.1]\n"
+        "B = [1.0, 0.0, 0.1]\nwindow_A = [0.0, 10.0]\nwindow_B = [10.0, 20.0]\n",
+        encoding="utf-8",
+    )
+    out = tmp_path / "one.npy"
+    assert patrol.main(["--headless", "--instance", str(path), "--out", str(out)]) == 0
+    last = capsys.readouterr().out.splitlines()[-1]  # above it: the simulator's own lines
+    assert last.startswith(f"Patrol {path}, 1 robot: spec satisfied by 1/1 ")
