@@ -132,14 +132,10 @@ def is_patrol_record(path: Path | str) -> bool:
 
 
 def load_record(path: Path | str):
-    """A campaign's trial record: ``PatrolRecord`` for patrol files, else the maze's."""
-    if is_patrol_record(path):
-        from stl_cbf.patrol.record import PatrolRecord
+    """A patrol trial record (``PatrolRecord.load``); maze records are the maze's to read."""
+    from stl_cbf.patrol.record import PatrolRecord
 
-        return PatrolRecord.load(path)
-    from stl_cbf.maze.record import TrialRecord
-
-    return TrialRecord.load(path)
+    return PatrolRecord.load(path)
 
 
 def is_patrol_campaign(campaign_dir: Path | str) -> bool:
@@ -400,8 +396,11 @@ def main(argv: list[str] | None = None) -> int:
     fig.add_argument("campaign", type=Path)
     fig.add_argument("--trial", type=int, default=None, help="only this trial")
     fig.add_argument("--out", type=Path, default=None, help="folder (default DIR/figures)")
-    fig.add_argument("--dpi", type=int, default=110)
+    fig.add_argument("--dpi", type=int, default=110, help="resolution, in [50, 600]")
     args = parser.parse_args(argv)
+    if not 50 <= args.dpi <= 600:  # the range of plot.dpi (experiments.config.PlotConfig)
+        print(f"error: --dpi {args.dpi}: give an integer in [50, 600]", file=sys.stderr)
+        return 2
     from experiments.layout import CampaignLayout
     from stl_cbf.patrol.record import PatrolRecord
 

@@ -130,6 +130,12 @@ class PatrolParameters:
             object.__setattr__(self, name, (float(pair[0]), float(pair[1])))
         if self.window_b[1] > MAX_HORIZON:
             raise bad("window_b", f"within {MAX_HORIZON:g} s")
+        if self.window_a[1] > self.window_b[1]:  # duration = window_b's end: A's window too
+            raise bad(
+                "window_b",
+                f"ending no earlier than window_a = {list(self.window_a)} (the robots visit "
+                "A_i, then B_i; window_b's end is the trial's duration)",
+            )
         positive = (
             "start_spacing", "max_leg", "region_radius", "arena_margin", "clearance", "grid",
             "plan_speed", "turn_rate",
@@ -166,4 +172,10 @@ class PatrolParameters:
 
 
 def _real(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    """A finite int or float (not bool); an int too large for a float is not one."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # math.isfinite converts an int to float: 10**400 overflows
+        return False
