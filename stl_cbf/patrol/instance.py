@@ -25,7 +25,14 @@ from typing import Any
 import numpy as np
 
 from stl_cbf import BallDistance, BoxDistance, Formula, Or, ScenarioError, SpecificationError, parse
-from stl_cbf.patrol.parameters import ARENA, MAX_HORIZON, MAX_ROBOTS, TIME_STEP, PatrolParameters
+from stl_cbf.patrol.parameters import (
+    ARENA,
+    MAX_HORIZON,
+    MAX_ROBOTS,
+    TIME_STEP,
+    PatrolParameters,
+    _real,
+)
 
 MAX_HEADING = 2.0 * math.pi  # [rad] a start heading beyond this is refused (give it wrapped)
 MAX_RADIUS = 1.0  # [m] a disc radius beyond this is refused: half the arena's height
@@ -425,16 +432,6 @@ def generate(params: PatrolParameters, attempt: int = 0) -> PatrolInstance:
             )
         )
     return PatrolInstance(tuple(tasks), tuple(discs), params.arena_margin)
-
-
-def _real(value: Any) -> bool:
-    """A finite int or float (not bool); an int too large for a float is not one."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:  # math.isfinite converts an int to float: 10**400 overflows
-        return False
 
 
 def _disc(value: Any, where: str) -> Disc:
