@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from stl_cbf._depth import formula_depth
@@ -233,48 +233,35 @@ class _Parser:
         return out  # the tuple as it is (parse's hot path: no repacking)
 
     def disjunction(self) -> tuple[Formula, int]:
-        out = self.conjunction()
-        tok = self.toks[self.i]
-        if tok[1] != "|" or tok[0] != _OP:
-            return out
-        first, depth = out
-        parts = [first]
-        if type(first) is not Or:  # an Or operand (in parentheses) flattens into this one
-            depth += 1
-            if depth > MAX_NESTING:
-                self.node(depth, tok)  # raises
-        while tok[1] == "|" and tok[0] == _OP:
-            self.i += 1
-            part, d_part = self.conjunction()
-            parts.append(part)
-            if type(part) is not Or:
-                d_part += 1
-            if d_part > depth:
-                depth = self.node(d_part, tok)
-            tok = self.toks[self.i]
-        return Or(*parts), depth
+        return self.chain("|", Or, self.conjunction)
 
     def conjunction(self) -> tuple[Formula, int]:
-        out = self.until()
+        return self.chain("&", And, self.until)
+
+    def chain(
+        self, op: str, cls: type, operand: Callable[[], tuple[Formula, int]]
+    ) -> tuple[Formula, int]:
+        """``operand (op operand)*`` as one ``cls`` node, and the depth of what it builds."""
+        out = operand()
         tok = self.toks[self.i]
-        if tok[1] != "&" or tok[0] != _OP:
+        if tok[1] != op or tok[0] != _OP:
             return out
         first, depth = out
         parts = [first]
-        if type(first) is not And:  # an And operand (in parentheses) flattens into this one
+        if type(first) is not cls:  # an operand of the same kind (in parentheses) flattens in
             depth += 1
             if depth > MAX_NESTING:
                 self.node(depth, tok)  # raises
-        while tok[1] == "&" and tok[0] == _OP:
+        while tok[1] == op and tok[0] == _OP:
             self.i += 1
-            part, d_part = self.until()
+            part, d_part = operand()
             parts.append(part)
-            if type(part) is not And:
+            if type(part) is not cls:
                 d_part += 1
             if d_part > depth:
                 depth = self.node(d_part, tok)
             tok = self.toks[self.i]
-        return And(*parts), depth
+        return cls(*parts), depth
 
     def until(self) -> tuple[Formula, int]:
         left, depth = self.unary()

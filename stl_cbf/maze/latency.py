@@ -237,6 +237,14 @@ def compensation_for(params: Any, dt: float) -> HoldCompensation | None:
     return HoldCompensation(params, dt)
 
 
+#: the switches that only act through the reachable hold, and what each does with it
+_NEEDS_REACHABLE_HOLD = {
+    "turning_hold": "adds turned creeps to the reachable hold",
+    "slow_creep": "spreads the reachable hold's creep over the horizon",
+    "clearance_tubes": "falls back on the reachable hold for tubes thinner than its radius",
+}
+
+
 def check_parameters(params: Any) -> None:
     """Validate the fields of the robust margin and the latency predictor (``TrialParameters``).
 
@@ -288,20 +296,9 @@ def check_parameters(params: Any) -> None:
             f"hold_radius = {p.hold_radius!r} is used only by reachable_hold, which is off: switch "
             "it on or leave the value at 0"
         )
-    if p.turning_hold and not p.reachable_hold:
-        raise ScenarioError(
-            "turning_hold adds turned creeps to the reachable hold: it needs reachable_hold = true"
-        )
-    if p.slow_creep and not p.reachable_hold:
-        raise ScenarioError(
-            "slow_creep spreads the reachable hold's creep over the horizon: it needs "
-            "reachable_hold = true"
-        )
-    if p.clearance_tubes and not p.reachable_hold:
-        raise ScenarioError(
-            "clearance_tubes falls back on the reachable hold for tubes thinner than its radius: "
-            "it needs reachable_hold = true"
-        )
+    for switch, what in _NEEDS_REACHABLE_HOLD.items():
+        if getattr(p, switch) and not p.reachable_hold:
+            raise ScenarioError(f"{switch} {what}: it needs reachable_hold = true")
     if p.clearance_tubes and not p.clearance_radius > 0:
         raise ScenarioError(
             "clearance_tubes needs clearance_radius > 0 [m] (Eq. (H5)'s L (2 nu_bar + phi_bar D)), "
