@@ -230,9 +230,14 @@ coordinate = st.floats(-2.0, 2.0)
 
 
 def _agree(results):
+    # ``fallback`` is allowed (coincident discs give repeated rows, on which an interior-point
+    # solver may stall or end off the optimum): it means the backend's answer was replaced by
+    # the exact numpy solver's, so the result then names the numpy backend, the numpy backend
+    # itself never falls back, and the answer agrees to 1e-6 with the same status either way.
     reference = results["cvxpy"]
+    assert not results["numpy"].fallback
     for name, result in results.items():
-        assert not result.fallback, name
+        assert result.backend == ("numpy" if result.fallback else name), name
         assert result.status is reference.status, name
         np.testing.assert_allclose(result.u, reference.u, atol=1e-6, rtol=0, err_msg=name)
         for mine, theirs in zip(result.constraints, reference.constraints, strict=True):
@@ -274,6 +279,31 @@ def test_backends_agree_on_the_unicycle_with_a_tube_and_four_discs(
         disc.move(list(c))
     results = {b: f.filter(x, t, list(u_nominal)) for b, f in FAMILIES[family].items()}
     _agree(results)
+
+
+@pytest.mark.parametrize("family", sorted(FAMILIES))
+def test_backends_agree_on_coincident_discs_and_a_forced_fallback(family, monkeypatch):
+    # four discs at one centre repeat one row four times; the state is 3 cm from it inside
+    # the 5 cm radius (h < 0), so every row is violated at u_nom and the rows decide u
+    s, _ = TUBE_BARRIER.tube.reference(2.0)
+    x = [s[0] + 0.01, s[1] + 0.02, 0.4]
+    for disc in DISCS:
+        disc.move([s[0] + 0.01, s[1] + 0.05])
+    results = {b: f.filter(x, 2.0, [0.2, 0.5]) for b, f in FAMILIES[family].items()}
+    _agree(results)
+    # a numerical backend that fails: the exact active-set answer, flagged and named (family
+    # "I": the numpy backend answers from the polygon geometry instead, equal up to rounding)
+    from stl_cbf.filter_backends import BackendSolveError
+
+    def fail(data):
+        raise BackendSolveError("forced")
+
+    forced = FAMILIES[family]["cvxopt"]
+    monkeypatch.setattr(forced, "_solve_backend", fail)
+    result = forced.filter(x, 2.0, [0.2, 0.5])
+    assert result.fallback and result.backend == "numpy"
+    np.testing.assert_allclose(result.u, results["numpy"].u, atol=1e-12, rtol=0)
+    _agree({**results, "cvxopt": result})
 
 
 @settings(max_examples=100)
