@@ -74,6 +74,8 @@ def _fmt(v: float) -> str:
     """Shortest text that reads back as the same float (``10`` not ``10.0``; ``0.1``; ``inf``)."""
     if v == math.inf:
         return "inf"
+    if type(v) is int:  # a sample bound (below 2**53: exact as the float parse reads)
+        return str(v)
     if v == int(v) and abs(v) < 1e15:
         return str(int(v))
     return repr(float(v))
@@ -83,16 +85,34 @@ def _what(a: Any, b: Any, which: str) -> str:
     return f"interval [{a!r}, {b!r}]: {which}"
 
 
+def _bound(a: Any, b: Any, value: Any, which: str) -> float:
+    """An interval bound as a float, or a SpecificationError naming it (an int beyond the
+    float range included: ``10**400`` is no number of seconds; ``math.inf`` is unbounded)."""
+    try:
+        # int/float first without a call: intervals are built on hot paths (formula per query)
+        if type(value) is int or type(value) is float:
+            return float(value)
+        return real_number(value, _what(a, b, which))
+    except OverflowError:
+        digits = len(str(abs(int(value))))
+        raise SpecificationError(
+            f"interval bound {which} = an integer of {digits} digits is too large for a float "
+            f"(at most {sys.float_info.max:.4g}): use math.inf for an unbounded interval"
+        ) from None
+
+
 class Interval:
     """A time interval ``[a, b]``, ``0 <= a <= b``, ``b = inf`` allowed; immutable.
 
     Args:
         a: start, finite, ``>= 0``.
         b: end, ``>= a`` (``math.inf`` for unbounded).
-        unit: ``"seconds"`` (default) or ``"samples"`` (then ``a`` and ``b`` are integers).
+        unit: ``"seconds"`` (default) or ``"samples"`` (then ``a`` and ``b`` are integers below
+            ``2**53``, or ``b = inf``).
 
     Raises:
-        SpecificationError: on negative, reversed, non-finite or non-integer (samples) bounds.
+        SpecificationError: on negative, reversed, non-finite or non-integer (samples) bounds,
+            sample bounds of ``2**53`` or more, and integers beyond the float range.
     """
 
     __slots__ = ("_a", "_b", "_cache", "_unit")
@@ -106,7 +126,10 @@ class Interval:
                 _set(self, "_unit", "samples")
                 return
         elif unit == "seconds" and (ta is float or ta is int) and (tb is float or tb is int):
-            af, bf = float(a), float(b)
+            try:
+                af, bf = float(a), float(b)
+            except OverflowError:  # an int beyond the float range: the checks below name it
+                af = bf = math.nan
             if 0.0 <= af <= bf and af != math.inf:  # False for NaN: the checks below name it
                 _set(self, "_a", af)
                 _set(self, "_b", bf)
@@ -114,9 +137,8 @@ class Interval:
                 return
         if unit != "seconds" and unit != "samples":
             raise SpecificationError(f"interval unit {unit!r}: use 'seconds' or 'samples'")
-        # int/float first without a call: intervals are built on hot paths (formula per query)
-        af = float(a) if type(a) is int or type(a) is float else real_number(a, _what(a, b, "a"))
-        bf = float(b) if type(b) is int or type(b) is float else real_number(b, _what(a, b, "b"))
+        af = _bound(a, b, a, "a")
+        bf = _bound(a, b, b, "b")
         if not (0.0 <= af <= bf) or af == math.inf:  # also False for NaN
             if math.isnan(af) or math.isnan(bf) or not math.isfinite(af):
                 raise SpecificationError(
@@ -130,6 +152,13 @@ class Interval:
                 raise SpecificationError(
                     f"interval [{a}, {b}] in samples: bounds must be whole numbers of samples "
                     "(or use unit='seconds')"
+                )
+            if af >= _EXACT_INT or (bf != math.inf and bf >= _EXACT_INT):
+                # from 2**53 on, whole numbers are not all floats: the bound would not read
+                # back from str() (printed as a float) nor through parse (numbers are floats)
+                raise SpecificationError(
+                    f"interval [{a}, {b}] in samples: bounds must be below 2**53 = {_EXACT_INT} "
+                    "samples (use b=math.inf for an unbounded interval)"
                 )
             a_v: float = int(af)
             b_v: float = int(bf) if bf != math.inf else math.inf

@@ -9,6 +9,8 @@ import re
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from stl_cbf import (
     Always,
@@ -27,6 +29,7 @@ from stl_cbf import (
     parse,
     signal_norm,
 )
+from stl_cbf.formulas import Interval
 from stl_cbf.gradient import robustness_gradient
 
 A = LinearPredicate([1.0, 0.0], 0.0)
@@ -63,6 +66,52 @@ def test_parse_reads_a_huge_finite_bound_and_refuses_one_that_overflows():
     with pytest.raises(STLSyntaxError, match=r"overflows to inf; write 'inf'") as err:
         parse("G[0,1e400] a", P)
     assert err.value.column == 5 and err.value.got == "1e400"
+
+
+MAKERS = [
+    lambda a, b, unit: Interval(a, b, unit),
+    lambda a, b, unit: Always(A, a, b, unit),
+    lambda a, b, unit: Eventually(A, a, b, unit),
+    lambda a, b, unit: Until(A, B, a, b, unit),
+]
+
+
+@pytest.mark.parametrize("make", MAKERS)
+@pytest.mark.parametrize("unit", ["seconds", "samples"])
+@pytest.mark.parametrize("bounds", [(0, 10**400), (10**400, 10**401), (0, -(10**400))])
+def test_an_int_bound_beyond_the_float_range_is_refused_naming_it(make, unit, bounds):
+    # 10**400 > 1.8e308: no float holds it, so it is no number of seconds (as parse refuses
+    # '1e400'); the message names the bound and says to write inf (was a bare OverflowError)
+    with pytest.raises(SpecificationError, match=r"integer of 40[12] digits .* use math.inf"):
+        make(*bounds, unit)
+
+
+@pytest.mark.parametrize("make", MAKERS)
+@pytest.mark.parametrize("b", [2**53, 2**53 + 1, 2**60, float(2**60), 10**300])
+def test_a_sample_bound_from_2_53_on_is_refused(make, b):
+    # from 2**53 on not every whole number is a float: such a bound could not read back from
+    # str() through parse (whose numbers are floats); below it every bound does
+    with pytest.raises(SpecificationError, match=r"below 2\*\*53 = 9007199254740992 samples"):
+        make(0, b, "samples")
+
+
+@settings(max_examples=200)
+@given(
+    a=st.integers(0, 2**53 - 1) | st.sampled_from([0, 2**53 - 2, 10**15]),
+    width=st.integers(0, 2**53 - 1) | st.sampled_from([0, 1]),
+    op=st.sampled_from(["G", "F", "U"]),
+)
+def test_every_sample_bound_below_2_53_reads_back_through_parse(a, width, op):
+    b = min(a + width, 2**53 - 1)
+    na, nb = A.renamed("a"), B.renamed("b")  # the names parse gives them
+    f = {"G": Always(na, a, b, "samples"), "F": Eventually(na, a, b, "samples")}.get(
+        op, Until(na, nb, a, b, "samples")
+    )
+    text = str(f)
+    assert f"[{a},{b} samples]" in text  # whole numbers, not floats (9007199254740991.0)
+    back = parse(text, P)
+    assert back == f and hash(back) == hash(f) and str(back) == text
+    assert back.interval.a == a and back.interval.b == b
 
 
 @pytest.mark.parametrize("dt", [1e-320, 5e-324, 2.2e-308])
