@@ -43,7 +43,7 @@ from __future__ import annotations
 import math
 import sys
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -364,6 +364,80 @@ def _check_signal(signal: Any) -> None:
         )
 
 
+class _Ref(NamedTuple):
+    """A reference to an earlier node of a flattened formula (see :func:`_flatten`)."""
+
+    index: int
+
+
+_SLOT_NAMES: dict[type, tuple[str, ...]] = {}
+
+
+def _slot_names(cls: type) -> tuple[str, ...]:
+    names = _SLOT_NAMES.get(cls)
+    if names is None:
+        names = tuple(
+            n
+            for c in reversed(cls.__mro__)
+            for n in c.__dict__.get("__slots__", ())
+            if n not in ("__dict__", "__weakref__")
+        )
+        _SLOT_NAMES[cls] = names
+    return names
+
+
+def _flatten(root: Formula) -> list[tuple[type, dict[str, Any]]]:
+    """``root``'s operator nodes in post order, each ``(class, fields)`` with every operator
+    child (a field, or an entry of a tuple field) replaced by the :class:`_Ref` of its earlier
+    position; predicates stay as they are. Iterative (an explicit stack), so it serves any
+    depth; a subformula shared by several parents appears once and is rebuilt shared."""
+    index: dict[int, int] = {}
+    out: list[tuple[type, dict[str, Any]]] = []
+    stack: list[tuple[Formula, bool]] = [(root, False)]
+
+    def ref(v: Any) -> Any:
+        if isinstance(v, Formula) and v.children:
+            return _Ref(index[id(v)])
+        if type(v) is tuple:
+            return tuple(ref(e) for e in v)
+        return v
+
+    while stack:
+        node, expanded = stack.pop()
+        if id(node) in index:
+            continue
+        if not expanded:
+            stack.append((node, True))
+            stack.extend((c, False) for c in node.children if c.children and id(c) not in index)
+            continue
+        fields = {}
+        for name in _slot_names(type(node)):
+            value = getattr(node, name, _Ref)  # _Ref: a slot never set (a cache made on use)
+            if value is not _Ref:
+                fields[name] = ref(value)
+        index[id(node)] = len(out)
+        out.append((type(node), fields))
+    return out
+
+
+def _rebuild(nodes: list[tuple[type, dict[str, Any]]]) -> Formula:
+    """The formula :func:`_flatten` listed (pickle's and copy's constructor of operator nodes)."""
+    built: list[Formula] = []
+
+    def deref(v: Any) -> Any:
+        if type(v) is _Ref:
+            return built[v.index]
+        if type(v) is tuple:
+            return tuple(deref(e) for e in v)
+        return v
+
+    for cls, fields in nodes:
+        node = object.__new__(cls)
+        _set_state(node, {name: deref(v) for name, v in fields.items()})
+        built.append(node)
+    return built[-1]
+
+
 class Formula:
     """Base class of every STL node; nodes are immutable and compare structurally.
 
@@ -401,6 +475,14 @@ class Formula:
 
     def __setstate__(self, state: Any) -> None:
         _set_state(self, state)
+
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        # pickle and copy recurse once per object they meet: an operator node is sent as the
+        # flat post-order list of its subtree (_flatten), so any depth pickles and deep-copies;
+        # a predicate (no children) pickles as before
+        if not self.children:
+            return super().__reduce_ex__(protocol)
+        return _rebuild, (_flatten(self),)
 
     def __eq__(self, other: object) -> bool:
         return type(other) is type(self) and self._key() == other._key()  # type: ignore[attr-defined]

@@ -4,6 +4,8 @@ RecursionError; formulas within stl_cbf.parse's limit work in every method."""
 
 from __future__ import annotations
 
+import copy
+import pickle
 import sys
 
 import numpy as np
@@ -109,3 +111,40 @@ def test_a_recursion_error_of_a_shallow_formula_is_not_renamed():
     with pytest.raises(RecursionError) as err:
         phi.robustness(SIG)
     assert not isinstance(err.value, FormulaDepthError)
+
+
+CLONES = {
+    "pickle": lambda f: pickle.loads(pickle.dumps(f)),
+    "pickle protocol 2": lambda f: pickle.loads(pickle.dumps(f, protocol=2)),
+    "deepcopy": copy.deepcopy,
+    "copy": copy.copy,
+}
+
+
+@pytest.mark.parametrize("clone", sorted(CLONES))
+@pytest.mark.parametrize("levels", [MAX_NESTING, 200, DEEP])
+def test_pickle_and_copy_work_at_any_depth(clone, levels):
+    # pickle and copy recurse per object met; operator nodes travel as a flat list, so a
+    # formula past the recursion limit (was: the pickler's RecursionError from ~300 levels)
+    # round-trips: the same node list (types, intervals, predicates) at every depth
+    from stl_cbf.formulas import _flatten
+
+    phi = _deep(levels)
+    twin = CLONES[clone](phi)
+    assert twin is not phi and formula_depth(twin) == levels
+    assert _flatten(twin) == _flatten(phi)
+    if levels <= 200:  # within the recursion limit: every method answers alike
+        assert twin == phi and hash(twin) == hash(phi) and str(twin) == str(phi)
+        assert twin.robustness_trace(SIG).tolist() == phi.robustness_trace(SIG).tolist()
+    else:
+        with pytest.raises(FormulaDepthError, match=f"formula {levels} levels deep"):
+            twin.robustness(SIG, 0)
+
+
+def test_a_shared_subformula_is_rebuilt_shared():
+    # a DAG stays a DAG: the shared child is listed once (the pickle stays linear in size)
+    shared = Always(Not(P), 0.0, 0.1)
+    phi = Not(shared) & Always(shared, 0, 1, "samples")
+    for twin in (pickle.loads(pickle.dumps(phi)), copy.deepcopy(phi)):
+        a, b = twin.children
+        assert twin == phi and a.children[0] is b.children[0]
