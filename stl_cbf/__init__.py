@@ -15,6 +15,7 @@ Python 3.10 code, and importing it loads neither cvxpy, clarabel nor matplotlib,
 from __future__ import annotations
 
 from stl_cbf.errors import (
+    ActiveSetError,
     BackendUnavailableError,
     FilterError,
     FormulaDepthError,
@@ -81,6 +82,7 @@ from stl_cbf.tracking import LyapunovTracker
 # --- END scenario ---
 
 __all__ = [
+    "ActiveSetError",
     "Always",
     "And",
     "BackendUnavailableError",

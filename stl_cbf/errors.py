@@ -59,6 +59,12 @@ class FilterError(STLCBFError, ValueError):
     """A safety filter with inconsistent shapes, a bad class-K function, or no backend."""
 
 
+class ActiveSetError(STLCBFError, RuntimeError):
+    """The exact active-set solver ended without an answer: its step bound ``max_iter`` ran
+    out, or its active rows became dependent (neither happens on a well-posed problem; both can
+    on nearly parallel rows of tiny gradient). The message names the steps and the sizes."""
+
+
 class BackendUnavailableError(STLCBFError, ImportError):
     """An optional solver backend (cvxpy/Clarabel, cvxopt) is not installed."""
 

@@ -56,7 +56,7 @@ from stl_cbf._sums import left_sum
 from stl_cbf._sums import pair_dot as _dot
 from stl_cbf.barriers import Barrier
 from stl_cbf.dynamics import ControlAffine, Unicycle
-from stl_cbf.errors import FilterError
+from stl_cbf.errors import ActiveSetError, FilterError
 from stl_cbf.filter_backends import BackendSolveError
 from stl_cbf.filter_backends.active_set import clip_polygon, nearest_on_boundary
 from stl_cbf.filter_backends.closed_form import Backend as ClosedForm
@@ -88,6 +88,8 @@ RELAX_MARGIN = 1e-6
 AGREE_TOL = 1e-6
 #: a row whose normalized slack is at most this is reported active  [input units]
 ACTIVE_TOL = 1e-9
+#: default bound on the exact active-set solver's steps (never reached on a well-posed problem)
+MAX_ITER = 200
 
 
 class ConstraintReport(NamedTuple):
@@ -120,7 +122,9 @@ class SafetyResult:
 
     Attributes: ``u`` (m,), ``status`` (a FilterStatus), ``backend``, ``constraints`` (one
     :class:`ConstraintReport` per barrier, in order; ``result["tube"]`` finds one by name),
-    ``fallback`` (the numerical backend failed; the exact numpy answer was used).
+    ``fallback`` (the numerical backend failed; the exact numpy answer was used),
+    ``projected`` (RELAXED only: phase 1 of the best effort found no answer, so its point u_1,
+    whose values set the relaxed levels, is proj_U(u_nom), not the least violation).
     """
 
     u: np.ndarray
@@ -128,6 +132,7 @@ class SafetyResult:
     backend: str
     constraints: tuple[ConstraintReport, ...]
     fallback: bool = False
+    projected: bool = False
 
     def __getitem__(self, name: str) -> ConstraintReport:
         for report in self.constraints:
@@ -175,6 +180,8 @@ class SafetyFilter:
         backend: ``"numpy"``, ``"cvxopt"`` or ``"cvxpy"``.
         degenerate_tol: ||L_g h_i|| at or below this counts as L_g h_i = 0.
         relax_penalty: the penalty of hard rows' slacks when they cannot all hold, > 0.
+        max_iter: bound on the exact active-set solver's steps per solve (integer >= 1; never
+            reached on a well-posed problem).
 
     Raises:
         FilterError: for any inconsistent argument (the message says what was got and the fix).
@@ -191,6 +198,7 @@ class SafetyFilter:
         backend: str = "numpy",
         degenerate_tol: float = 1e-12,
         relax_penalty: float = RELAX_PENALTY,
+        max_iter: int = MAX_ITER,
     ) -> None:
         if not isinstance(dynamics, ControlAffine):
             raise FilterError(f"dynamics = {dynamics!r}: pass a ControlAffine model")
@@ -222,6 +230,10 @@ class SafetyFilter:
             raise FilterError(f"degenerate_tol = {degenerate_tol!r}: must be finite and >= 0")
         if not (is_real(relax_penalty) and math.isfinite(relax_penalty) and relax_penalty > 0):
             raise FilterError(f"relax_penalty = {relax_penalty!r}: must be finite and > 0")
+        if not (isinstance(max_iter, (int, np.integer)) and not isinstance(max_iter, bool)) or (
+            max_iter < 1
+        ):
+            raise FilterError(f"max_iter = {max_iter!r}: must be an integer >= 1")
         self.dynamics = dynamics
         self.barriers = tuple(barriers)
         self.names = tuple(names)
@@ -233,6 +245,9 @@ class SafetyFilter:
         self.backend_name = backend
         self.degenerate_tol = float(degenerate_tol)
         self.relax_penalty = float(relax_penalty)
+        self.max_iter = int(max_iter)
+        #: this call's phase 1 fell back to proj_U(u_nom) (set by _relaxed_rows, read by filter)
+        self._projected = False
         self.R = _weight(R, m)
         self.R.setflags(write=False)
         self._identity_like = bool(np.allclose(self.R, self.R[0, 0] * np.eye(m), rtol=0, atol=0))
@@ -401,11 +416,22 @@ class SafetyFilter:
             relaxed = u_exact is None
             if relaxed:
                 rows = self._relaxed_rows(w, rows, with_limits)
-                u_exact = self._planar_solve(w, rows, enabled)
+                if self._projected and self._inside(w):
+                    # u_1 = proj_U(u_nom) = u_nom, at which every lowered level holds: u_nom is
+                    # the answer (the polygon's nearest boundary point assumes it is outside)
+                    u_exact = tuple(w)
+                else:
+                    u_exact = self._planar_solve(w, rows, enabled)
             if u_exact is not None and self._backend is self._numpy:
                 return np.array(u_exact), relaxed, False
         data = self._data(w, rows, relax=False, with_limits=with_limits)
-        y = self._numpy.solve_scaled(data)
+        if planar and u_exact is not None:
+            try:
+                y = self._numpy.solve_scaled(data)
+            except ActiveSetError:  # the geometry answered: its u (flagged fallback below)
+                y = None
+        else:
+            y = self._numpy.solve_scaled(data)
         if not planar:
             relaxed = y is None
             if relaxed:
@@ -464,10 +490,14 @@ class SafetyFilter:
         for j, i in enumerate(data.enabled):
             if not self._soft[i]:
                 G[j][-1] = column
-        y = self._numpy.solve_scaled(
-            QPData(w, data.A, data.c, data.sigma, with_limits, G, data.r, [])
-        )
+        try:
+            y = self._numpy.solve_scaled(
+                QPData(w, data.A, data.c, data.sigma, with_limits, G, data.r, [])
+            )
+        except ActiveSetError:  # max_iter or dependent rows: the same fallback, flagged
+            y = None
         if y is None:
+            self._projected = True
             # t makes phase 1 feasible whenever U is non-empty, but the active set can still fail
             # on nearly parallel rows of tiny gradient (a disc centre 1e-12 from the state):
             # then u_1 = proj_U(u_nom), a point of U at which the lowered levels hold as well.
@@ -515,8 +545,12 @@ class SafetyFilter:
             else:
                 for b, raw in zip(self._bn_list, self._An_rows, strict=True):
                     r.append(b - _dot(raw, w))
-        y = self._numpy.solve_scaled(QPData(w, [], [], [], with_limits, G, r, []))
+        try:
+            y = self._numpy.solve_scaled(QPData(w, [], [], [], with_limits, G, r, []))
+        except ActiveSetError:  # see _relaxed_rows
+            y = None
         if y is None:  # see _relaxed_rows
+            self._projected = True
             u1 = self.input_set.project(w) if with_limits and self.input_set is not None else w
             u1 = [float(v) for v in u1]
         else:
@@ -551,6 +585,9 @@ class SafetyFilter:
         Raises:
             FilterError: if an argument has the wrong size, is not real or not finite, or a
                 barrier returns non-finite data (caller bugs; degenerate states are statuses).
+            ActiveSetError: the exact solver found no answer in ``max_iter`` steps for the QP
+                itself (feasibility or phase 2; in phase 1 of the best effort it is the
+                ``projected`` fallback instead): no command is certified, so none is returned.
         """
         xs = real_vector(x, "x", FilterError, self.n)
         if not ((type(t) is float or is_real(t)) and math.isfinite(t)):
@@ -558,6 +595,7 @@ class SafetyFilter:
         w = real_vector(u_nominal, "u_nominal", FilterError, self.m)
         rows = self._rows(xs, float(t))
         with_limits = self.input_set is not None and self.mode == "qp"
+        self._projected = False
         u, relaxed, fallback = self._solve(w, rows, with_limits)
         clipped = False
         if self.input_set is not None and self.mode == "project":
@@ -614,6 +652,7 @@ class SafetyFilter:
             backend="numpy" if fallback else self.backend_name,
             constraints=tuple(reports),
             fallback=fallback,
+            projected=self._projected,
         )
         return result
 

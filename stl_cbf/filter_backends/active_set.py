@@ -30,6 +30,7 @@ import numpy as np
 # made it compensated): one result on every supported Python, and the order of the unrolled d = 3
 # loop, so the two loops agree to the bit.
 from stl_cbf._sums import left_sum as _sum
+from stl_cbf.errors import ActiveSetError
 
 __all__ = ["solve_projection", "solve_projection_lists"]
 
@@ -46,6 +47,9 @@ def solve_projection(
         G: constraint rows, shape (k, d), none zero.
         r: right-hand sides, shape (k,).
         max_iter: bound on additions and drops (never reached on a well-posed problem).
+
+    Raises:
+        ActiveSetError: ``max_iter`` steps without an answer.
 
     Returns:
         ``(y (d,) or None if infeasible, multipliers (k,) >= 0, active indices)``; the KKT
@@ -99,7 +103,22 @@ def solve_projection(
                 break
             del active[drop]
             lam = np.delete(lam, drop)
-    raise RuntimeError(f"active-set solver: no answer after {max_iter} steps")  # pragma: no cover
+    raise _exhausted(max_iter, len(G), len(G[0]))
+
+
+def _exhausted(max_iter: int, k: int, d: int) -> ActiveSetError:
+    return ActiveSetError(
+        f"active-set solver: no answer after max_iter = {max_iter} steps ({k} rows, {d} "
+        "variables); a well-posed problem ends in fewer: pass a larger max_iter, or check for "
+        "nearly parallel rows of tiny gradient"
+    )
+
+
+def _dependent(k: int, d: int) -> ActiveSetError:
+    return ActiveSetError(
+        f"active-set solver: dependent active rows ({k} rows, {d} variables): nearly parallel "
+        "rows of tiny gradient; check the barriers' gradients and scaling"
+    )
 
 
 def _solve_small(M: list, b: list) -> list | None:
@@ -221,7 +240,7 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
                     rhs.append(u0 * n0 + u1 * n1 + u2 * n2)
                 coeff = _solve_small(gram, rhs)
                 if coeff is None:  # pragma: no cover - the active rows stay independent
-                    raise RuntimeError("active-set solver: dependent active rows")
+                    raise _dependent(len(G), len(G[0]))
                 z0, z1, z2 = n0, n1, n2
                 for cj, (u0, u1, u2) in zip(coeff, N, strict=True):
                     z0 -= cj * u0
@@ -257,7 +276,7 @@ def _projection_3(G: list, r: list, norms: list | None, max_iter: int) -> list |
                 gram.append([*rhs, npnp])
                 break
             _drop_active(active, lam, gram, drop)
-    raise RuntimeError(f"active-set solver: no answer after {max_iter} steps")  # pragma: no cover
+    raise _exhausted(max_iter, len(G), len(G[0]))
 
 
 def solve_projection_lists(
@@ -269,9 +288,13 @@ def solve_projection_lists(
         G: k rows, each a list of d floats (none zero).
         r: k floats.
         norms: the rows' Euclidean norms (None: computed here).
+        max_iter: bound on additions and drops (never reached on a well-posed problem).
 
     Returns:
         y (d floats), or None if the constraints are infeasible.
+
+    Raises:
+        ActiveSetError: ``max_iter`` steps without an answer, or dependent active rows.
     """
     if len(G[0]) == 3:
         return _projection_3(G, r, norms, max_iter)
@@ -324,7 +347,7 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
                 rhs = [_sum([a * b for a, b in zip(u, n_p, strict=False)]) for u in N]
                 coeff = _solve_small(gram, rhs)
                 if coeff is None:  # pragma: no cover - the active rows stay independent
-                    raise RuntimeError("active-set solver: dependent active rows")
+                    raise _dependent(len(G), len(G[0]))
                 z = list(n_p)
                 for cj, u in zip(coeff, N, strict=False):
                     for i in range(d):
@@ -353,7 +376,7 @@ def _projection_any(G: list, r: list, norms: list | None, max_iter: int) -> list
                 _add_active(active, lam, gram, p, lam_p, rhs, npnp)
                 break
             _drop_active(active, lam, gram, drop)
-    raise RuntimeError(f"active-set solver: no answer after {max_iter} steps")  # pragma: no cover
+    raise _exhausted(max_iter, len(G), len(G[0]))
 
 
 def clip_polygon(polygon: list, a0: float, a1: float, c: float) -> list:

@@ -121,10 +121,15 @@ class NumpyBackend:
         self.problem = problem
 
     def solve_scaled(self, data: QPData) -> list | None:
-        """y of the scaled problem, or None if it is infeasible."""
+        """y of the scaled problem, or None if it is infeasible.
+
+        Raises:
+            ActiveSetError: the filter's ``max_iter`` steps without an answer.
+        """
+        max_iter = self.problem.max_iter  # type: ignore[attr-defined]
         if len(data.G[0]) <= SMALL:
-            return solve_projection_lists(data.G, data.r, data.norms)
-        y, _, _ = solve_projection(np.array(data.G), np.array(data.r))
+            return solve_projection_lists(data.G, data.r, data.norms, max_iter)
+        y, _, _ = solve_projection(np.array(data.G), np.array(data.r), max_iter)
         return None if y is None else y.tolist()
 
 

@@ -563,3 +563,82 @@ def test_unicycle_rows_with_cos_and_sin_once_equal_the_dynamics_lie_derivatives(
     assert repr(shortcut._rows(x, 0.5)) == repr(general._rows(x, 0.5))
     a, b = shortcut.filter(x, 0.5, w), general.filter(x, 0.5, w)
     assert a.u.tobytes() == b.u.tobytes() and a.constraints == b.constraints
+
+
+# ------------------------------------------------------ the exact solver's step bound, phase 1
+def test_the_active_set_step_bound_is_a_typed_error():
+    # min 1/2 ||y||^2 s.t. y >= (1, 1): y = (1, 1) by hand, after two additions (one per row)
+    # and the step that finds nothing violated: 3 steps
+    from stl_cbf import ActiveSetError, STLCBFError
+    from stl_cbf.filter_backends.active_set import solve_projection, solve_projection_lists
+
+    G, r = [[-1.0, 0.0], [0.0, -1.0]], [-1.0, -1.0]
+    assert solve_projection_lists(G, r, None, 3) == [1.0, 1.0]
+    assert solve_projection(np.array(G), np.array(r), 3)[0].tolist() == [1.0, 1.0]
+    G3, r3 = [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], [-1.0, -1.0]  # the unrolled d = 3 loop
+    for call in (
+        lambda: solve_projection_lists(G, r, None, 1),
+        lambda: solve_projection_lists(G3, r3, None, 1),
+        lambda: solve_projection(np.array(G), np.array(r), 1),
+    ):
+        with pytest.raises(ActiveSetError, match=r"max_iter = 1 steps \(2 rows") as err:
+            call()
+        assert isinstance(err.value, STLCBFError) and isinstance(err.value, RuntimeError)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_filter_raises_the_typed_error_when_the_qp_runs_out_of_steps(backend):
+    # rows u0 >= 0.5, u1 >= 0.5 (h = x_i - 0.5 at x = 0, alpha = 1), R = diag(1, 4), u_nom = 0:
+    # u = (0.5, 0.5) by hand (both rows tight, lam = (1, 4) >= 0), two solver steps; with one
+    # step no command is certified, so none is returned
+    from stl_cbf import ActiveSetError
+
+    def make(**kw):
+        rows = [halfspace([1, 0], 0.5, name="a"), halfspace([0, 1], 0.5, name="b")]
+        return SafetyFilter(SingleIntegrator(2), rows, R=[1.0, 4.0], backend=backend, **kw)
+
+    result = make().filter([0.0, 0.0], 0.0, [0.0, 0.0])
+    np.testing.assert_allclose(result.u, [0.5, 0.5], atol=1e-9)
+    assert result.status is FilterStatus.OK and not result.projected
+    with pytest.raises(ActiveSetError, match=r"max_iter = 1 steps"):
+        make(max_iter=1).filter([0.0, 0.0], 0.0, [0.0, 0.0])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize(
+    ("u_nominal", "u_phase1", "u_projected"),
+    [
+        # the row u0 >= 2 (h = x0 - 2 at x = 0) against U = [-1, 1]^2, so RELAXED. Phase 1 (by
+        # hand): min 1e6 t^2 + ||u - u_nom||^2 s.t. u0 + t >= 2, u0 <= 1 ends at u0 = 1, t = 1,
+        # level min(2, 1) - 1e-6 (RELAX_MARGIN): u = (1 - 1e-6, u_nom1 clipped).
+        # Projected: u_1 = proj_U(u_nom); level min(2, u_1[0]) - 1e-6.
+        ([0.0, 0.0], [1.0 - RELAX_MARGIN, 0.0], [0.0, 0.0]),  # u_nom in U holds the level
+        ([3.0, 0.5], [1.0, 0.5], [1.0, 0.5]),  # u_1 = (1, 0.5), the nearest point of U
+    ],
+)
+def test_the_phase1_projection_fallback_is_flagged(backend, u_nominal, u_phase1, u_projected):
+    # max_iter = 1: phase 1 needs two steps (the row, then U's face u0 <= 1), so its exact
+    # solve fails and u_1 = proj_U(u_nom) sets the relaxed levels: result.projected says so
+    # (the polygon geometry decides feasibility without the solver: m = 2, R = I, hard rows)
+    def make(**kw):
+        return SafetyFilter(
+            SingleIntegrator(2),
+            [halfspace([1, 0], 2.0, name="far")],
+            input_set=BoxInputSet([-1.0, -1.0], [1.0, 1.0]),
+            backend=backend,
+            **kw,
+        )
+
+    normal = make().filter([0.0, 0.0], 0.0, u_nominal)
+    assert normal.status is FilterStatus.RELAXED and not normal.projected
+    np.testing.assert_allclose(normal.u, u_phase1, atol=1e-9)
+    projected = make(max_iter=1).filter([0.0, 0.0], 0.0, u_nominal)
+    assert projected.status is FilterStatus.RELAXED and projected.projected
+    np.testing.assert_allclose(projected.u, u_projected, atol=1e-9)
+    assert projected["far"].slack == pytest.approx(2.0 - u_projected[0], abs=1e-9)
+
+
+@pytest.mark.parametrize("max_iter", [0, -3, 1.5, True, "200"])
+def test_max_iter_is_validated(max_iter):
+    with pytest.raises(FilterError, match="max_iter"):
+        SafetyFilter(SingleIntegrator(2), [halfspace([1, 0], 0.0)], max_iter=max_iter)
