@@ -12,8 +12,10 @@ import name``, relative imports resolved, ``import stl_cbf.x`` and attribute cha
 
 A scenario may import its own package freely (the maze its ``stl_cbf.maze.*``), never the other
 scenario's. Scenario code reads no private attribute of another object (``obj._x``,
-``getattr(obj, "_x")``), except of ``self``/``cls``: what rps has no public accessor for is read
-by ``stl_cbf.robotarium`` only. The checker is tested on sources that break each rule.
+``getattr(obj, "_x")`` and the other attribute functions, ``operator.attrgetter("_x")``, or
+through the instance dict: ``vars(obj)["_x"]``, ``obj.__dict__["_x"]``, their ``.get("_x")``),
+except of ``self``/``cls``: what rps has no public accessor for is read by ``stl_cbf.robotarium``
+only. The checker is tested on sources that break each rule.
 """
 
 from __future__ import annotations
@@ -114,6 +116,48 @@ ATTRIBUTE_READERS = ("getattr", "hasattr", "setattr", "delattr")
 DUNDER_READERS = ("__getattribute__", "__getattr__", "__setattr__", "__delattr__")
 
 
+#: methods of a mapping that read (or write) the key given first: vars(obj).get("_x")
+KEY_READERS = ("get", "pop", "setdefault", "__getitem__", "__setitem__", "__delitem__")
+
+
+def _private_key(node: ast.AST) -> str | None:
+    """``"_x"`` if ``node`` is the constant string of a private name (``_x``, not ``__x__``)."""
+    if (
+        isinstance(node, ast.Constant)
+        and isinstance(node.value, str)
+        and node.value.startswith("_")
+        and not node.value.startswith("__")
+    ):
+        return node.value
+    return None
+
+
+def _is_self(node: ast.AST) -> bool:
+    return isinstance(node, ast.Name) and node.id in ("self", "cls")
+
+
+def _instance_dict(node: ast.AST) -> bool:
+    """``vars(obj)`` or ``obj.__dict__`` of an object other than ``self``/``cls``."""
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "vars":
+        return len(node.args) == 1 and not _is_self(node.args[0])
+    return isinstance(node, ast.Attribute) and node.attr == "__dict__" and not _is_self(node.value)
+
+
+def _private_dict_read(node: ast.AST) -> str | None:
+    """The private key of ``vars(obj)["_x"]``, ``obj.__dict__["_x"]`` or ``vars(obj).get("_x")``."""
+    if isinstance(node, ast.Subscript) and _instance_dict(node.value):
+        return _private_key(node.slice)
+    if (
+        isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Attribute)
+        and node.func.attr in KEY_READERS
+        and _instance_dict(node.func.value)
+        and node.args
+    ):
+        return _private_key(node.args[0])
+    return None
+
+
 def _called(node: ast.Call) -> str | None:
     """The called function's last name (``f`` of ``f(...)`` or ``x.f(...)``)."""
     if isinstance(node.func, ast.Name):
@@ -173,6 +217,22 @@ def library_uses(source: str, path: str, module: str) -> tuple[list[Use], list[s
             private.append(
                 f"{path}:{node.lineno}: {_called(node)}(..., {node.args[1].value!r}) reads a "
                 "private attribute"
+            )
+        elif (
+            isinstance(node, ast.Call)
+            and _called(node) == "attrgetter"
+            and any(
+                isinstance(a, ast.Constant)
+                and isinstance(a.value, str)
+                and any(_private_key(ast.Constant(part)) for part in a.value.split("."))
+                for a in node.args
+            )
+        ):
+            private.append(f"{path}:{node.lineno}: attrgetter of a private attribute")
+        key = _private_dict_read(node)
+        if key is not None:
+            private.append(
+                f"{path}:{node.lineno}: reads private attribute {key!r} through the instance dict"
             )
     return uses, private
 
@@ -272,6 +332,15 @@ def _check(source: str, docs: str, package: str = "stl_cbf.patrol") -> list[str]
         ("m = __import__('stl_cbf.maze.grid')", "another scenario's code"),
         ("x = object.__getattribute__(r, '_errors')", "__getattribute__(..., '_errors') reads"),
         ("x = setattr(r, '_errors', 1)", "setattr(..., '_errors') reads a private"),
+        ("x = getattr(r, '_x')", "getattr(..., '_x') reads a private"),
+        ("x = vars(r)['_x']", "'_x' through the instance dict"),
+        ("x = r.__dict__['_x']", "'_x' through the instance dict"),
+        ("x = a.b.__dict__['_x']", "'_x' through the instance dict"),
+        ("x = vars(r).get('_x', 0)", "'_x' through the instance dict"),
+        ("x = r.__dict__.get('_x')", "'_x' through the instance dict"),
+        ("vars(r)['_x'] = 1", "'_x' through the instance dict"),
+        ("del r.__dict__['_x']", "'_x' through the instance dict"),
+        ("import operator\nf = operator.attrgetter('a._x')", "attrgetter of a private"),
     ],
 )
 def test_the_checker_catches_each_kind_of_reach(source, expected, docs):
@@ -296,5 +365,7 @@ def test_the_checker_accepts_own_package_self_and_public_names(docs):
         "from stl_cbf.errors import ScenarioError\n"  # in stl_cbf.__all__, the same object
         "from stl_cbf import SafetyFilter\n"
         "y = self._x + cls._y\n"
+        "z = vars(self)['_x'], self.__dict__['_y'], vars(r)['x'], r.__dict__.get('z')\n"
+        "k = vars(r)[key], vars(r)['__module__'], d['_x'], vars()['_x']\n"
     )
     assert _check(source, docs) == []
