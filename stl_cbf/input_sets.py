@@ -28,7 +28,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from stl_cbf.errors import FilterError
+from stl_cbf.errors import ActiveSetError, FilterError
+from stl_cbf.filter_backends.active_set import solve_projection
 
 __all__ = ["BoxInputSet", "InputSet", "PolytopeInputSet", "WheelSpeedLimit"]
 
@@ -90,6 +91,30 @@ def enumerate_active_sets(
             if np.all(G @ u - r <= tol * scale):
                 return u
     return None
+
+
+def nearest_feasible(G: np.ndarray, r: np.ndarray, w: np.ndarray) -> np.ndarray | None:
+    """Exact argmin ||u - w||^2 s.t. G u <= r in polynomial time (rows of G unit vectors).
+
+    With y = u - w it is the projection of 0 onto {G y <= r - G w}, solved by the exact dual
+    active-set method (:func:`stl_cbf.filter_backends.active_set.solve_projection`: each step
+    one addition or drop, each a small linear solve; no enumeration of the C(k, m) active sets).
+    If that solver ends without an answer (its step bound, on nearly dependent rows), the
+    exhaustive :func:`enumerate_active_sets` answers instead.
+
+    Args:
+        G: constraint matrix, shape (k, m), unit rows.
+        r: right-hand side, shape (k,).
+        w: point to project, shape (m,).
+
+    Returns:
+        the solution, shape (m,), or None if the constraints are infeasible.
+    """
+    try:
+        y, _, _ = solve_projection(G, r - G @ w)
+    except ActiveSetError:
+        return enumerate_active_sets(G, r, w)
+    return None if y is None else w + y
 
 
 class InputSet:
@@ -277,7 +302,10 @@ class InputSet:
         if self.m == 2:
             return np.array(self.project2(float(u[0]), float(u[1])))
         w = np.asarray(u, dtype=float)
-        result = enumerate_active_sets(self._An, self._bn, w)
+        if self.m == 1:  # k candidate sets of one row: the enumeration is the cheap exact way
+            result = enumerate_active_sets(self._An, self._bn, w)
+        else:  # polynomial in m (the enumeration is exponential)
+            result = nearest_feasible(self._An, self._bn, w)
         if result is None:  # pragma: no cover - the set was checked non-empty on construction
             raise FilterError(f"input set {self!r} is empty")
         return result

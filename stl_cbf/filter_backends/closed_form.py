@@ -9,8 +9,10 @@ For m = 2 (the unicycle) everything is plain float arithmetic:
   t* = clip(0, [t_lo, t_hi]) (Cyrus–Beck clipping of the line by U's edges). This enumerates the
   active sets of the 2-D problem: interior, one edge of U, the line, the line and an edge.
 
-For other m it uses the exact active-set enumeration of
-:func:`stl_cbf.input_sets.enumerate_active_sets`.
+For m = 1, ``qp`` enumerates the active sets (:func:`stl_cbf.input_sets.enumerate_active_sets`,
+k + 1 candidates); for m > 2 it is the exact dual active-set solve of
+:func:`stl_cbf.input_sets.nearest_feasible` (polynomial in m, where the enumeration's
+sum_{j<=m} C(k, j) candidates grow exponentially).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from stl_cbf._sums import left_dot
-from stl_cbf.input_sets import enumerate_active_sets
+from stl_cbf.input_sets import enumerate_active_sets, nearest_feasible
 
 __all__ = ["Backend"]
 
@@ -55,7 +57,10 @@ class Backend:
         if not self._planar:
             G = np.vstack([U._An, -np.array(a)[None, :]])
             r = np.concatenate([U._bn, [-c]])
-            u = enumerate_active_sets(G, r, np.array(w, dtype=float))
+            wa = np.array(w, dtype=float)
+            # m = 1: at most k + 1 one-row candidates, the enumeration is cheap; above,
+            # polynomial in m (the enumeration is exponential)
+            u = enumerate_active_sets(G, r, wa) if self.m == 1 else nearest_feasible(G, r, wa)
             if u is None:  # only on rounding at the feasibility boundary: take the best vertex
                 u = U.vertices[int(np.argmax(U.vertices @ np.array(a)))]
             return tuple(float(v) for v in u)

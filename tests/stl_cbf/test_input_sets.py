@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stl_cbf import BoxInputSet, FilterError, InputSet, PolytopeInputSet, WheelSpeedLimit
@@ -152,3 +153,84 @@ def test_three_dimensional_polytope_projection_and_support():
 def test_bad_input_sets_raise(call, match):
     with pytest.raises(FilterError, match=match):
         call()
+
+
+# ------------------------------------------- m > 2: the exact active-set solve against Clarabel
+@functools.cache
+def _random_polytope(m: int) -> PolytopeInputSet:
+    # [-1, 1]^m cut by three random halfspaces a . u <= b with b > 0: 0 inside, bounded, and
+    # built once per m (the vertex list made at construction is C(2m + 3, m) solves)
+    rng = np.random.default_rng(100 + m)
+    A = np.vstack([np.eye(m), -np.eye(m), rng.normal(size=(3, m))])
+    b = np.concatenate([np.ones(2 * m), 0.1 + rng.uniform(0.0, 1.0, 3)])
+    return PolytopeInputSet(A, b)
+
+
+def _clarabel(U: InputSet, w: np.ndarray, a: np.ndarray | None = None, c: float = 0.0):
+    cp = pytest.importorskip("cvxpy")
+    u = cp.Variable(U.m)
+    constraints = [U.A @ u <= U.b] + ([a @ u >= c] if a is not None else [])
+    problem = cp.Problem(cp.Minimize(cp.sum_squares(u - w)), constraints)
+    # tight tolerances: at Clarabel's defaults (1e-8 on the gap of ||u - w||^2) u can end 5e-5
+    # from the optimum when w is far outside
+    problem.solve(solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
+    return np.asarray(u.value)
+
+
+def _assert_kkt(G: np.ndarray, r: np.ndarray, w: np.ndarray, u: np.ndarray) -> None:
+    # optimality of argmin ||u - w||^2 s.t. G u <= r: feasible, and w - u a non-negative
+    # combination of the rows tight at u (checked by non-negative least squares)
+    from scipy.optimize import nnls
+
+    assert np.all(G @ u - r <= 1e-9)
+    tight = np.flatnonzero(G @ u - r >= -1e-7)
+    if tight.size == 0:
+        np.testing.assert_allclose(u, w, atol=1e-9)
+        return
+    _, residual = nnls(G[tight].T, w - u)
+    assert residual <= 1e-7
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    m=st.integers(3, 8),
+    w=st.lists(st.floats(-3, 3), min_size=8, max_size=8),
+    a=st.lists(st.floats(-1, 1), min_size=8, max_size=8),
+    level=st.floats(0.0, 1.0),
+)
+def test_projection_and_closed_form_qp_equal_clarabel_for_m_up_to_8(m, w, a, level):
+    # the exact dual active-set solve (polynomial in m) against an interior-point solver and
+    # the KKT conditions: proj_U(w), and argmin ||u - w|| over U with a . u >= c, c between
+    # min_U a . u and max_U a . u (feasible)
+    from stl_cbf.filter_backends.closed_form import Backend
+
+    U = _random_polytope(m)
+    w = np.array(w[:m])
+    a = np.array(a[:m])
+    if np.linalg.norm(a) < 1e-3:
+        a = np.eye(m)[0]
+    a = a / np.linalg.norm(a)
+    p = U.project(w)
+    np.testing.assert_allclose(p, _clarabel(U, w), atol=1e-6)
+    _assert_kkt(U._An, U._bn, w, p)
+    values = U.vertices @ a
+    c = float(values.min() + level * (values.max() - values.min()))
+    u = np.array(Backend(m, U).qp(tuple(w), tuple(a), c))
+    np.testing.assert_allclose(u, _clarabel(U, w, a, c), atol=1e-6)
+    _assert_kkt(np.vstack([U._An, -a]), np.concatenate([U._bn, [-c]]), w, u)
+
+
+def test_projection_in_8_dimensions_is_polynomial_not_the_enumeration():
+    # m = 8, 19 rows: the enumeration tries up to sum_{j<=8} C(19, j) = 169,765 active sets
+    # (seconds); the active-set solve adds and drops at most a few dozen rows. A far point
+    # outside a corner of the box (8 box rows active): the box's corner, by hand.
+    from stl_cbf.input_sets import nearest_feasible
+
+    U = _random_polytope(8)
+    box = BoxInputSet(-np.ones(8), np.ones(8))
+    w = np.array([-5.0, 5.0, -5.0, 5.0, -5.0, 5.0, -5.0, 5.0])
+    inside = w / 100.0  # near 0, inside U
+    np.testing.assert_allclose(U.project(inside), inside, atol=0)
+    np.testing.assert_allclose(nearest_feasible(box._An, box._bn, w), np.sign(w), atol=1e-12)
+    p = U.project(w)
+    np.testing.assert_allclose(p, _clarabel(U, w), atol=1e-6)
