@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stl_cbf import (
+    ActiveSetError,
     BoxInputSet,
     CBFFilter,
     DiscBarrier,
@@ -355,7 +356,7 @@ def test_exact_solver_3d_unrolled_equals_generic_loops_to_the_bit(rows, seed, fl
     def outcome(solver):
         try:
             return solver(G.tolist(), r.tolist(), None, 200)
-        except RuntimeError as error:  # the step bound on a near-degenerate random problem
+        except ActiveSetError as error:  # the step bound on a near-degenerate random problem
             return str(error)
 
     unrolled, generic = outcome(_projection_3), outcome(_projection_any)
@@ -569,7 +570,7 @@ def test_unicycle_rows_with_cos_and_sin_once_equal_the_dynamics_lie_derivatives(
 def test_the_active_set_step_bound_is_a_typed_error():
     # min 1/2 ||y||^2 s.t. y >= (1, 1): y = (1, 1) by hand, after two additions (one per row)
     # and the step that finds nothing violated: 3 steps
-    from stl_cbf import ActiveSetError, STLCBFError
+    from stl_cbf import STLCBFError
     from stl_cbf.filter_backends.active_set import solve_projection, solve_projection_lists
 
     G, r = [[-1.0, 0.0], [0.0, -1.0]], [-1.0, -1.0]
@@ -591,8 +592,6 @@ def test_the_filter_raises_the_typed_error_when_the_qp_runs_out_of_steps(backend
     # rows u0 >= 0.5, u1 >= 0.5 (h = x_i - 0.5 at x = 0, alpha = 1), R = diag(1, 4), u_nom = 0:
     # u = (0.5, 0.5) by hand (both rows tight, lam = (1, 4) >= 0), two solver steps; with one
     # step no command is certified, so none is returned
-    from stl_cbf import ActiveSetError
-
     def make(**kw):
         rows = [halfspace([1, 0], 0.5, name="a"), halfspace([0, 1], 0.5, name="b")]
         return SafetyFilter(SingleIntegrator(2), rows, R=[1.0, 4.0], backend=backend, **kw)
