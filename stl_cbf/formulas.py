@@ -415,6 +415,9 @@ def _flatten(root: Formula) -> list[tuple[type, dict[str, Any]]]:
             value = getattr(node, name, _Ref)  # _Ref: a slot never set (a cache made on use)
             if value is not _Ref:
                 fields[name] = ref(value)
+        # a user's subclass without __slots__ keeps its own fields in the instance dict
+        for name, value in getattr(node, "__dict__", {}).items():
+            fields[name] = ref(value)
         index[id(node)] = len(out)
         out.append((type(node), fields))
     return out

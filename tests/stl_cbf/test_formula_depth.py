@@ -148,3 +148,19 @@ def test_a_shared_subformula_is_rebuilt_shared():
     for twin in (pickle.loads(pickle.dumps(phi)), copy.deepcopy(phi)):
         a, b = twin.children
         assert twin == phi and a.children[0] is b.children[0]
+
+
+class _TaggedAlways(Always):
+    """A user's subclass without ``__slots__``: its own field lives in the instance dict."""
+
+    def __init__(self, child, a, b, tag):
+        super().__init__(child, a, b)
+        object.__setattr__(self, "tag", tag)
+
+
+@pytest.mark.parametrize("clone", sorted(CLONES))
+def test_a_subclass_field_in_the_instance_dict_survives(clone):
+    phi = Not(_TaggedAlways(Always(P, 0.0, 0.1), 0.0, 0.2, tag="mine"))
+    twin = CLONES[clone](phi)
+    assert type(twin.children[0]) is _TaggedAlways and twin.children[0].tag == "mine"
+    assert twin == phi
