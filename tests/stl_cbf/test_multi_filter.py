@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stl_cbf import (
+    ActiveSetError,
     BoxInputSet,
     CBFFilter,
     DiscBarrier,
@@ -230,9 +231,14 @@ coordinate = st.floats(-2.0, 2.0)
 
 
 def _agree(results):
+    # ``fallback`` is allowed (coincident discs give repeated rows, on which an interior-point
+    # solver may stall or end off the optimum): it means the backend's answer was replaced by
+    # the exact numpy solver's, so the result then names the numpy backend, the numpy backend
+    # itself never falls back, and the answer agrees to 1e-6 with the same status either way.
     reference = results["cvxpy"]
+    assert not results["numpy"].fallback
     for name, result in results.items():
-        assert not result.fallback, name
+        assert result.backend == ("numpy" if result.fallback else name), name
         assert result.status is reference.status, name
         np.testing.assert_allclose(result.u, reference.u, atol=1e-6, rtol=0, err_msg=name)
         for mine, theirs in zip(result.constraints, reference.constraints, strict=True):
@@ -274,6 +280,31 @@ def test_backends_agree_on_the_unicycle_with_a_tube_and_four_discs(
         disc.move(list(c))
     results = {b: f.filter(x, t, list(u_nominal)) for b, f in FAMILIES[family].items()}
     _agree(results)
+
+
+@pytest.mark.parametrize("family", sorted(FAMILIES))
+def test_backends_agree_on_coincident_discs_and_a_forced_fallback(family, monkeypatch):
+    # four discs at one centre repeat one row four times; the state is 3 cm from it inside
+    # the 5 cm radius (h < 0), so every row is violated at u_nom and the rows decide u
+    s, _ = TUBE_BARRIER.tube.reference(2.0)
+    x = [s[0] + 0.01, s[1] + 0.02, 0.4]
+    for disc in DISCS:
+        disc.move([s[0] + 0.01, s[1] + 0.05])
+    results = {b: f.filter(x, 2.0, [0.2, 0.5]) for b, f in FAMILIES[family].items()}
+    _agree(results)
+    # a numerical backend that fails: the exact active-set answer, flagged and named (family
+    # "I": the numpy backend answers from the polygon geometry instead, equal up to rounding)
+    from stl_cbf.filter_backends import BackendSolveError
+
+    def fail(data):
+        raise BackendSolveError("forced")
+
+    forced = FAMILIES[family]["cvxopt"]
+    monkeypatch.setattr(forced, "_solve_backend", fail)
+    result = forced.filter(x, 2.0, [0.2, 0.5])
+    assert result.fallback and result.backend == "numpy"
+    np.testing.assert_allclose(result.u, results["numpy"].u, atol=1e-12, rtol=0)
+    _agree({**results, "cvxopt": result})
 
 
 @settings(max_examples=100)
@@ -325,7 +356,7 @@ def test_exact_solver_3d_unrolled_equals_generic_loops_to_the_bit(rows, seed, fl
     def outcome(solver):
         try:
             return solver(G.tolist(), r.tolist(), None, 200)
-        except RuntimeError as error:  # the step bound on a near-degenerate random problem
+        except ActiveSetError as error:  # the step bound on a near-degenerate random problem
             return str(error)
 
     unrolled, generic = outcome(_projection_3), outcome(_projection_any)
@@ -533,3 +564,80 @@ def test_unicycle_rows_with_cos_and_sin_once_equal_the_dynamics_lie_derivatives(
     assert repr(shortcut._rows(x, 0.5)) == repr(general._rows(x, 0.5))
     a, b = shortcut.filter(x, 0.5, w), general.filter(x, 0.5, w)
     assert a.u.tobytes() == b.u.tobytes() and a.constraints == b.constraints
+
+
+# ------------------------------------------------------ the exact solver's step bound, phase 1
+def test_the_active_set_step_bound_is_a_typed_error():
+    # min 1/2 ||y||^2 s.t. y >= (1, 1): y = (1, 1) by hand, after two additions (one per row)
+    # and the step that finds nothing violated: 3 steps
+    from stl_cbf import STLCBFError
+    from stl_cbf.filter_backends.active_set import solve_projection, solve_projection_lists
+
+    G, r = [[-1.0, 0.0], [0.0, -1.0]], [-1.0, -1.0]
+    assert solve_projection_lists(G, r, None, 3) == [1.0, 1.0]
+    assert solve_projection(np.array(G), np.array(r), 3)[0].tolist() == [1.0, 1.0]
+    G3, r3 = [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], [-1.0, -1.0]  # the unrolled d = 3 loop
+    for call in (
+        lambda: solve_projection_lists(G, r, None, 1),
+        lambda: solve_projection_lists(G3, r3, None, 1),
+        lambda: solve_projection(np.array(G), np.array(r), 1),
+    ):
+        with pytest.raises(ActiveSetError, match=r"max_iter = 1 steps \(2 rows") as err:
+            call()
+        assert isinstance(err.value, STLCBFError) and isinstance(err.value, RuntimeError)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_filter_raises_the_typed_error_when_the_qp_runs_out_of_steps(backend):
+    # rows u0 >= 0.5, u1 >= 0.5 (h = x_i - 0.5 at x = 0, alpha = 1), R = diag(1, 4), u_nom = 0:
+    # u = (0.5, 0.5) by hand (both rows tight, lam = (1, 4) >= 0), two solver steps; with one
+    # step no command is certified, so none is returned
+    def make(**kw):
+        rows = [halfspace([1, 0], 0.5, name="a"), halfspace([0, 1], 0.5, name="b")]
+        return SafetyFilter(SingleIntegrator(2), rows, R=[1.0, 4.0], backend=backend, **kw)
+
+    result = make().filter([0.0, 0.0], 0.0, [0.0, 0.0])
+    np.testing.assert_allclose(result.u, [0.5, 0.5], atol=1e-9)
+    assert result.status is FilterStatus.OK and not result.projected
+    with pytest.raises(ActiveSetError, match=r"max_iter = 1 steps"):
+        make(max_iter=1).filter([0.0, 0.0], 0.0, [0.0, 0.0])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize(
+    ("u_nominal", "u_phase1", "u_projected"),
+    [
+        # the row u0 >= 2 (h = x0 - 2 at x = 0) against U = [-1, 1]^2, so RELAXED. Phase 1 (by
+        # hand): min 1e6 t^2 + ||u - u_nom||^2 s.t. u0 + t >= 2, u0 <= 1 ends at u0 = 1, t = 1,
+        # level min(2, 1) - 1e-6 (RELAX_MARGIN): u = (1 - 1e-6, u_nom1 clipped).
+        # Projected: u_1 = proj_U(u_nom); level min(2, u_1[0]) - 1e-6.
+        ([0.0, 0.0], [1.0 - RELAX_MARGIN, 0.0], [0.0, 0.0]),  # u_nom in U holds the level
+        ([3.0, 0.5], [1.0, 0.5], [1.0, 0.5]),  # u_1 = (1, 0.5), the nearest point of U
+    ],
+)
+def test_the_phase1_projection_fallback_is_flagged(backend, u_nominal, u_phase1, u_projected):
+    # max_iter = 1: phase 1 needs two steps (the row, then U's face u0 <= 1), so its exact
+    # solve fails and u_1 = proj_U(u_nom) sets the relaxed levels: result.projected says so
+    # (the polygon geometry decides feasibility without the solver: m = 2, R = I, hard rows)
+    def make(**kw):
+        return SafetyFilter(
+            SingleIntegrator(2),
+            [halfspace([1, 0], 2.0, name="far")],
+            input_set=BoxInputSet([-1.0, -1.0], [1.0, 1.0]),
+            backend=backend,
+            **kw,
+        )
+
+    normal = make().filter([0.0, 0.0], 0.0, u_nominal)
+    assert normal.status is FilterStatus.RELAXED and not normal.projected
+    np.testing.assert_allclose(normal.u, u_phase1, atol=1e-9)
+    projected = make(max_iter=1).filter([0.0, 0.0], 0.0, u_nominal)
+    assert projected.status is FilterStatus.RELAXED and projected.projected
+    np.testing.assert_allclose(projected.u, u_projected, atol=1e-9)
+    assert projected["far"].slack == pytest.approx(2.0 - u_projected[0], abs=1e-9)
+
+
+@pytest.mark.parametrize("max_iter", [0, -3, 1.5, True, "200"])
+def test_max_iter_is_validated(max_iter):
+    with pytest.raises(FilterError, match="max_iter"):
+        SafetyFilter(SingleIntegrator(2), [halfspace([1, 0], 0.0)], max_iter=max_iter)
