@@ -27,7 +27,10 @@ At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()`
    side by side anyway.
 4. **Re-planning**: if a robot's QP cannot keep every row (status ``RELAXED``, or ``SOFTENED``:
    the tube gave way) and ``replan`` is on, its demonstration is re-planned from its current
-   pose, at most once per ``replan_period``, by the planner of ``coordination``: with
+   pose, at most once per ``replan_period``: with ``replan_grid`` first on the space-time grid
+   (``gridtime.GridReplanner``: a walk that side-steps, waits and parks, against the others'
+   remaining demonstrations and current positions; its tables are stamped at k = 0); then
+   (without it, or if that finds none) by the planner of ``coordination``: with
    ``"spacetime"`` or ``"grid"`` ``spacetime.replan_spacetime`` times a path around the other
    robots' current positions against their remaining demonstrations (``robot_distance`` +
    0.05 m apart), and if
@@ -59,6 +62,7 @@ from stl_cbf import (
     Unicycle,
     WheelSpeedLimit,
 )
+from stl_cbf.patrol.gridtime import GridReplanner
 from stl_cbf.patrol.instance import Disc, PatrolInstance
 from stl_cbf.patrol.parameters import ARENA, TIME_STEP, PatrolParameters
 from stl_cbf.patrol.planner import Demonstration, plan_all, plan_robot
@@ -109,6 +113,7 @@ class PatrolController:
         self._replan_params = dataclasses.replace(
             params, separation=min(params.separation, params.robot_distance + 0.05)
         )
+        self._grid: GridReplanner | None = None  # the replan_grid planner (step 0)
         self._start = time.perf_counter()
 
     def initial_poses(self) -> np.ndarray:
@@ -169,7 +174,13 @@ class PatrolController:
         radius = max(1e-3, self.params.robot_distance + 0.05 - self.params.clearance)
         rests = [Disc(float(x[0, j]), float(x[1, j]), radius) for j in range(self.N) if j != i]
         demo = None
-        if self.params.coordination in ("spacetime", "grid"):
+        if self.params.replan_grid:
+            if self._grid is None:  # (built at step 0)
+                self._grid = GridReplanner(self.instance, self._replan_params)
+            demos = {j: self.demos[j].values for j in range(self.N) if j != i}
+            now = {j: x[:2, j] for j in range(self.N) if j != i}
+            demo = self._grid.replan(i, self.specs[i], x[:, i], demos, now, k, prefix)
+        if demo is None and self.params.coordination in ("spacetime", "grid"):
             moving = [self.demos[j].values[k:, :2] for j in range(self.N) if j != i]
             demo = replan_spacetime(
                 i, self.instance, self._replan_params, self.specs[i], x[:, i], moving, k,
@@ -200,6 +211,12 @@ class PatrolController:
             demos = plan_all(self.instance, self.params, self.specs, x, strict=False)
             for i, demo in enumerate(demos):
                 self._set_demo(i, demo)
+            if self.params.replan_grid and self.params.replan:
+                # the planning step stamps every demonstration's re-planning table, so that a
+                # step that re-plans pays for the sweeps only
+                self._grid = GridReplanner(self.instance, self._replan_params)
+                for i, demo in enumerate(self.demos):
+                    self._grid.table(i, demo.values)
         rec.h[k] = [self.tubes[i].value(x[:, i], k * self.dt) for i in range(self.N)]
         commands = np.zeros((2, self.N))
         for i in range(self.N):

@@ -38,6 +38,11 @@ and going straight on where it can. Then rho(s, 0) >= ``min_rho`` is checked wit
 a robot is planned around the starts of the robots not planned yet (blocked throughout), then
 around them for the first quarter of the trial, then without them; a robot with none gets
 priority 0 and planning restarts (at most 2N restarts).
+
+**Re-planning** (:class:`GridReplanner`, switch ``replan_grid``): the same sweep from the
+robot's pose at sample k (its walk starts at layer ceil(k / tau), the executed samples are the
+past), its remaining stages (A_i unless the past visited it), against a table of the other
+robots' remaining demonstrations (stamped once per demonstration) and their current positions.
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from stl_cbf import Formula, Signal
-from stl_cbf.patrol.instance import PatrolInstance
+from stl_cbf.patrol.instance import PatrolInstance, RobotTask
 from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
 from stl_cbf.patrol.planner import Demonstration, GridPlanner, PlanningError, gap
 from stl_cbf.patrol.spacetime import nominal_duration
@@ -75,6 +80,17 @@ def _shift(a: np.ndarray, di: int, dj: int) -> np.ndarray:
     out[max(di, 0) : nx + min(di, 0), max(dj, 0) : ny + min(dj, 0)] = a[
         max(-di, 0) : nx + min(-di, 0), max(-dj, 0) : ny + min(-dj, 0)
     ]
+    return out
+
+
+def _moved(near: np.ndarray) -> np.ndarray:
+    """(8, nx, ny): near[h] | near[h] shifted one cell along heading h (:func:`_shift`)."""
+    out = near.copy()
+    nx, ny = near.shape[1:]
+    for h, (di, dj) in enumerate(DIRECTIONS):
+        out[h, max(di, 0) : nx + min(di, 0), max(dj, 0) : ny + min(dj, 0)] |= near[
+            h, max(-di, 0) : nx + min(-di, 0), max(-dj, 0) : ny + min(-dj, 0)
+        ]
     return out
 
 
@@ -133,6 +149,8 @@ class SpaceTimeGrid:
     def _stamp(self, mask: np.ndarray, points: np.ndarray, radius: float) -> None:
         """Mark in ``mask`` (nx, ny) the cells within ``radius`` of any of ``points`` (M, 2)."""
         g = self.params.grid
+        if len(points) > 1 and np.all(points == points[0]):  # a resting robot: one disc
+            points = points[:1]
         lo = np.floor((points.min(axis=0) - radius - self.planner.lo) / g).astype(int)
         hi = np.ceil((points.max(axis=0) + radius - self.planner.lo) / g).astype(int) + 1
         lo = np.maximum(lo, 0)
@@ -158,11 +176,14 @@ class SpaceTimeGrid:
                 window = np.vstack([window, positions[min(b - k0, len(positions) - 1)]])
             self._stamp(self.blocked[t], window, self.radius)
 
-    def block_point(self, point: np.ndarray, until: int | None = None) -> np.ndarray:
-        """(L + 1, nx, ny) cells within the radius of ``point`` at layers < ``until`` (all)."""
+    def block_point(
+        self, point: np.ndarray, until: int | None = None, radius: float | None = None
+    ) -> np.ndarray:
+        """(L + 1, nx, ny) cells within ``radius`` (the table's) of ``point`` at layers < until."""
         out = np.zeros_like(self.blocked)
         disc = np.zeros(self.free.shape, dtype=bool)
-        self._stamp(disc, np.asarray(point, float)[None, :2], self.radius)
+        r = self.radius if radius is None else radius
+        self._stamp(disc, np.asarray(point, float)[None, :2], r)
         out[: self.L + 1 if until is None else until] = disc
         return out
 
@@ -183,28 +204,62 @@ class SpaceTimeGrid:
         extra_blocked: np.ndarray | None = None,
         avoid: Sequence[Sequence[np.ndarray]] = (),
         min_rho: float = 0.02,
+        k0: int = 0,
+        stage0: int = 0,
+        prefix: np.ndarray | None = None,
+        hold: int = 0,
+        park_points: np.ndarray | None = None,
+        use_table: bool = True,
     ) -> Demonstration | None:
-        """Robot i's demonstration from ``pose`` at sample 0 (module docstring), or None.
+        """Robot i's demonstration from ``pose`` at sample k0 (module docstring), or None.
 
         Args:
             i: Robot index.
             spec: Its parsed spec.
-            pose: (3,) its pose at sample 0.
+            pose: (3,) its pose at sample k0.
             extra_blocked: (L + 1, nx, ny) more blocked cells (starts of robots not planned).
             avoid: Polylines (lists of (2,) points) its parking cell keeps away from.
-            min_rho: Smallest acceptable rho(s, 0) [m].
+            min_rho: Smallest acceptable rho(s, 0) of the whole demonstration [m].
+            k0: The sample it starts from (re-planning: now); its walk starts at layer
+                t0 = ceil(k0 / tau) and it rests at ``pose`` until then.
+            stage0: 0: A_i still to visit; 1: visited (re-planning: the executed past did).
+            prefix: (>= k0, 3) the executed samples before k0 (the demonstration's past).
+            hold: Its start cell stays free at layers t0 .. t0 + hold, blocked or not (a
+                re-plan starts where the robot is, which may be near another robot).
+            park_points: (M, 2) points its parking cell keeps away from (instead of
+                ``avoid``'s polylines; only the reachable cells are scored).
+            use_table: False: ``extra_blocked`` is the whole table (``blocked`` unused).
         """
         task = self.instance.robots[i]
         params = self.params
         tau, L = self.tau, self.L
         dt = TIME_STEP
-        blocked = self.blocked if extra_blocked is None else self.blocked | extra_blocked
+        if stage0 not in (0, 1):
+            raise ValueError(f"stage0 = {stage0!r}: must be 0 (A_i to visit) or 1 (visited)")
+        if not 0 <= k0 < self.n_samples or (k0 > 0 and (prefix is None or len(prefix) < k0)):
+            raise ValueError(
+                f"k0 = {k0!r}: must be in [0, {self.n_samples - 1}], with a prefix of >= k0 "
+                "executed samples when > 0"
+            )
+        t0 = -(-k0 // tau)  # ceil(k0 / tau)
+        if t0 > L:
+            return None
+        if not use_table:
+            if extra_blocked is None:
+                raise ValueError("use_table=False needs the whole table as extra_blocked")
+            blocked = extra_blocked
+        elif extra_blocked is None:
+            blocked = self.blocked
+        else:
+            blocked = self.blocked | extra_blocked
         ok = self.free[None] & ~blocked
         here = np.asarray(pose[:2], float)
         try:
             s0 = self.planner.nearest_cell(here)
         except PlanningError:
             return None
+        if hold:
+            ok[t0 : t0 + hold + 1, s0[0], s0[1]] = True
         a_centre, b_centre = task.region_a.center, task.region_b.center
         goals = [self._cells_near(a_centre), self._cells_near(b_centre)]
         windows = [
@@ -212,26 +267,26 @@ class SpaceTimeGrid:
             for w in (task.window_a, task.window_b)
         ]
         h0 = round(float(pose[2]) / (math.pi / 4)) % 8  # its heading, to the nearest 45 deg
-        # it first turns in place towards A_i at turn_rate (a random start heading may be
-        # pi away; 45 deg per layer would be faster than the tracker turns)
-        d = a_centre - here
+        # it first turns in place towards its next region at turn_rate (a random start heading
+        # may be pi away; 45 deg per layer would be faster than the tracker turns)
+        d = (a_centre if stage0 == 0 else b_centre) - here
         turn = abs((math.atan2(d[1], d[0]) - float(pose[2]) + math.pi) % (2 * math.pi) - math.pi)
-        n_still = max(2, math.ceil(turn / params.turn_rate / (tau * dt) - 1e-9))
+        # (a re-plan, k0 > 0, may start moving after one layer: it may be in another's way)
+        n_min = 2 if k0 == 0 else 1
+        n_still = max(n_min, math.ceil(turn / params.turn_rate / (tau * dt) - 1e-9))
         shape = self.free.shape
         reach = np.zeros((L + 1, 3, 8, *shape), dtype=bool)
-        reach[0, 0, h0][s0] = True
-        for t in range(1, L + 1):
-            for s in range(3):
+        reach[t0, stage0, h0][s0] = True
+        for t in range(t0 + 1, L + 1):
+            for s in range(stage0, 3):
                 prev = reach[t - 1, s]
                 if not prev.any():
                     continue
-                for h in range(8):
-                    near = prev[h] | prev[(h - 1) % 8] | prev[(h + 1) % 8]
-                    if not near.any():
-                        continue
-                    # wait (turning in place by at most 45 deg) or move along heading h
-                    row = near if t <= n_still else near | _shift(near, *DIRECTIONS[h])
-                    reach[t, s, h] = row & ok[t]
+                # heading h is reached from h - 1, h, h + 1: wait (turning in place by at most
+                # 45 deg) or move one cell along h
+                near = prev | np.roll(prev, 1, axis=0) | np.roll(prev, -1, axis=0)
+                row = near if t <= t0 + n_still else _moved(near)
+                np.logical_and(row, ok[t], out=reach[t, s])
             for s in range(2):
                 lo, hi = windows[s]
                 if lo <= t <= hi:
@@ -245,27 +300,49 @@ class SpaceTimeGrid:
         final = reach[L, 2].any(axis=0)
         if not final.any():
             return None
-        cells = self._trace(reach, final, goals, windows, avoid, b_centre)
+        if park_points is not None:
+            score = np.full(shape, np.inf)
+            if len(park_points):
+                cand = np.argwhere(final)
+                px, py = self.xs[cand[:, 0]], self.ys[cand[:, 1]]
+                pts = np.asarray(park_points, float)
+                d2 = (px[:, None] - pts[:, 0]) ** 2 + (py[:, None] - pts[:, 1]) ** 2
+                score[cand[:, 0], cand[:, 1]] = np.sqrt(d2.min(axis=1))
+            cells = self._trace(reach, final, goals, windows, (), b_centre, t0, score)
+        else:
+            cells = self._trace(reach, final, goals, windows, avoid, b_centre)
         positions = np.c_[self.xs[cells[:, 0]], self.ys[cells[:, 1]]]
         # it waits at its exact start, off its cell by at most half a diagonal, and takes the
         # offset out over its first BLEED moves (a step onto the cell alone would be a slow
         # move the tracker turns towards); plan_grid checks the separation of the result
         offset = here - positions[0]
         changed = np.flatnonzero(np.any(cells[1:] != cells[:-1], axis=1))
-        m = int(changed[0]) + 1 if changed.size else L + 1
-        w = np.clip(1.0 - (np.arange(L + 1) - m + 1) / BLEED, 0.0, 1.0)
+        m = int(changed[0]) + 1 if changed.size else len(cells)
+        w = np.clip(1.0 - (np.arange(len(cells)) - m + 1) / BLEED, 0.0, 1.0)
         positions += w[:, None] * offset
-        values = self._samples(positions, float(pose[2]))
+        if k0 == 0:
+            values = self._samples(positions, float(pose[2]))
+        else:
+            future = self._samples(positions, float(pose[2]), k0)
+            values = np.vstack([np.asarray(prefix, float)[:k0], future])
         rho = float(spec.robustness(Signal(values, dt=dt), 0))
         if rho < min_rho:
             return None
         k_a = int(np.argmax(np.hypot(*(values[:, :2] - a_centre).T) <= self.goal_tolerance))
         return Demonstration(values, dt, rho, (0.0, round(k_a * dt, 3)))
 
-    def _trace(self, reach, final, goals, windows, avoid, b_centre) -> np.ndarray:
-        """(L + 1, 2) cell indices of the walk that ends parked in ``final`` (module docstring)."""
+    def _trace(
+        self, reach, final, goals, windows, avoid, b_centre, t0: int = 0, score=None
+    ) -> np.ndarray:
+        """(L + 1 - t0, 2) cells of the walk from layer t0 that ends parked in ``final``.
+
+        The parking cell keeps away from ``avoid``'s polylines, or by ``score`` (nx, ny): each
+        cell's distance to what it keeps away from (module docstring).
+        """
         L = self.L
-        if avoid:
+        if score is not None:
+            pass
+        elif avoid:
             score = np.min([_polyline_distance(self.gx, self.gy, line) for line in avoid], axis=0)
         else:
             score = np.full(self.free.shape, np.inf)
@@ -276,10 +353,10 @@ class SpaceTimeGrid:
         )
         c = np.unravel_index(int(np.argmin(key)), final.shape)
         h = int(np.argmax(reach[L, 2][(slice(None), *c)]))
-        out = np.empty((L + 1, 2), dtype=int)
+        out = np.empty((L + 1 - t0, 2), dtype=int)
         s = 2
-        for t in range(L, 0, -1):
-            out[t] = c
+        for t in range(L, t0, -1):
+            out[t - t0] = c
             while s > 0 and windows[s - 1][0] <= t <= windows[s - 1][1]:
                 if goals[s - 1][c] and reach[t, s - 1, h][c]:
                     s -= 1  # visited its region here: the walk before is of the stage before
@@ -300,28 +377,34 @@ class SpaceTimeGrid:
         out[0] = c
         return out
 
-    def _samples(self, positions: np.ndarray, heading0: float) -> np.ndarray:
-        """(n_samples, 3) values: positions interpolated between layers, headings of the moves.
+    def _samples(self, positions: np.ndarray, heading0: float, k0: int = 0) -> np.ndarray:
+        """(n_samples - k0, 3) values: positions interpolated between layers, move headings.
 
-        While it waits the heading is already that of its next move (it turns in place); after
-        its last move it keeps that move's heading.
+        ``positions`` are the walk's at layers t0 .. L (t0 = ceil(k0 / tau)); it rests at the
+        first of them from sample k0 to layer t0. While it waits the heading is already that of
+        its next move (it turns in place); after its last move it keeps that move's heading.
         """
         tau, n = self.tau, self.n_samples
-        k = np.arange(n)
-        t_layer = np.arange(self.L + 1) * tau
+        t0 = -(-k0 // tau)
+        k = np.arange(k0, n)
+        t_layer = np.arange(t0, self.L + 1) * tau
+        if t0 * tau > k0:  # it rests where it is until its first layer
+            t_layer = np.r_[k0, t_layer]
+            positions = np.vstack([positions[:1], positions])
         x = np.interp(k, t_layer, positions[:, 0])
         y = np.interp(k, t_layer, positions[:, 1])
         steps = np.diff(positions, axis=0)
         # a move of less than half a cell (the start onto its cell) gives no heading
         moving = np.hypot(*steps.T) > 0.5 * self.params.grid
         head = np.arctan2(steps[:, 1], steps[:, 0])
-        layer_heading = np.empty(self.L)
+        n_layers = len(steps)
+        layer_heading = np.empty(n_layers) if n_layers else np.array([heading0])
         nxt = head[np.flatnonzero(moving)[-1]] if moving.any() else heading0
-        for t in range(self.L - 1, -1, -1):  # a waiting layer takes its next move's heading
+        for t in range(n_layers - 1, -1, -1):  # a waiting layer takes its next move's heading
             if moving[t]:
                 nxt = head[t]
             layer_heading[t] = nxt
-        idx = np.minimum(k // tau, self.L - 1)
+        idx = np.clip(np.searchsorted(t_layer, k, side="right") - 1, 0, len(layer_heading) - 1)
         theta = layer_heading[idx]
         # a triangular moving average over 2 tau + 1 samples rounds the walk's corners and
         # ramps its speed, which the unicycle follows; ends padded (it rests there)
@@ -405,3 +488,158 @@ def plan_grid(
             return demos, order
         order = [failed] + [j for j in order if j != failed]
     return demos, order
+
+
+HOLD_LAYERS = 3  # a re-plan may wait at its start cell this many layers (~1.2 s), blocked or not
+CONFLICT_LAYERS = 5  # ... for this many layers (~2 s) beyond the hold
+
+
+def visited_a(task: RobotTask, prefix: np.ndarray, margin: float = 0.04) -> bool:
+    """Whether the executed ``prefix`` (K, >= 2) was ``margin`` inside A_i in A_i's window."""
+    k = np.arange(len(prefix)) * TIME_STEP
+    inside = (k >= task.window_a[0] - 1e-9) & (k <= task.window_a[1] + 1e-9)
+    if not inside.any():
+        return False
+    d = np.hypot(*(np.asarray(prefix, float)[inside, :2] - task.region_a.center).T)
+    return bool(np.min(d) <= task.region_a.radius - margin)
+
+
+class GridReplanner:
+    """Run-time re-planning on one instance's space-time grid (:meth:`replan`).
+
+    Each other robot's demonstration is stamped into a table of its own (the optimistic
+    radius, separation + ``OPTIMISTIC_MARGIN``; the walk is then checked exactly) and kept
+    while that demonstration stays the robot's; a re-plan ORs the tables of the robots it plans
+    against, so a control step that re-plans pays for the sweeps, not for the stamping.
+
+    Args:
+        instance: The instance.
+        params: Re-planning parameters (``separation``: what a re-plan keeps from the others'
+            remaining demonstrations; ``robot_distance``: the barrier's distance).
+    """
+
+    def __init__(self, instance: PatrolInstance, params: PatrolParameters) -> None:
+        self.grid = SpaceTimeGrid(instance, params)
+        self.radius = self.grid.separation + OPTIMISTIC_MARGIN
+        self._tables: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def table(self, j: int, values: np.ndarray) -> np.ndarray:
+        """(L + 1, nx, ny) cells robot j's demonstration ``values`` (n_samples, >= 2) blocks."""
+        hit = self._tables.get(j)
+        if hit is not None and hit[0] is values:
+            return hit[1]
+        grid = self.grid
+        full, saved = grid.radius, grid.blocked
+        try:
+            grid.radius, grid.blocked = self.radius, np.zeros_like(saved)
+            grid.reserve(np.asarray(values, float)[:, :2])
+            out = grid.blocked
+        finally:
+            grid.radius, grid.blocked = full, saved
+        self._tables[j] = (values, out)
+        return out
+
+    def replan(
+        self,
+        i: int,
+        spec: Formula,
+        pose: np.ndarray,
+        others: dict[int, np.ndarray],
+        positions: dict[int, np.ndarray],
+        k_now: int,
+        prefix: np.ndarray,
+        min_rho: float = 1e-3,
+    ) -> Demonstration | None:
+        """Robot i's new demonstration from ``pose`` at sample k_now, or None.
+
+        The executed ``prefix[:k_now]`` is the demonstration's past; the walk starts where the
+        robot is (the new tube is centred on it now: h = rho^2) against the reservation table
+        of the other robots' demonstrations (``others``, from k_now on) and, for the first
+        ``HOLD_LAYERS`` layers, their current ``positions`` (disc of the barrier's distance:
+        they may be off their demonstrations); at those layers it may also wait at its start
+        cell (it may be near another robot now: the barriers keep them apart). Its remaining
+        stages: A_i if the past has not visited it (:func:`visited_a`) and its window is open,
+        then B_i; it parks off the others' remaining paths. The walk's distance to the kept
+        demonstrations is checked exactly (>= separation after the hold); if that fails and a
+        robot's demonstration passes within separation of it during the hold (in conflict with
+        it now), once more without those robots' demonstrations, their current positions
+        blocked ``CONFLICT_LAYERS`` layers longer (they re-plan around this one when their
+        filters block them). rho(s, 0) of the whole demonstration >= ``min_rho``.
+
+        Args:
+            i: Robot index.
+            spec: Its parsed spec.
+            pose: (3,) its pose at k_now.
+            others: Robot index -> its (n_samples, >= 2) demonstration (the same array
+                object while it is in force: the tables are kept by identity).
+            positions: Robot index -> its (2,) position now.
+            k_now: The current sample (> 0).
+            prefix: (>= k_now, >= 2) the executed poses (the past).
+            min_rho: Smallest acceptable rho(s, 0) [m].
+
+        Raises:
+            ValueError: k_now outside [1, horizon], a prefix shorter than k_now, or a
+                demonstration not of n_samples samples.
+        """
+        grid = self.grid
+        n = grid.n_samples
+        if not 0 < k_now < n or len(prefix) < k_now:
+            raise ValueError(
+                f"k_now = {k_now!r}: must be in [1, {n - 1}] with >= k_now executed samples "
+                f"(got {len(prefix)})"
+            )
+        for j, o in others.items():
+            if np.shape(o)[0] != n or np.ndim(o) != 2:
+                raise ValueError(
+                    f"others[{j}] has shape {np.shape(o)}: give the whole demonstration, "
+                    f"({n}, >= 2)"
+                )
+        task = grid.instance.robots[i]
+        prefix = np.asarray(prefix, float)[:k_now]
+        if visited_a(task, prefix):
+            stages = [1]
+        elif k_now * TIME_STEP <= task.window_a[1]:
+            stages = [0, 1]  # A_i still to visit; if that fails, as if visited (rho decides)
+        else:
+            stages = [1]
+        t0 = -(-k_now // grid.tau)
+        hold_until = min(grid.L + 1, t0 + HOLD_LAYERS + 1)
+        rest = {j: np.asarray(o, float)[k_now:, :2] for j, o in others.items()}
+        # it parks off the others' remaining paths: their positions once a layer (<= 0.08 m
+        # apart at the Robotarium's 0.2 m/s)
+        park = np.concatenate([o[:: grid.tau] for o in rest.values()] + [np.zeros((0, 2))])
+        check_from = min(n - 1, hold_until * grid.tau) - k_now
+        here = np.asarray(pose[:2], float)
+        conflict = tuple(
+            j for j, o in rest.items()
+            if np.min(np.hypot(*(o[: check_from + 1] - here).T)) < grid.separation
+        )  # fmt: skip
+        passes = [(), conflict] if conflict else [()]
+        position_blocks = {
+            j: [grid.block_point(p, until=min(grid.L + 1, hold_until + extra),
+                                 radius=grid.params.robot_distance)
+                for extra in (0, CONFLICT_LAYERS)]
+            for j, p in positions.items()
+        }  # fmt: skip
+        for dropped in passes:
+            kept = [j for j in others if j not in dropped]
+            blocked = np.zeros_like(grid.blocked)
+            for j in kept:
+                blocked |= self.table(j, others[j])
+            for j, blocks in position_blocks.items():
+                blocked |= blocks[j in dropped]
+            for stage0 in stages:
+                demo = grid.plan(
+                    i, spec, pose, blocked, min_rho=min_rho, k0=k_now, stage0=stage0,
+                    prefix=prefix, hold=HOLD_LAYERS, park_points=park, use_table=False,
+                )  # fmt: skip
+                if demo is None:
+                    continue
+                future = demo.values[k_now + check_from :, :2]
+                g = min(
+                    (float(np.min(np.hypot(*(future - rest[j][check_from:]).T))) for j in kept),
+                    default=math.inf,
+                )
+                if g >= grid.separation:
+                    return Demonstration(demo.values, demo.dt, demo.rho, demo.delays, g)
+        return None

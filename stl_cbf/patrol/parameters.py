@@ -70,6 +70,10 @@ class PatrolParameters:
         omega_max: |omega| bound of the input box [rad/s] (and the wheel limit).
         replan: Re-plan a robot's demonstration when its filter cannot keep every row.
         replan_period: At most one re-plan per robot in this time [s].
+        replan_grid: Re-plan first on the space-time grid (``gridtime.replan_grid``: walks
+            that side-step, wait and park, against the others' remaining demonstrations and
+            current positions), then as without it (the straight-path re-planner of
+            ``coordination``, then start delays).
         show_figure: Draw the arena figure (patrol.py).
         sim_in_real_time: Robotarium ``sim_in_real_time``.
         skip_initialization: Robotarium ``skip_initialization`` (debugging, campaigns).
@@ -102,6 +106,7 @@ class PatrolParameters:
     omega_max: float = 2.0
     replan: bool = True
     replan_period: float = 1.0
+    replan_grid: bool = False
     show_figure: bool = False
     sim_in_real_time: bool = False
     skip_initialization: bool = False
@@ -155,7 +160,7 @@ class PatrolParameters:
             raise bad("plan_speed", "<= 0.2 m/s (the Robotarium's MAX_LINEAR_VELOCITY)")
         if self.grid > 0.2:
             raise bad("grid", "<= 0.2 m")
-        flags = ("replan", "strict_separation", "show_figure", "sim_in_real_time")
+        flags = ("replan", "replan_grid", "strict_separation", "show_figure", "sim_in_real_time")
         for name in (*flags, "skip_initialization"):
             if not isinstance(getattr(self, name), bool):
                 raise bad(name, "true or false")

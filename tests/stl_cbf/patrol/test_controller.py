@@ -94,3 +94,44 @@ def test_crossing_robots_are_delayed_and_keep_every_guarantee():
     assert controller.demos[0].delays == (0.0, 0.0) and controller.demos[1].delays[0] > 0
     v = record.verdicts()
     assert v["spec_ok"] and v["h_ok"] and v["replans"] == 0 and v["min_distance"] >= 0.29
+
+
+def grid_head_on(monkeypatch, grid_finds: bool):
+    """head_on(0) re-planned with replan_grid; which re-planners ran, in order."""
+    import stl_cbf.patrol.controller as controller_module
+    from stl_cbf.patrol.gridtime import GridReplanner
+
+    calls: list[str] = []
+    grid_replan = GridReplanner.replan
+    straight = controller_module.replan_spacetime
+
+    def spy_grid(self, *args, **kwargs):
+        demo = grid_replan(self, *args, **kwargs) if grid_finds else None
+        calls.append("grid" if demo is None else "grid found")
+        return demo
+
+    def spy_straight(*args, **kwargs):
+        calls.append("straight")
+        return straight(*args, **kwargs)
+
+    monkeypatch.setattr(GridReplanner, "replan", spy_grid)
+    monkeypatch.setattr(controller_module, "replan_spacetime", spy_straight)
+    params = PatrolParameters(separation=0.01, max_delay=0.0, replan_grid=True)
+    record = simulate(PatrolController(head_on(0.0), params), head_on(0.0).initial_poses())
+    return record, calls
+
+
+def test_replan_grid_re_plans_on_the_grid_first(monkeypatch):
+    record, calls = grid_head_on(monkeypatch, grid_finds=True)
+    # the two robots meet head-on on one line: the grid walks side-step, the first at once
+    assert record.metadata["replans"] >= 1 and calls[0] == "grid found"
+    k, i = np.argwhere(record.replan)[0]
+    assert record.reference[k, :2, i] == pytest.approx(record.poses[k, :2, i])
+    assert record.metadata["params"]["replan_grid"] is True
+
+
+def test_replan_grid_falls_back_to_the_straight_re_planner(monkeypatch):
+    # the grid finding nothing (boxed in): the re-planners of coordination run as without it
+    record, calls = grid_head_on(monkeypatch, grid_finds=False)
+    assert calls[:2] == ["grid", "straight"] and record.metadata["params"]["replan_grid"]
+    assert calls.count("grid") == calls.count("straight")

@@ -119,6 +119,9 @@ def test_parameters_reject_bad_values():
         PatrolParameters(plan_speed=0.3)
     with pytest.raises(ScenarioError, match="tube_shrink"):
         PatrolParameters(tube_shrink=1.5)
+    with pytest.raises(ScenarioError, match="replan_grid = 'yes': must be true or false"):
+        PatrolParameters(replan_grid="yes")
+    assert PatrolParameters().replan_grid is False  # off by default: the four-robot results
 
 
 def two_robots(second_start, **changes):
