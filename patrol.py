@@ -192,7 +192,9 @@ def parameters(args: argparse.Namespace, n_robots: int) -> PatrolParameters:
         args: The parsed command line (``parse_args``).
         n_robots: Robots of the run (``--robots``, or the instance file's).
     """
-    crowded = CROWDED if n_robots > CROWDED_ABOVE else {}
+    crowded = dict(CROWDED) if n_robots > CROWDED_ABOVE else {}
+    if args.no_replan:  # --no-replan: no re-planning at all, the grid's either
+        crowded["replan_grid"] = False
     return PatrolParameters(
         instance_seed=args.seed,
         n_robots=n_robots,

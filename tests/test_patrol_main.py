@@ -276,3 +276,12 @@ def test_a_file_run_reports_its_file_and_one_robot(patrol, tmp_path, capsys):
     assert patrol.main(["--headless", "--instance", str(path), "--out", str(out)]) == 0
     last = capsys.readouterr().out.splitlines()[-1]  # above it: the simulator's own lines
     assert last.startswith(f"Patrol {path}, 1 robot: spec satisfied by 1/1 ")
+
+
+def test_no_replan_switches_the_grid_re_planner_off_too(patrol):
+    # --no-replan with 10 robots: patrol_ten's replan_grid = true would need replan = true
+    args = patrol.parse_args(["--headless", "--robots", "10", "--no-replan"])
+    params = patrol.parameters(args, 10)
+    assert params.replan is False and params.replan_grid is False
+    assert params.coordination == "grid"  # the rest of the crowded settings stay
+    assert patrol.CROWDED["replan_grid"] is True  # (not changed in place)

@@ -10,10 +10,12 @@ is (cell, heading h * 45 deg): from layer to layer a robot waits, turning in pla
 straight line to let another robot pass, or wait anywhere, and never turns sharper than the
 unicycle's tracker follows. It first turns in place at its start (|heading change towards
 A_i| / ``turn_rate``). The demonstration interpolates the cell centres linearly between layers,
-its heading that of the next move; the robot waits at its exact start (at most half a diagonal
-off its cell) and takes that offset out over its first ``BLEED`` moves; a triangular moving
-average over 2 tau + 1 samples rounds the walk's corners and ramps its speed (it moves a sample
-by at most ``smooth_bound`` ~ 0.02 m).
+its heading that of the next move; the robot waits at its exact start (off its cell by at most
+half a diagonal, or more in a strip between a disc and the box edge) and takes that offset out
+over its first ``BLEED`` moves (or, if that would move faster than the smoothing bound allows,
+over proportionally more: BLEED |offset| / (g sqrt(2) / 2)); a triangular moving average over
+2 tau + 1 samples rounds the walk's corners and ramps its speed (it moves a sample by at most
+``smooth_bound`` ~ 0.02 m; a walk it would move more is not taken).
 
 **Reservation table** (:class:`SpaceTimeGrid`): ``blocked[t]`` marks the cells within
 R = separation + margin of any reserved robot's samples between layers t - 1 and t + 1 (every
@@ -311,20 +313,29 @@ class SpaceTimeGrid:
             cells = self._trace(reach, final, goals, windows, (), b_centre, t0, score)
         else:
             cells = self._trace(reach, final, goals, windows, avoid, b_centre)
-        positions = np.c_[self.xs[cells[:, 0]], self.ys[cells[:, 1]]]
+        centres = np.c_[self.xs[cells[:, 0]], self.ys[cells[:, 1]]]
         # it waits at its exact start, off its cell by at most half a diagonal, and takes the
         # offset out over its first BLEED moves (a step onto the cell alone would be a slow
-        # move the tracker turns towards); plan_grid checks the separation of the result
-        offset = here - positions[0]
+        # move the tracker turns towards); plan_grid checks the separation of the result.
+        # A start farther off (a strip between a disc and the box edge, a box corner) may make
+        # that too fast for the smoothing bound: then the offset is taken out over
+        # proportionally more moves, at most g sqrt(2) / 2 / BLEED a layer as from a start
+        # within half a diagonal; if even that is too fast, no walk (None)
+        offset = here - centres[0]
         changed = np.flatnonzero(np.any(cells[1:] != cells[:-1], axis=1))
         m = int(changed[0]) + 1 if changed.size else len(cells)
-        w = np.clip(1.0 - (np.arange(len(cells)) - m + 1) / BLEED, 0.0, 1.0)
-        positions += w[:, None] * offset
-        if k0 == 0:
-            values = self._samples(positions, float(pose[2]))
-        else:
+        half = params.grid * math.sqrt(2.0) / 2.0
+        slow = max(BLEED, math.ceil(BLEED * float(np.hypot(*offset)) / half - 1e-9))
+        values = None
+        for n_bleed in dict.fromkeys((BLEED, slow)):
+            w = np.clip(1.0 - (np.arange(len(cells)) - m + 1) / n_bleed, 0.0, 1.0)
+            positions = centres + w[:, None] * offset
             future = self._samples(positions, float(pose[2]), k0)
-            values = np.vstack([np.asarray(prefix, float)[:k0], future])
+            if future is not None:
+                values = future if k0 == 0 else np.vstack([np.asarray(prefix, float)[:k0], future])
+                break
+        if values is None:
+            return None
         rho = float(spec.robustness(Signal(values, dt=dt), 0))
         if rho < min_rho:
             return None
@@ -377,8 +388,11 @@ class SpaceTimeGrid:
         out[0] = c
         return out
 
-    def _samples(self, positions: np.ndarray, heading0: float, k0: int = 0) -> np.ndarray:
+    def _samples(self, positions: np.ndarray, heading0: float, k0: int = 0) -> np.ndarray | None:
         """(n_samples - k0, 3) values: positions interpolated between layers, move headings.
+
+        None if the smoothing would move a sample more than ``smooth_bound`` (the table's
+        margin assumes it does not): a walk whose start offset is taken out too fast.
 
         ``positions`` are the walk's at layers t0 .. L (t0 = ceil(k0 / tau)); it rests at the
         first of them from sample k0 to layer t0. While it waits the heading is already that of
@@ -412,8 +426,8 @@ class SpaceTimeGrid:
             np.convolve(np.pad(v, tau, mode="edge"), self.kernel, mode="valid") for v in (x, y)
         ]
         moved = float(np.max(np.hypot(smooth[0] - x, smooth[1] - y)))
-        if moved > self.smooth_bound + 1e-9:  # cannot happen (__init__)
-            raise PlanningError(f"smoothing moved a sample {moved:.3f} m")
+        if moved > self.smooth_bound + 1e-9:
+            return None
         return np.c_[smooth[0], smooth[1], theta]
 
 

@@ -70,10 +70,10 @@ class PatrolParameters:
         omega_max: |omega| bound of the input box [rad/s] (and the wheel limit).
         replan: Re-plan a robot's demonstration when its filter cannot keep every row.
         replan_period: At most one re-plan per robot in this time [s].
-        replan_grid: Re-plan first on the space-time grid (``gridtime.replan_grid``: walks
+        replan_grid: Re-plan first on the space-time grid (``gridtime.GridReplanner.replan``: walks
             that side-step, wait and park, against the others' remaining demonstrations and
             current positions), then as without it (the straight-path re-planner of
-            ``coordination``, then start delays).
+            ``coordination``, then start delays). Needs ``replan``.
         show_figure: Draw the arena figure (patrol.py).
         sim_in_real_time: Robotarium ``sim_in_real_time``.
         skip_initialization: Robotarium ``skip_initialization`` (debugging, campaigns).
@@ -164,6 +164,12 @@ class PatrolParameters:
         for name in (*flags, "skip_initialization"):
             if not isinstance(getattr(self, name), bool):
                 raise bad(name, "true or false")
+        if self.replan_grid and not self.replan:
+            raise ScenarioError(
+                "PatrolParameters replan_grid = True re-plans on the space-time grid, but "
+                "replan = False never re-plans: it needs replan = true (or set replan_grid = "
+                "false)"
+            )
 
     @property
     def duration(self) -> float:

@@ -289,3 +289,11 @@ def test_robots_given_as_a_number_says_so():
 def test_a_window_past_600_s_names_the_limit():
     with pytest.raises(ScenarioError, match=r"0 <= start <= end <= 600 \(the longest trial\)"):
         PatrolInstance.from_dict(table(window_B=[20.0, 700.0]))
+
+
+def test_replan_grid_needs_replan():
+    with pytest.raises(
+        ScenarioError, match=r"replan_grid = True .* replan = False .*replan = true"
+    ):
+        PatrolParameters(replan=False, replan_grid=True)
+    assert PatrolParameters(replan=False).replan_grid is False  # the default: accepted

@@ -9,7 +9,7 @@ import pytest
 
 from stl_cbf.patrol.gridtime import HOLD_LAYERS, GridReplanner, visited_a
 from stl_cbf.patrol.instance import PatrolInstance
-from stl_cbf.patrol.parameters import PatrolParameters
+from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
 from stl_cbf.patrol.spacetime import replan_spacetime
 
 # the controller's re-planning parameters: separation = robot_distance + 0.05 = 0.25 m
@@ -164,3 +164,34 @@ def test_plan_refuses_a_bad_stage_or_start_sample():
         grid.plan(0, spec, np.zeros(3), stage0=2)
     with pytest.raises(ValueError, match="k0 = 10"):
         grid.plan(0, spec, np.zeros(3), k0=10)  # no prefix
+
+
+def test_a_robot_in_the_strip_between_a_disc_and_the_box_edge_is_re_planned():
+    # (-0.05, -0.85) lies between the disc (0, -0.75, r 0.1) and the box edge y = -0.88: its
+    # nearest free cell (0.12 m clearance from both) is (-0.24, -0.76), 0.21 m off (sqrt(0.19^2
+    # + 0.09^2)), 7.4 half diagonals (0.028 m); taking that out over the first 3 moves moved a
+    # sample 0.022 m in the smoothing, more than smooth_bound 0.0203 m, and raised
+    from stl_cbf.patrol.controller import PatrolController
+
+    instance = corridor()
+    controller = PatrolController(instance, PatrolParameters(coordination="grid", replan_grid=True))
+    x = controller.initial_poses()
+    controller.step(x, 0.0)
+    x = x.copy()
+    x[:2, 0] = (-0.05, -0.85)
+    k = 300
+    controller.record.poses[:k] = controller.record.poses[0]
+    assert controller._replan(0, x, k)  # no exception; and a walk exists on the grid:
+    others = {1: controller.demos[1].values}
+    demo = controller._grid.replan(
+        0, instance.specs()[0], x[:, 0], others, {1: x[:2, 1]}, k, controller.record.poses[:k, :, 0]
+    )
+    assert demo is not None
+    values = demo.values
+    assert np.allclose(values[k, :2], x[:2, 0], atol=1e-12)
+    grid = controller._grid.grid
+    # it takes the offset out over 23 moves (ceil(3 * 0.21 / 0.028)): slower than a diagonal
+    # move plus a third of half a diagonal a layer, 0.15 m/s * (1 + 1/6) = 0.175 m/s
+    speed = np.hypot(*np.diff(values[k:, :2], axis=0).T) / TIME_STEP
+    assert speed.max() <= 0.175 + 1e-9
+    assert grid.smooth_bound == pytest.approx(0.0203, abs=1e-4)
