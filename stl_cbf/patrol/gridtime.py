@@ -576,9 +576,11 @@ class GridReplanner:
         then B_i; it parks off the others' remaining paths. The walk's distance to the kept
         demonstrations is checked exactly (>= separation after the hold); if that fails and a
         robot's demonstration passes within separation of it during the hold (in conflict with
-        it now), once more without those robots' demonstrations, their current positions
-        blocked ``CONFLICT_LAYERS`` layers longer (they re-plan around this one when their
-        filters block them). rho(s, 0) of the whole demonstration >= ``min_rho``.
+        it now), once more without those robots' demonstrations for the hold and
+        ``CONFLICT_LAYERS`` layers more, their current positions blocked instead (they re-plan
+        around this one when their filters block them); from then on their demonstrations are
+        blocked again and kept ``robot_distance`` from, checked exactly (a parked robot never
+        re-plans). rho(s, 0) of the whole demonstration >= ``min_rho``.
 
         Args:
             i: Robot index.
@@ -635,11 +637,18 @@ class GridReplanner:
                 for extra in (0, CONFLICT_LAYERS)]
             for j, p in positions.items()
         }  # fmt: skip
+        # the robots in conflict now are dropped only for the hold and CONFLICT_LAYERS: from
+        # then on their demonstrations are blocked again (a parked one never re-plans) and
+        # checked at the barrier's distance at least
+        after = min(grid.L + 1, hold_until + CONFLICT_LAYERS)
+        late_from = min(n - 1, after * grid.tau) - k_now
         for dropped in passes:
             kept = [j for j in others if j not in dropped]
             blocked = np.zeros_like(grid.blocked)
             for j in kept:
                 blocked |= self.table(j, others[j])
+            for j in dropped:
+                blocked[after:] |= self.table(j, others[j])[after:]
             for j, blocks in position_blocks.items():
                 blocked |= blocks[j in dropped]
             for stage0 in stages:
@@ -654,6 +663,11 @@ class GridReplanner:
                     (float(np.min(np.hypot(*(future - rest[j][check_from:]).T))) for j in kept),
                     default=math.inf,
                 )
-                if g >= grid.separation:
+                late = demo.values[k_now + late_from :, :2]
+                g_dropped = min(
+                    (float(np.min(np.hypot(*(late - rest[j][late_from:]).T))) for j in dropped),
+                    default=math.inf,
+                )
+                if g >= grid.separation and g_dropped >= grid.params.robot_distance:
                     return Demonstration(demo.values, demo.dt, demo.rho, demo.delays, g)
         return None

@@ -195,3 +195,31 @@ def test_a_robot_in_the_strip_between_a_disc_and_the_box_edge_is_re_planned():
     speed = np.hypot(*np.diff(values[k:, :2], axis=0).T) / TIME_STEP
     assert speed.max() <= 0.175 + 1e-9
     assert grid.smooth_bound == pytest.approx(0.0203, abs=1e-4)
+
+
+def test_robots_in_conflict_now_are_kept_apart_from_after_the_hold():
+    # /tmp review case "boxed": six robots parked for good on a ring of 0.35 m round robot 0's
+    # start, 60 degrees apart (neighbours 0.35 m apart: a way out passes within 0.175 m of one,
+    # closer than robot_distance 0.2 m); robot 0 turned in place and drove 0.16 m towards A_i,
+    # so robots 3 (-0.175, 0.303) and 4 (-0.35, 0) are within separation 0.25 m of it now and
+    # the conflict pass drops them; that pass led it 0.147 m past robot 3's demonstration
+    ring = [(0.35 * math.cos(a), 0.35 * math.sin(a)) for a in np.arange(6) * math.pi / 3]
+    window = {"window_A": [0.0, 20.0], "window_B": [20.0, 40.0]}
+    robots = [{"start": [0.0, 0.0, 0.0], "A": [-1.0, 0.5, 0.12], "B": [1.0, -0.5, 0.12], **window}]
+    robots += [
+        {"start": [x, y, 0.0], "A": [x, y, 0.12], "B": [x, y, 0.12], **window} for x, y in ring
+    ]
+    instance = PatrolInstance.from_dict({"keep_out": [], "robots": robots})
+    k_now, heading = 149, math.atan2(0.07, -0.14)
+    k = np.arange(k_now)
+    past = np.c_[
+        np.interp(k, [85, k_now], [0.0, -0.14]),
+        np.interp(k, [85, k_now], [0.0, 0.07]),
+        np.interp(k, [0, 85], [0.0, heading]),
+    ]
+    pose = np.array([-0.14, 0.07, heading])
+    others = {j + 1: parked(x, y) for j, (x, y) in enumerate(ring)}
+    now = {j: o[0, :2] for j, o in others.items()}
+    assert {j for j, p in now.items() if np.hypot(*(p - pose[:2])) < 0.25} == {3, 4}
+    planner = GridReplanner(instance, PARAMS)
+    assert planner.replan(0, instance.specs()[0], pose, others, now, k_now, past) is None
