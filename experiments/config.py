@@ -609,7 +609,7 @@ def _scenario_trial(
     if scenario == "patrol":
         from experiments.patrol_campaign import validate_trial
 
-        return validate_trial(dict(raw), f"{source}: [trial]")
+        return validate_trial(dict(raw), f"{source}: [trial]", origins)
     return _validate_trial(raw, f"{source}: [trial]", origins)
 
 

@@ -17,7 +17,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import re
 import sys
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -75,18 +77,24 @@ class PatrolTrialConfig:
         return resolved_parameters(self.parameters(env_seed=0))
 
 
-def validate_trial(raw: dict[str, Any], where: str) -> PatrolTrialConfig:
-    """``[trial]`` of a patrol config, checked (one-line ``ConfigError`` naming the key)."""
+def validate_trial(
+    raw: dict[str, Any], where: str, origins: Mapping[str, str] = {}
+) -> PatrolTrialConfig:
+    """``[trial]`` of a patrol config, checked (one-line ``ConfigError`` naming the key, and the
+    ``--set`` override when one gave it: ``origins``, key to ``trial.key``)."""
     from experiments.config import ConfigError
+
+    def at(key: str) -> str:
+        return f"--set {origins[key]}" if key in origins else where
 
     fields = _fields()
     overrides = {}
     for key, value in raw.items():
         if key in RUNNER_OWNED:
-            raise ConfigError(f"{where}: key {key!r} is set by the runner, not by a config")
+            raise ConfigError(f"{at(key)}: key {key!r} is set by the runner, not by a config")
         if key not in fields:
             raise ConfigError(
-                f"{where}: unknown key {key!r}; allowed keys (fields of PatrolParameters): "
+                f"{at(key)}: unknown key {key!r}; allowed keys (fields of PatrolParameters): "
                 f"{', '.join(sorted(fields))}"
             )
         overrides[key] = tuple(value) if isinstance(value, list) else value
@@ -94,7 +102,10 @@ def validate_trial(raw: dict[str, Any], where: str) -> PatrolTrialConfig:
     try:
         trial.parameters(env_seed=0)
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{where}: {exc}") from None
+        # the keys the message names that a --set override gave
+        named = [k for k in sorted(origins) if re.search(rf"\b{re.escape(k)}\b", str(exc))]
+        given = "".join(f", --set {origins[k]} = {raw[k]!r}" for k in named if k in raw)
+        raise ConfigError(f"{where}{given}: {exc}") from None
     return trial
 
 

@@ -328,8 +328,10 @@ class PatrolInstance:
                 a, b = self.robots[i].start, self.robots[j].start
                 d = math.hypot(a[0] - b[0], a[1] - b[1])
                 if d < separation:
+                    # 6 digits, or all if those would print it as the separation itself
+                    shown = f"{d:.6g}" if float(f"{d:.6g}") < separation else repr(d)
                     raise ScenarioError(
-                        f"{where}: robots[{i}] and robots[{j}] start {d:.3f} m apart, closer "
+                        f"{where}: robots[{i}] and robots[{j}] start {shown} m apart, closer "
                         f"than the robots' separation {separation} m; move their starts apart"
                     )
 

@@ -120,7 +120,10 @@ class PatrolParameters:
         for name in ("instance_seed", "n_robots", "n_discs"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise bad(name, "an integer >= 0")
+                want = (
+                    "an integer >= 0" if name != "n_robots" else f"an integer in [1, {MAX_ROBOTS}]"
+                )
+                raise bad(name, want)
         if not 1 <= self.n_robots <= MAX_ROBOTS:
             raise bad("n_robots", f"in [1, {MAX_ROBOTS}] (the arena holds about 10)")
         for name in ("window_a", "window_b", "disc_radius"):

@@ -38,7 +38,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from stl_cbf import Formula, ScenarioError, Signal
-from stl_cbf.patrol.instance import Disc, PatrolInstance
+from stl_cbf.patrol.instance import Disc, PatrolInstance, default_spec
 from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
 
 
@@ -405,7 +405,7 @@ def plan_all(
             keeps = f" that keeps {params.separation} m from robots 0..{i - 1}" if i else ""
             raise PlanningError(
                 f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m{keeps} (delays up to "
-                f"{params.max_delay} s tried); {_fix(instance, i)}"
+                f"{params.max_delay} s tried); {_fix(instance, i, min_rho)}"
             )
         demos.append(demo)
     return demos
@@ -437,7 +437,7 @@ def _plan_spacetime(
             raise PlanningError(
                 f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m that keeps "
                 f"{params.separation} m from the other robots at every sample (space-time "
-                f"planning, priority order {order}); {_fix(instance, i)}"
+                f"planning, priority order {order}); {_fix(instance, i, min_rho)}"
             )
         others = [d.values for d in demos if d is not None]
         demos[i] = plan_robot(
@@ -445,16 +445,46 @@ def _plan_spacetime(
         )
         if demos[i] is None:
             raise PlanningError(
-                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m (delays up to "
-                f"{params.max_delay} s tried); {_fix(instance, i)}"
+                f"robot {i}: no demonstration with rho(s, 0) >= {min_rho} m ({params.coordination} "
+                f"planning, then delays up to {params.max_delay} s tried); "
+                f"{_fix(instance, i, min_rho)}"
             )
     return demos
 
 
-def _fix(instance: PatrolInstance, i: int) -> str:
-    """What to change when robot i has no demonstration: its regions, or its windows, which
-    the planner visits A_i and B_i in, and which must lie inside its spec's time intervals."""
+def start_clearance(instance: PatrolInstance, i: int) -> tuple[float, str]:
+    """Robot i's start's distance [m] into the ``arena`` box and out of the keep-out discs.
+
+    With the default spec (``G[0,d](!keep_out & arena)`` at sample 0) every demonstration's
+    rho(s, 0) is at most this distance, whatever the planner does.
+
+    Returns:
+        The smallest distance and what it is to (``"the arena box edge"``, ``"keep-out disc
+        k"``).
+    """
+    x, y = instance.robots[i].start[:2]
+    x0, x1, y0, y1 = instance.arena_box()
+    out = (min(x - x0, x1 - x, y - y0, y1 - y), "the arena box edge")
+    for k, d in enumerate(instance.keep_out):
+        out = min(out, (math.hypot(x - d.x, y - d.y) - d.radius, f"keep-out disc {k}"))
+    return float(out[0]), out[1]
+
+
+def _fix(instance: PatrolInstance, i: int, min_rho: float = -math.inf) -> str:
+    """What to change when robot i has no demonstration: its start if its clearance is below
+    ``min_rho`` (:func:`start_clearance`), else its regions, or its windows, which the planner
+    visits A_i and B_i in, and which must lie inside its spec's time intervals."""
     task = instance.robots[i]
+    c, what = start_clearance(instance, i)
+    default = default_spec(task.window_a, task.window_b, bool(instance.keep_out))
+    if task.spec_text == default and c < min_rho:
+        x, y = task.start[:2]
+        always = default.rsplit(" & ", 1)[-1]
+        return (
+            f"its start ({x:g}, {y:g}) is the cause: it is {c:.4g} m from {what}, so its spec's "
+            f"{always} gives rho(s, 0) <= {c:.4g} m < {min_rho} m for any demonstration; "
+            f"move the start at least {min_rho} m (better 0.05 m) away from {what}"
+        )
     return (
         f"move its regions or widen its windows (window_A = {list(task.window_a)}, window_B = "
         f"{list(task.window_b)}: the planner visits A_i and B_i within them, so they must lie "

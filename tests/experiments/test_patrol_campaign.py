@@ -124,3 +124,13 @@ def test_a_patrol_campaign_runs_resumes_and_draws(tmp_path, capsys):
             f"only: draw a patrol trial with python -m experiments.patrol_campaign figures "
             f"{tmp_path / 'c'} --trial 0"
         )
+
+
+def test_a_bad_set_value_is_blamed_on_the_set_override():
+    with pytest.raises(ConfigError, match=r"--set trial.replan_grid = 2: .*true or false"):
+        load_config("patrol_ten", ["trial.replan_grid=2"])
+    # replan_grid = true in the file, replan = false from --set: the override is named
+    with pytest.raises(ConfigError, match=r"--set trial.replan = False: .*replan_grid"):
+        load_config("patrol_ten", ["trial.replan=false"])
+    with pytest.raises(ConfigError, match=r"^--set trial.bogus: unknown key"):
+        load_config("patrol_ten", ["trial.bogus=1"])

@@ -132,10 +132,17 @@ def two_robots(second_start, **changes):
 
 
 @pytest.mark.parametrize(
-    ("second", "distance"), [([-0.9, 0.0, 0.0], "0.100"), ([-1.0, 0.0, 0.0], "0.000")]
+    ("second", "distance"),
+    [
+        ([-0.9, 0.0, 0.0], "0.1"),
+        ([-1.0, 0.0, 0.0], "0"),
+        ([-0.70001, 0.0, 0.0], "0.29999"),  # 3 digits printed this as 0.300, the separation
+        ([-0.7000000001, 0.0, 0.0], repr(-0.7000000001 + 1.0)),  # 6 digits: 0.3; all of them
+    ],
 )
 def test_starts_closer_than_the_separation_are_refused(second, distance):
-    # robot 0 starts at (-1, 0): 0.1 m and 0 m from robot 1; the separation is 0.3 m
+    # robot 0 starts at (-1, 0): 0.1, 0, 0.29999 and 0.2999999999 m from robot 1; the
+    # separation is 0.3 m
     with pytest.raises(ScenarioError) as info:
         PatrolInstance.from_dict(two_robots(second))
     message = str(info.value)
@@ -297,3 +304,8 @@ def test_replan_grid_needs_replan():
     ):
         PatrolParameters(replan=False, replan_grid=True)
     assert PatrolParameters(replan=False).replan_grid is False  # the default: accepted
+
+
+def test_a_float_robot_count_names_its_range():
+    with pytest.raises(ScenarioError, match=r"n_robots = 10.0: must be an integer in \[1, 10\]"):
+        PatrolParameters(n_robots=10.0)

@@ -115,3 +115,24 @@ def test_a_window_outside_its_spec_interval_is_named_when_planning_fails():
         "within them, so they must lie inside the intervals of its spec "
         "'F[0,2](in_A) & F[20,35](in_B)')"
     )
+
+
+@pytest.mark.parametrize("coordination", ["delays", "grid"])
+def test_a_start_too_close_to_the_arena_edge_is_named_as_the_cause(coordination):
+    # the arena box is [-1.48, 1.48] x [-0.88, 0.88] (1.6 x 1.0 shrunk by 0.12): a start at
+    # x = 1.47 is 0.01 m inside, so rho(s, 0) <= 0.01 m < 0.02 m for every demonstration
+    instance = PatrolInstance.from_dict(
+        {
+            "robots": [
+                {"start": [1.47, 0.0, math.pi], "A": [0.5, 0.5, 0.12], "B": [-0.5, -0.5, 0.12],
+                 "window_A": [0.0, 20.0], "window_B": [20.0, 40.0]},
+            ],
+        }
+    )  # fmt: skip
+    params = PatrolParameters(n_robots=1, coordination=coordination, strict_separation=False)
+    with pytest.raises(PlanningError) as info:
+        plan_all(instance, params, instance.specs(), instance.initial_poses(), strict=False)
+    message = str(info.value)
+    assert "robot 0" in message and "its start (1.47, 0) is the cause" in message
+    assert "0.01 m from the arena box edge" in message and "G[0,40](arena)" in message
+    assert f"({coordination} planning, then delays" in message or coordination == "delays"
