@@ -285,3 +285,17 @@ def test_no_replan_switches_the_grid_re_planner_off_too(patrol):
     assert params.replan is False and params.replan_grid is False
     assert params.coordination == "grid"  # the rest of the crowded settings stay
     assert patrol.CROWDED["replan_grid"] is True  # (not changed in place)
+
+
+def test_ci_preflight_bundles_ten_robots_as_the_docs_upload_does(patrol):
+    # docs/patrol.md "Upload": a copy with ROBOTS = 10 by this sed command, bundled with
+    # --robots 10; .ci/robotarium_preflight runs the same and verifies it on the shim and rps
+    sed = "sed 's/^ROBOTS = 4$/ROBOTS = 10/' patrol.py"
+    assert sed in (ROOT / "docs" / "patrol.md").read_text("utf-8")
+    ci = (ROOT / ".ci" / "robotarium_preflight").read_text("utf-8")
+    assert sed in ci and "--robots 10 --duration 180" in ci
+    ten = ci[ci.index("--robots 10 --duration 180") :]
+    assert '-m rps_shim verify "$PATROL10_OUT"' in ten and '--rps "$RPS"' in ten
+    # deploy.md: a venv of requirements-robotarium.txt alone has no vermin, which verify needs
+    deploy = (ROOT / "docs" / "deploy.md").read_text("utf-8")
+    assert 'pip install -r requirements-robotarium.txt "vermin>=1.6"' in deploy
