@@ -183,13 +183,13 @@ def shipped_with(old: str, new: str, tmp_path: Path) -> Path:
         (
             "start = [1.2, 0.6, 3.14159]",
             "start = [-1.1, -0.6, 0.0]",
-            ": robots[0] and robots[1] start 0.100 m apart, closer than the robots' separation "
+            ": robots[0] and robots[1] start 0.1 m apart, closer than the robots' separation "
             "0.3 m; move their starts apart",
         ),
         (
             "start = [1.2, 0.6, 3.14159]",
             "start = [-1.2, -0.6, 0.0]",
-            ": robots[0] and robots[1] start 0.000 m apart",
+            ": robots[0] and robots[1] start 0 m apart",
         ),
         (
             "start = [-1.2, -0.6, 0.0]",
