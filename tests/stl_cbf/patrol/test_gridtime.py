@@ -108,3 +108,27 @@ def test_generated_instances_keep_separation_and_their_specs(seed):
     # plan_all with coordination "grid" gives the same demonstrations
     again = plan_all(instance, params, specs, poses)
     assert all(np.array_equal(a.values, b.values) for a, b in zip(demos, again, strict=True))
+
+
+def test_a_start_in_the_strip_between_a_disc_and_the_box_edge_falls_back_to_the_delays():
+    # (-0.08, -0.85, heading pi): 0.028 m from the disc (0, -0.75, r 0.1) (sqrt(0.08^2 + 0.1^2)
+    # - 0.1) and 0.03 m from the box edge y = -0.88, so rho(s, 0) >= 0.02 m is possible; its
+    # nearest free cell (0.12 m clearance) is > 0.1 m off: taking that out over 3 moves made the
+    # smoothing move a sample 0.021 m > smooth_bound 0.0203 m, which raised. Over more moves the
+    # walk from the strip to its cells passes too close to the disc (rho 0.004 m): no grid walk,
+    # and plan_all takes the delay planner's straight path, as for any robot the grid leaves
+    instance = PatrolInstance.from_dict(
+        {
+            "keep_out": [[0.0, -0.75, 0.1]],
+            "robots": [
+                {"start": [-0.08, -0.85, math.pi], "A": [0.5, -0.5, 0.12], "B": [1.0, 0.0, 0.12],
+                 "window_A": [0.0, 20.0], "window_B": [20.0, 40.0]},
+            ],
+        }
+    )  # fmt: skip
+    params = PatrolParameters(n_robots=1, coordination="grid")
+    poses = instance.initial_poses()
+    demos, _ = plan_grid(instance, params, instance.specs(), poses)
+    assert demos[0] is None
+    (demo,) = plan_all(instance, params, instance.specs(), poses, strict=False)
+    assert demo.rho >= 0.02 and np.array_equal(demo.values[0, :2], poses[:2, 0])
