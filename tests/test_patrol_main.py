@@ -183,13 +183,13 @@ def shipped_with(old: str, new: str, tmp_path: Path) -> Path:
         (
             "start = [1.2, 0.6, 3.14159]",
             "start = [-1.1, -0.6, 0.0]",
-            ": robots[0] and robots[1] start 0.100 m apart, closer than the robots' separation "
+            ": robots[0] and robots[1] start 0.1 m apart, closer than the robots' separation "
             "0.3 m; move their starts apart",
         ),
         (
             "start = [1.2, 0.6, 3.14159]",
             "start = [-1.2, -0.6, 0.0]",
-            ": robots[0] and robots[1] start 0.000 m apart",
+            ": robots[0] and robots[1] start 0 m apart",
         ),
         (
             "start = [-1.2, -0.6, 0.0]",
@@ -276,3 +276,26 @@ def test_a_file_run_reports_its_file_and_one_robot(patrol, tmp_path, capsys):
     assert patrol.main(["--headless", "--instance", str(path), "--out", str(out)]) == 0
     last = capsys.readouterr().out.splitlines()[-1]  # above it: the simulator's own lines
     assert last.startswith(f"Patrol {path}, 1 robot: spec satisfied by 1/1 ")
+
+
+def test_no_replan_switches_the_grid_re_planner_off_too(patrol):
+    # --no-replan with 10 robots: patrol_ten's replan_grid = true would need replan = true
+    args = patrol.parse_args(["--headless", "--robots", "10", "--no-replan"])
+    params = patrol.parameters(args, 10)
+    assert params.replan is False and params.replan_grid is False
+    assert params.coordination == "grid"  # the rest of the crowded settings stay
+    assert patrol.CROWDED["replan_grid"] is True  # (not changed in place)
+
+
+def test_ci_preflight_bundles_ten_robots_as_the_docs_upload_does(patrol):
+    # docs/patrol.md "Upload": a copy with ROBOTS = 10 by this sed command, bundled with
+    # --robots 10; .ci/robotarium_preflight runs the same and verifies it on the shim and rps
+    sed = "sed 's/^ROBOTS = 4$/ROBOTS = 10/' patrol.py"
+    assert sed in (ROOT / "docs" / "patrol.md").read_text("utf-8")
+    ci = (ROOT / ".ci" / "robotarium_preflight").read_text("utf-8")
+    assert sed in ci and "--robots 10 --duration 180" in ci
+    ten = ci[ci.index("--robots 10 --duration 180") :]
+    assert '-m rps_shim verify "$PATROL10_OUT"' in ten and '--rps "$RPS"' in ten
+    # deploy.md: a venv of requirements-robotarium.txt alone has no vermin, which verify needs
+    deploy = (ROOT / "docs" / "deploy.md").read_text("utf-8")
+    assert 'pip install -r requirements-robotarium.txt "vermin>=1.6"' in deploy

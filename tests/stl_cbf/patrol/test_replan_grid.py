@@ -9,7 +9,7 @@ import pytest
 
 from stl_cbf.patrol.gridtime import HOLD_LAYERS, GridReplanner, visited_a
 from stl_cbf.patrol.instance import PatrolInstance
-from stl_cbf.patrol.parameters import PatrolParameters
+from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
 from stl_cbf.patrol.spacetime import replan_spacetime
 
 # the controller's re-planning parameters: separation = robot_distance + 0.05 = 0.25 m
@@ -164,3 +164,62 @@ def test_plan_refuses_a_bad_stage_or_start_sample():
         grid.plan(0, spec, np.zeros(3), stage0=2)
     with pytest.raises(ValueError, match="k0 = 10"):
         grid.plan(0, spec, np.zeros(3), k0=10)  # no prefix
+
+
+def test_a_robot_in_the_strip_between_a_disc_and_the_box_edge_is_re_planned():
+    # (-0.05, -0.85) lies between the disc (0, -0.75, r 0.1) and the box edge y = -0.88: its
+    # nearest free cell (0.12 m clearance from both) is (-0.24, -0.76), 0.21 m off (sqrt(0.19^2
+    # + 0.09^2)), 7.4 half diagonals (0.028 m); taking that out over the first 3 moves moved a
+    # sample 0.022 m in the smoothing, more than smooth_bound 0.0203 m, and raised
+    from stl_cbf.patrol.controller import PatrolController
+
+    instance = corridor()
+    controller = PatrolController(instance, PatrolParameters(coordination="grid", replan_grid=True))
+    x = controller.initial_poses()
+    controller.step(x, 0.0)
+    x = x.copy()
+    x[:2, 0] = (-0.05, -0.85)
+    k = 300
+    controller.record.poses[:k] = controller.record.poses[0]
+    assert controller._replan(0, x, k)  # no exception; and a walk exists on the grid:
+    others = {1: controller.demos[1].values}
+    demo = controller._grid.replan(
+        0, instance.specs()[0], x[:, 0], others, {1: x[:2, 1]}, k, controller.record.poses[:k, :, 0]
+    )
+    assert demo is not None
+    values = demo.values
+    assert np.allclose(values[k, :2], x[:2, 0], atol=1e-12)
+    grid = controller._grid.grid
+    # it takes the offset out over 23 moves (ceil(3 * 0.21 / 0.028)): slower than a diagonal
+    # move plus a third of half a diagonal a layer, 0.15 m/s * (1 + 1/6) = 0.175 m/s
+    speed = np.hypot(*np.diff(values[k:, :2], axis=0).T) / TIME_STEP
+    assert speed.max() <= 0.175 + 1e-9
+    assert grid.smooth_bound == pytest.approx(0.0203, abs=1e-4)
+
+
+def test_robots_in_conflict_now_are_kept_apart_from_after_the_hold():
+    # /tmp review case "boxed": six robots parked for good on a ring of 0.35 m round robot 0's
+    # start, 60 degrees apart (neighbours 0.35 m apart: a way out passes within 0.175 m of one,
+    # closer than robot_distance 0.2 m); robot 0 turned in place and drove 0.16 m towards A_i,
+    # so robots 3 (-0.175, 0.303) and 4 (-0.35, 0) are within separation 0.25 m of it now and
+    # the conflict pass drops them; that pass led it 0.147 m past robot 3's demonstration
+    ring = [(0.35 * math.cos(a), 0.35 * math.sin(a)) for a in np.arange(6) * math.pi / 3]
+    window = {"window_A": [0.0, 20.0], "window_B": [20.0, 40.0]}
+    robots = [{"start": [0.0, 0.0, 0.0], "A": [-1.0, 0.5, 0.12], "B": [1.0, -0.5, 0.12], **window}]
+    robots += [
+        {"start": [x, y, 0.0], "A": [x, y, 0.12], "B": [x, y, 0.12], **window} for x, y in ring
+    ]
+    instance = PatrolInstance.from_dict({"keep_out": [], "robots": robots})
+    k_now, heading = 149, math.atan2(0.07, -0.14)
+    k = np.arange(k_now)
+    past = np.c_[
+        np.interp(k, [85, k_now], [0.0, -0.14]),
+        np.interp(k, [85, k_now], [0.0, 0.07]),
+        np.interp(k, [0, 85], [0.0, heading]),
+    ]
+    pose = np.array([-0.14, 0.07, heading])
+    others = {j + 1: parked(x, y) for j, (x, y) in enumerate(ring)}
+    now = {j: o[0, :2] for j, o in others.items()}
+    assert {j for j, p in now.items() if np.hypot(*(p - pose[:2])) < 0.25} == {3, 4}
+    planner = GridReplanner(instance, PARAMS)
+    assert planner.replan(0, instance.specs()[0], pose, others, now, k_now, past) is None
