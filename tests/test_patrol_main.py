@@ -89,7 +89,7 @@ def test_a_file_of_more_than_four_robots_takes_the_crowded_settings(patrol, tmp_
     monkeypatch.setattr(patrol, "experiment", capture)
     assert patrol.main(["--headless", "--instance", str(path)]) == 0
     assert seen["n"] == 5 and seen["params"].n_robots == 5
-    assert seen["params"].coordination == "grid" and not seen["params"].strict_separation
+    assert seen["params"].coordination == "grid" and seen["params"].strict_separation
 
 
 def test_the_shipped_instance_file_runs(patrol, tmp_path, capsys):
