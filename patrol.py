@@ -15,10 +15,10 @@ has the details and the campaign's numbers.
 Crowded arenas: with more than 4 robots (``--robots`` or an instance file's) the run takes the
 settings of ``experiments/configs/patrol_ten.toml`` (``CROWDED``): the space-time grid planner
 (walks that side-step, wait and park off the others' paths; re-plans on the grid too), pairwise
-barrier gain 3, start turn at 2 rad/s, strict separation of a generated draw, and its two
-keep-out discs of radius 0.10-0.15 m; so ``--robots 10 --seed S`` runs the instance and
-parameters of that campaign's trial with instance seed S. Up to 4 robots: the defaults (straight
-paths timed sample by sample).
+barrier gain 3, start turn at 2 rad/s, and for a generated instance its two keep-out discs of
+radius 0.10-0.15 m (strict separation of a generated draw as in the defaults); so ``--robots 10
+--seed S`` runs the instance and parameters of that campaign's trial with instance seed S. Up to
+4 robots: the defaults (straight paths timed sample by sample).
 
 Usage:
     python patrol.py                        # the testbed configuration: figure, real time,
@@ -96,7 +96,7 @@ CROWDED = {
     "coordination": "grid",  # side-steps, waits, parks off the others' paths
     "robot_alpha": 3.0,  # the pairwise barriers hold robots back only within ~0.25 m
     "turn_rate": 2.0,  # [rad/s] the start turn (1: robots wait at their starts too long)
-    "strict_separation": True,  # a generated draw the planner cannot keep apart is redrawn
+    "strict_separation": True,  # as the defaults: a draw the planner cannot keep apart is redrawn
     "replan_grid": True,  # re-plans side-step, wait and park on the space-time grid too
     "n_discs": 2,  # a generated instance: the campaign's two keep-out discs
     "disc_radius": (0.1, 0.15),

@@ -479,7 +479,7 @@ def _fix(instance: PatrolInstance, i: int, min_rho: float = -math.inf) -> str:
     default = default_spec(task.window_a, task.window_b, bool(instance.keep_out))
     if task.spec_text == default and c < min_rho:
         x, y = task.start[:2]
-        always = default.rsplit(" & ", 1)[-1]
+        always = default[default.index("G[") :]  # the default spec's always part, whole
         return (
             f"its start ({x:g}, {y:g}) is the cause: it is {c:.4g} m from {what}, so its spec's "
             f"{always} gives rho(s, 0) <= {c:.4g} m < {min_rho} m for any demonstration; "

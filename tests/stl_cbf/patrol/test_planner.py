@@ -136,3 +136,21 @@ def test_a_start_too_close_to_the_arena_edge_is_named_as_the_cause(coordination)
     assert "robot 0" in message and "its start (1.47, 0) is the cause" in message
     assert "0.01 m from the arena box edge" in message and "G[0,40](arena)" in message
     assert f"({coordination} planning, then delays" in message or coordination == "delays"
+
+
+def test_the_cause_names_the_whole_always_part_of_a_spec_with_discs():
+    # with keep-out discs the default always part is G[0,40](!keep_out & arena): its own " & "
+    # must not cut it (the same start as above, 0.01 m inside the arena box)
+    instance = PatrolInstance.from_dict(
+        {
+            "robots": [
+                {"start": [1.47, 0.0, math.pi], "A": [0.5, 0.5, 0.12], "B": [-0.5, -0.5, 0.12],
+                 "window_A": [0.0, 20.0], "window_B": [20.0, 40.0]},
+            ],
+            "keep_out": [[-0.6, 0.4, 0.1]],
+        }
+    )  # fmt: skip
+    params = PatrolParameters(n_robots=1, coordination="delays", strict_separation=False)
+    with pytest.raises(PlanningError) as info:
+        plan_all(instance, params, instance.specs(), instance.initial_poses(), strict=False)
+    assert "its spec's G[0,40](!keep_out & arena) gives rho(s, 0) <= 0.01 m" in str(info.value)
