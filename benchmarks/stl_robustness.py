@@ -22,12 +22,15 @@ Part 2, construction alone: building the formula from Python, predicates include
 timed batch (CPU time of the thread, so that preemption by other jobs on a loaded machine is
 not counted), median over interleaved batches; also ``stl_cbf.parse`` of the text, sentil's and
 mstlo's parsers. With ``--baseline-checkout PATH`` the same ``BUILD_SOURCE`` is timed on another
-checkout's stl_cbf in a worker process (its batches timed inside it, interleaved with ours), and
-the ratio "x cheaper" is reported; issue 10's target (construction >= 10x cheaper) is against the
-commit it was filed at: ``git worktree add /tmp/old 84bd80c``, then ``--baseline-checkout
-/tmp/old``. "floor" is ``BUILD_SOURCE`` on stand-in classes with the same signatures and empty
-``__init__`` bodies (``FLOOR_SOURCE``): CPython's cost of the calls alone, so "x at floor" (the
-baseline over the floor) is the most any implementation of the checks could reach.
+checkout's stl_cbf in a worker process, and ours (and the floor) in a worker process of this
+checkout, the batches timed inside the workers and interleaved; "x cheaper" is the median over
+the rounds of baseline / ours of the same round (paired, so that load that slows one process for
+a while shows in a few rounds, not in the result); issue 10's target (construction >= 10x
+cheaper) is against the commit it was filed at: ``git worktree add /tmp/old 84bd80c``, then
+``--baseline-checkout /tmp/old``. "floor" is ``BUILD_SOURCE`` on stand-in classes with the same
+signatures and empty ``__init__`` bodies (``FLOOR_SOURCE``): CPython's cost of the calls alone,
+so "x at floor" (the baseline over the floor) is the most any implementation of the checks
+could reach.
 
 Part 3, short signals and every window length: ``G[0,w-1](x > 0.1)`` end to end on 200- and
 300-sample traces, for every w = 1 .. T + 1, stl_cbf and sentil interleaved; reported: the
@@ -178,31 +181,30 @@ class Until(Formula):
         pass
 """
 _FLOOR: dict = {}
-exec(compile(FLOOR_SOURCE, "<stl_robustness floor>", "exec"), _FLOOR)
-exec(
-    compile(
-        BUILD_SOURCE.replace(
-            "from stl_cbf import Always, And, Eventually, LinearPredicate, Until", ""
-        ),
-        "<stl_robustness floor build>",
-        "exec",
-    ),
-    _FLOOR,
+# the floor's classes and BUILD_SOURCE's functions on them (no stl_cbf import)
+FLOOR_BUILD_SOURCE = FLOOR_SOURCE + BUILD_SOURCE.replace(
+    "from stl_cbf import Always, And, Eventually, LinearPredicate, Until", ""
 )
+exec(compile(FLOOR_BUILD_SOURCE, "<stl_robustness floor build>", "exec"), _FLOOR)
 
 # The worker: imports stl_cbf from the checkout given as argv[1] (nothing else on the path
-# first), then answers each line "key n reps" with the seconds of one batch, measured inside.
+# first), reads BUILD_SOURCE and the floor's source (one escaped line each), then answers each
+# line "key n reps" (or "floor key n reps", "trace key n reps seed") with the seconds of one
+# batch, measured inside.
 WORKER_SOURCE = """
 import sys
 sys.path.insert(0, sys.argv[1])
-ns = {}
+ns, floor = {}, {}
 exec(compile(sys.stdin.readline().encode().decode("unicode_escape"), "<build>", "exec"), ns)
+exec(compile(sys.stdin.readline().encode().decode("unicode_escape"), "<floor>", "exec"), floor)
 import stl_cbf
 print(stl_cbf.__file__, flush=True)
 for line in sys.stdin:
     words = line.split()
     if words[0] == "trace":
         out = ns["batch_trace"](words[1], int(words[2]), int(words[3]), int(words[4]))
+    elif words[0] == "floor":
+        out = floor["batch"](words[1], int(words[2]), int(words[3]))
     else:
         out = ns["batch"](words[0], int(words[1]), int(words[2]))
     print(repr(out), flush=True)
@@ -215,10 +217,12 @@ def ours(key: str, n: int) -> Formula:
 
 
 class BaselineWorker:
-    """Another checkout's stl_cbf in a worker process, timing :data:`BUILD_SOURCE`'s batches.
+    """A checkout's stl_cbf in a worker process, timing :data:`BUILD_SOURCE`'s batches (and the
+    floor's, :data:`FLOOR_BUILD_SOURCE`).
 
     The times are measured inside the worker (the pipe is not timed), one batch per request, so
-    that the parent can interleave them with its own batches.
+    that the parent can interleave the batches of two workers: the baseline checkout's and this
+    one's, so that both are timed in the same kind of process.
     """
 
     def __init__(self, checkout: Path) -> None:
@@ -234,6 +238,7 @@ class BaselineWorker:
             cwd=str(checkout),
         )
         self._send(BUILD_SOURCE.encode("unicode_escape").decode())
+        self._send(FLOOR_BUILD_SOURCE.encode("unicode_escape").decode())
         self.module = self.proc.stdout.readline().strip()
         if not self.module.startswith(str(checkout)):
             raise SystemExit(f"baseline worker imported {self.module!r}, not from {checkout}")
@@ -244,6 +249,10 @@ class BaselineWorker:
 
     def batch(self, key: str, n: int, reps: int) -> float:
         self._send(f"{key} {n} {reps}")
+        return float(self.proc.stdout.readline())
+
+    def floor_batch(self, key: str, n: int, reps: int) -> float:
+        self._send(f"floor {key} {n} {reps}")
         return float(self.proc.stdout.readline())
 
     def batch_trace(self, key: str, n: int, reps: int, seed: int) -> float:
@@ -423,12 +432,26 @@ def end_to_end(sizes, signals, sentil, runs: int) -> list[dict]:
 TRACE_REPS = 20  # build + trace batches (with a baseline): each is 0.03-1 ms
 
 
-def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None, seed: int = 0) -> dict:
+def construction(
+    sentil, mstlo, runs: int, baseline: BaselineWorker | None, seed: int = 0
+) -> tuple[dict, dict]:
     """Part 2: microseconds to build each formula (n = 1e3 for (a)), one batch per case and run,
-    interleaved round robin (the baseline checkout's batches timed in its worker process)."""
+    interleaved round robin.
+
+    With a baseline checkout, ours and the floor are timed in a worker process of this checkout
+    too (the same kind of process as the baseline's), and each "x cheaper" is the median over
+    the rounds of the ratio of the two batches timed next to each other in that round (a burst
+    of load, or a slower core for one process, moves both or shows in one round only).
+
+    Returns:
+        ``(us, ratios)``: median microseconds per construction of each case, and the paired
+        ratios ``{"cheaper", "at_floor", "trace": {key: baseline / ours}}`` (empty without a
+        baseline).
+    """
     n = 1_000
     reps = 200  # one timed batch = reps constructions (each is a few microseconds)
     timers: dict[str, Callable[[], float]] = {}
+    mine = BaselineWorker(ROOT) if baseline is not None else None
 
     def timed(fn: Callable[[], object]) -> Callable[[], float]:
         def run() -> float:
@@ -439,35 +462,63 @@ def construction(sentil, mstlo, runs: int, baseline: BaselineWorker | None, seed
 
         return run
 
-    for key in KEYS:
-        timers[f"ours {key}"] = lambda key=key: _BUILD["batch"](key, n, reps)
-        if baseline is not None:
-            timers[f"baseline {key}"] = lambda key=key: baseline.batch(key, n, reps)
-            # build + whole trace at n = 1e3 (what a first evaluation of a new formula costs)
-            timers[f"ours+trace {key}"] = lambda key=key: _BUILD["batch_trace"](
-                key, n, TRACE_REPS, seed
-            )
-            timers[f"baseline+trace {key}"] = lambda key=key: baseline.batch_trace(
-                key, n, TRACE_REPS, seed
-            )
-        timers[f"floor {key}"] = lambda key=key: _FLOOR["batch"](key, n, reps)
-        timers[f"parse {key}"] = timed(lambda key=key: parse(ours_text(key, n), PREDICATES))
-        if sentil:
-            timers[f"sentil {key}"] = timed(lambda key=key: sentil.parse(sentil_text(key, n)))
-        if mstlo:
-            timers[f"mstlo {key}"] = timed(lambda key=key: mstlo.parse_formula(mstlo_text(key, n)))
-    for fn in timers.values():  # warm-up
-        fn()
-    samples: dict[str, list[float]] = {k: [] for k in timers}
-    for _ in range(max(7, runs // 2)):
-        for k, fn in timers.items():
-            samples[k].append(fn())
+    try:
+        for key in KEYS:
+            if mine is None:
+                timers[f"ours {key}"] = lambda key=key: _BUILD["batch"](key, n, reps)
+                timers[f"floor {key}"] = lambda key=key: _FLOOR["batch"](key, n, reps)
+            else:
+                timers[f"ours {key}"] = lambda key=key: mine.batch(key, n, reps)
+                timers[f"baseline {key}"] = lambda key=key: baseline.batch(key, n, reps)
+                timers[f"floor {key}"] = lambda key=key: mine.floor_batch(key, n, reps)
+                # build + whole trace at n = 1e3 (what a first evaluation of a new formula costs)
+                timers[f"ours+trace {key}"] = lambda key=key: mine.batch_trace(
+                    key, n, TRACE_REPS, seed
+                )
+                timers[f"baseline+trace {key}"] = lambda key=key: baseline.batch_trace(
+                    key, n, TRACE_REPS, seed
+                )
+            timers[f"parse {key}"] = timed(lambda key=key: parse(ours_text(key, n), PREDICATES))
+            if sentil:
+                timers[f"sentil {key}"] = timed(lambda key=key: sentil.parse(sentil_text(key, n)))
+            if mstlo:
+                timers[f"mstlo {key}"] = timed(
+                    lambda key=key: mstlo.parse_formula(mstlo_text(key, n))
+                )
+        for fn in timers.values():  # warm-up
+            fn()
+        samples: dict[str, list[float]] = {k: [] for k in timers}
+        for _ in range(max(7, runs // 2)):
+            for k, fn in timers.items():
+                samples[k].append(fn())
+    finally:
+        if mine is not None:
+            mine.close()
     out: dict[str, dict[str, float]] = {}
     for k, v in samples.items():
         who, key = k.split()
         per = TRACE_REPS if who.endswith("+trace") else reps
         out.setdefault(who, {})[key] = round(statistics.median(v) / per * 1e6, 2)
-    return out
+    ratios: dict[str, dict[str, float]] = {}
+    if baseline is not None:
+        for name, num, den in (
+            ("cheaper", "baseline", "ours"),
+            ("at_floor", "baseline", "floor"),
+            ("trace", "baseline+trace", "ours+trace"),
+        ):
+            ratios[name] = {
+                key: round(
+                    statistics.median(
+                        b / o
+                        for b, o in zip(
+                            samples[f"{num} {key}"], samples[f"{den} {key}"], strict=True
+                        )
+                    ),
+                    2,
+                )
+                for key in KEYS
+            }
+    return out, ratios
 
 
 def short_signals(sentil, runs: int, seed: int) -> dict:
@@ -592,7 +643,7 @@ def main(argv: list[str] | None = None) -> int:
     baseline = BaselineWorker(args.baseline_checkout) if args.baseline_checkout else None
     rows = end_to_end(sizes, signals, sentil, args.runs)
     try:
-        build = construction(sentil, mstlo, args.runs, baseline, args.seed)
+        build, ratios = construction(sentil, mstlo, args.runs, baseline, args.seed)
     finally:
         if baseline is not None:
             baseline.close()
@@ -618,21 +669,9 @@ def main(argv: list[str] | None = None) -> int:
     print("\nPart 2: construction [us] (ours: formula + predicates; parse: stl_cbf.parse)")
     if baseline is not None:
         print(f"baseline: {baseline.module}")
-    cheaper = (
-        {k: round(build["baseline"][k] / build["ours"][k], 2) for k in KEYS}
-        if "baseline" in build
-        else None
-    )
-    cheaper_trace = (
-        {k: round(build["baseline+trace"][k] / build["ours+trace"][k], 2) for k in KEYS}
-        if "baseline" in build
-        else None
-    )
-    at_floor = (
-        {k: round(build["baseline"][k] / build["floor"][k], 2) for k in KEYS}
-        if "baseline" in build
-        else None
-    )
+    cheaper = ratios.get("cheaper")
+    cheaper_trace = ratios.get("trace")
+    at_floor = ratios.get("at_floor")
     shown = [who for who in build if not who.endswith("+trace")]
     print(
         f"{'':3} "

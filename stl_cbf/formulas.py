@@ -513,6 +513,13 @@ class Formula:
         """``(T',)`` fresh (caller-owned) trace on ``ctx``; +-1 values if ``boolean``."""
         raise NotImplementedError
 
+    def _into(self, ctx: _Context, dst: np.ndarray) -> bool:
+        """Write the (non-boolean) trace on ``ctx`` into ``dst`` (``(T',)``) and return True, if
+        this node can without a work array of its own; else False, ``dst`` untouched. A window
+        node then reads its operand from its kept work array with no copy
+        (``sliding.doubling_plan``)."""
+        return False
+
     def _constant(self, Q: np.ndarray | None) -> float:
         raise NotImplementedError
 
@@ -718,6 +725,14 @@ class Not(Formula):
         r = self._child._eval(ctx, boolean)
         return np.negative(r, out=r)
 
+    def _into(self, ctx: _Context, dst: np.ndarray) -> bool:
+        child = self._child
+        if child._into(ctx, dst):
+            np.negative(dst, out=dst)
+        else:
+            np.negative(child._eval(ctx, False), out=dst)
+        return True
+
     def _constant(self, Q: np.ndarray | None) -> float:
         return self._child._constant(Q)
 
@@ -776,6 +791,15 @@ class _NAry(Formula):
         for c in self._children[1:]:
             self._ufunc(out, c._eval(ctx, boolean), out=out)
         return out
+
+    def _into(self, ctx: _Context, dst: np.ndarray) -> bool:
+        # _eval's operations in _eval's order, the last one writing into dst
+        children = self._children
+        out = children[0]._eval(ctx, False)
+        for c in children[1:-1]:
+            self._ufunc(out, c._eval(ctx, False), out=out)
+        self._ufunc(out, children[-1]._eval(ctx, False), out=dst)
+        return True
 
     def _constant(self, Q: np.ndarray | None) -> float:
         return max(c._constant(Q) for c in self._children)
@@ -875,12 +899,53 @@ class _Temporal(Formula):
             a, b = self._iv.to_samples(ctx.dt)
         if b == 0:  # [0, 0]: rho(t) = rho_phi(t), the child's trace itself (it is fresh)
             return child._eval(ctx, boolean)
+        if a == 0 and not boolean:
+            # _WINDOW's plan and suffix-scan paths with the child's trace written straight into
+            # their kept input array (see Formula._into): the same operations, no copy and no
+            # array of the child's own
+            T = ctx.x.shape[0]
+            if b is None or b >= T - 1:  # every window reaches the end: one suffix scan
+                buf = _SUFFIX_INPUT(T)
+                if buf is not None and child._into(ctx, buf):
+                    out = np.empty(T)
+                    self._op.accumulate(buf[::-1], out=out[::-1])
+                    return out
+            elif 2 * b < T:  # w = b + 1 <= T / 2: maybe the doubling plan's range
+                plan = _DOUBLING_PLAN(T, b + 1, self._op, self._neutral)
+                if plan is not None and child._into(ctx, plan[0]):
+                    op = self._op
+                    for x, y, z in plan[1]:
+                        op(x, y, out=z)
+                    out = np.empty(T)
+                    op(plan[2][0], plan[2][1], out=out)
+                    return out
         # the child's trace is a fresh float array: the kernel without its input conversion,
         # writing over it
         return _WINDOW(child._eval(ctx, boolean), a, b, self._op, self._neutral, True)
 
+    def _into(self, ctx: _Context, dst: np.ndarray) -> bool:
+        child, a, b = self._t
+        if a is None:
+            a, b = self._iv.to_samples(ctx.dt)
+        if a != 0 or b is None or b == 0 or 2 * b >= ctx.x.shape[0]:
+            return False
+        plan = _DOUBLING_PLAN(ctx.x.shape[0], b + 1, self._op, self._neutral)
+        if plan is None:
+            return False
+        op = self._op
+        head, passes, last = plan
+        if not child._into(ctx, head):
+            head[...] = child._eval(ctx, False)
+        for x, y, z in passes:
+            op(x, y, out=z)
+        op(last[0], last[1], out=dst)  # dst may be a view of this plan's arrays: numpy
+        # buffers an overlapping input, so the values are the same
+        return True
+
 
 _WINDOW = sliding._window
+_DOUBLING_PLAN = sliding.doubling_plan
+_SUFFIX_INPUT = sliding.suffix_input
 _T_T = _Temporal.__dict__["_t"].__set__
 _T_IV = _Temporal.__dict__["_iv"].__set__
 

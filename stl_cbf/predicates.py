@@ -602,6 +602,31 @@ class LinearPredicate(_SelectPredicate):
                 return np.subtract(-lp[1], v)
         return super()._eval(ctx, boolean)
 
+    def _into(self, ctx: _Context, dst: np.ndarray) -> bool:
+        # the one-column form of _eval (same operation, same values), written into dst
+        lp = self._lp
+        unit = lp[2]
+        if unit is None:
+            unit = self._unit_column()
+        if not unit:
+            return False
+        col, positive, need = unit
+        width = ctx.x.shape[1]
+        if not (width == need or (lp[3] is not None and width > need)):
+            return False
+        cols = ctx._cols
+        if cols is None:
+            cols = ctx.columns()
+        v = ctx.x[:, col] if cols is False else cols[col]
+        c = _offsets.get(lp[1])
+        if c is None:
+            c = _offset(lp[1])
+        if positive:
+            np.add(v, c, out=dst)
+        else:
+            np.subtract(c, v, out=dst)
+        return True
+
     def _grad(self, p: np.ndarray) -> np.ndarray:
         return np.broadcast_to(self._arr(), p.shape)
 
@@ -636,6 +661,20 @@ _UNIT_X0_POS, _UNIT_X0_NEG, _UNIT_X1_POS, _UNIT_X1_NEG = (
     (1, False, 2),
 )
 _LP = LinearPredicate.__dict__["_lp"].__set__
+
+# -b as a 0-d array, per offset b: numpy adds a 0-d float64 array to an array ~0.3 us faster than
+# a Python float (the same IEEE operation: x + (-b) and -b - x, the same values)
+_offsets: dict[float, np.ndarray] = {}
+
+
+def _offset(b: float) -> np.ndarray:
+    if len(_offsets) >= 256:
+        _offsets.clear()
+    c = _offsets[b] = np.array(-b)
+    c.setflags(write=False)
+    return c
+
+
 _NAME = Predicate.__dict__["_name"].__set__
 
 

@@ -156,7 +156,7 @@ def _doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple:
     Two work arrays of ``n + w`` entries whose tails hold the neutral element, so that a pass
     is one call, ``dst[:n] = op(src[:n], src[s : s + n])``: the entries past the signal end are
     neutral, which is the truncated window's rule (``op(v, neutral) = v`` exactly). ``head`` is
-    where the input goes, ``passes`` all but the last pass as ``(src, shifted src, dst)`` views,
+    where the input goes, ``passes`` all but the last pass as ``(src, shifted src, (dst,))`` views,
     ``last`` the last pass's two inputs (it writes into the caller's output), or ``None`` for
     ``w = 1``. At a few hundred samples a numpy call costs ~0.3 us with ready views and
     ~0.6 us with the slices made at each call, which is most of the evaluation.
@@ -167,7 +167,8 @@ def _doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple:
         passes = []
         src = 0
         for s in _shifts(w):
-            passes.append((bufs[src][:n], bufs[src][s : s + n], bufs[1 - src][:n]))
+            # the output as a 1-tuple: numpy parses out=(z,) ~40 ns faster than out=z
+            passes.append((bufs[src][:n], bufs[src][s : s + n], (bufs[1 - src][:n],)))
             src = 1 - src
         last = passes.pop()[:2] if passes else None
         return (bufs[0][:n], tuple(passes), last)
@@ -325,6 +326,37 @@ def _scan_plan(n: int, w: int, op: np.ufunc) -> tuple:
         return (G, OUT, ops)
 
     return _kept(("scan", n, w, op), build)
+
+
+def doubling_plan(n: int, w: int, op: np.ufunc, neutral: float) -> tuple | None:
+    """The kept doubling plan ``(head, passes, last)`` that :func:`_window` would run for a
+    ``[0, w - 1]`` window on ``n`` samples, or ``None`` if it would run another path.
+
+    For a caller that writes the operand's trace straight into ``head`` (a formula node whose
+    child can write its result into a given array, see ``Formula._into``): then the passes
+    ``op(x, y, out=z)`` and the last one, ``op(*last, out=dst)``, give the window into ``dst``
+    with the same operations as :func:`_window` (same values, to the bit), without the copy of
+    the operand into ``head``. Only where the result cannot depend on the data: signals longer
+    than ``_FILTER_MAX`` (shorter ones may take the compiled filter, chosen from the samples).
+    """
+    if _FILTER_MAX < n <= _PLAN_MAX and w >= 2 and 2 * w <= n:
+        plans = getattr(_PLANS, "plans", None)
+        plan = None if plans is None else plans.get((n, w, op))
+        return plan if plan is not None else _doubling_plan(n, w, op, neutral)
+    return None
+
+
+def suffix_input(n: int) -> np.ndarray | None:
+    """A kept ``(n,)`` array (per thread) for the operand of a window that reaches the end of
+    an ``n``-sample signal, where :func:`_window` runs one suffix scan into a new array
+    (``_FILTER_MAX < n <= _PLAN_MAX``), else ``None``; see :func:`doubling_plan`."""
+    if _FILTER_MAX < n <= _PLAN_MAX:
+        plans = getattr(_PLANS, "plans", None)
+        kept = None if plans is None else plans.get(("suffix", n))
+        if kept is None:
+            kept = _kept(("suffix", n), lambda: (np.empty(n),))
+        return kept[0]
+    return None
 
 
 def window_min(r: np.ndarray, a: int, b: int | None) -> np.ndarray:

@@ -28,6 +28,7 @@ from stl_cbf import (
     Eventually,
     Interval,
     LinearPredicate,
+    Not,
     Or,
     Signal,
     Until,
@@ -295,3 +296,105 @@ def test_parser_scan_equals_the_tokenizer(text: str) -> None:
 @given(formulas(max_end=3.0))
 def test_parse_round_trip_with_the_scan(phi) -> None:
     assert parse(str(phi), PREDICATES) == phi
+
+
+# Window nodes whose operand writes into the window's kept input array (Formula._into: a
+# one-column LinearPredicate, a [0, b] window on the doubling plan path, Not, And, Or), on
+# signals of sliding._FILTER_MAX < T <= sliding._PLAN_MAX samples: the same passes, no copy.
+_INTO_PREDICATES = (
+    LinearPredicate([1.0, 0.0], 0.2, name="x"),  # one column, +
+    LinearPredicate([0.0, -1.0], -0.5, name="neg_y"),  # one column, -
+    LinearPredicate([1.0], 0.3, dims=[1], name="y_sel"),  # one column, dims given
+    LinearPredicate([0.5, 0.3], 0.1, name="mixed"),  # two columns: no _into, copied as before
+)
+
+
+def _into_formulas():
+    leaves = st.sampled_from(_INTO_PREDICATES)
+    # widths up to 400 samples (the doubling plans), past the signal's end (one suffix scan:
+    # 5000 > T) and unbounded
+    bounds = st.tuples(
+        st.integers(0, 2), st.one_of(st.integers(0, 400), st.just(5000), st.just(math.inf))
+    )
+
+    def extend(children):
+        return st.one_of(
+            st.tuples(children, bounds).map(
+                lambda c: Always(c[0], c[1][0], c[1][0] + c[1][1], unit="samples")
+            ),
+            st.tuples(children, bounds).map(
+                lambda c: Eventually(c[0], c[1][0], c[1][0] + c[1][1], unit="samples")
+            ),
+            st.tuples(children, children).map(lambda c: And(*c)),
+            st.tuples(children, children, children).map(lambda c: Or(*c)),
+            children.map(Not),
+            st.tuples(children, children, bounds).map(
+                lambda c: Until(c[0], c[1], c[2][0], min(c[2][0] + c[2][1], 5000), unit="samples")
+            ),
+        )
+
+    return st.recursive(leaves, extend, max_leaves=5)
+
+
+@settings(max_examples=120, deadline=None)
+@given(_into_formulas(), st.integers(601, 1600), st.integers(0, 2**32 - 1), st.booleans())
+def test_window_operands_written_into_the_plan_equal_the_plain_path_to_the_bit(
+    phi, T: int, seed: int, zeros: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    values = rng.normal(size=(T, 2))
+    if zeros:  # exact zeros of x - 0.2 and ties between +0 and -0
+        values[rng.random(T) < 0.2, 0] = 0.2
+        values[rng.random(T) < 0.1] = 0.0
+    sig = Signal(values, dt=1.0)
+    fast = phi.robustness_trace(sig)
+    again = phi.robustness_trace(sig)
+    plain = _plain(lambda: phi._run(sig, 0, T, boolean=False))
+    assert fast.tobytes() == plain.tobytes()
+    assert again.tobytes() == plain.tobytes()
+    assert phi.robustness(sig, T // 2) == plain[T // 2]
+
+
+def test_nested_windows_of_one_plan_share_its_arrays_correctly() -> None:
+    # G[0,5](G[0,5](x)) on 1000 samples: both nodes run the same kept plan (one pair of arrays);
+    # the inner one writes its last pass into the plan's own input array. By hand: G[0,5] of
+    # G[0,5] is G[0,10] (min over [t, t+5] of min over [t', t'+5] = min over [t, t+10]).
+    x = _INTO_PREDICATES[0]
+    rng = np.random.default_rng(7)
+    sig = Signal(rng.normal(size=(1000, 2)), dt=1.0)
+    nested = Always(Always(x, 0, 5, unit="samples"), 0, 5, unit="samples")
+    wide = Always(x, 0, 10, unit="samples")
+    assert nested.robustness_trace(sig).tobytes() == wide.robustness_trace(sig).tobytes()
+    F2 = Eventually(Eventually(x, 0, 5, unit="samples"), 0, 5, unit="samples")
+    assert F2.robustness_trace(sig).tobytes() == (
+        Eventually(x, 0, 10, unit="samples").robustness_trace(sig).tobytes()
+    )
+
+
+def test_window_chain_on_the_plan_path_skips_the_generic_kernel(monkeypatch) -> None:
+    # G[0,100](F[0,20](x)) on 1000 samples (benchmark formula (d)): both windows run on their
+    # kept plans with the operand written in place, so the generic kernel is never called (a
+    # two-column predicate's trace is copied into F's array, still no generic call); a window
+    # starting past 0 takes the generic kernel.
+    import stl_cbf.formulas as formulas_module
+
+    calls = []
+    generic = formulas_module._WINDOW
+
+    def counting(*args):
+        calls.append(args[1:3])
+        return generic(*args)
+
+    monkeypatch.setattr(formulas_module, "_WINDOW", counting)
+    sig = Signal(np.random.default_rng(3).normal(size=(1000, 2)), dt=1.0)
+    x, mixed = _INTO_PREDICATES[0], _INTO_PREDICATES[3]
+    Always(Eventually(x, 0, 20, unit="samples"), 0, 100, unit="samples").robustness_trace(sig)
+    assert calls == []
+    Always(Eventually(mixed, 0, 20, unit="samples"), 0, 100, unit="samples").robustness_trace(sig)
+    assert calls == []
+    Always(Eventually(x, 0, 20, unit="samples"), 1, 100, unit="samples").robustness_trace(sig)
+    assert calls == [(1, 100)]  # G[1,100] by the generic kernel; its operand F by its plan
+    calls.clear()
+    Always(x, 0, 999, unit="samples").robustness_trace(sig)  # benchmark formula (a): a suffix
+    Eventually(x, 0, math.inf, unit="samples").robustness_trace(sig)  # scan of a kept array
+    assert calls == []
