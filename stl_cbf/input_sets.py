@@ -129,6 +129,10 @@ class InputSet:
             polytope is empty or unbounded.
     """
 
+    #: vertices of an m > 2 polytope are listed (on first access) only if the enumeration has at
+    #: most this many m-row subsets to try, C(k, m) (~30 us each: 10^6 is about half a minute)
+    MAX_VERTEX_SUBSETS = 10**6
+
     def __init__(self, A: object, b: object) -> None:
         self.A, self.b = _as_matrix(A, b)
         self.m = self.A.shape[1]
@@ -136,19 +140,40 @@ class InputSet:
         norms = np.linalg.norm(self.A, axis=1)
         self._An = self.A / norms[:, None]
         self._bn = self.b / norms
-        self._vertices = self._compute_vertices()  # (p, m)
-        if self.m == 2:
-            self._setup_planar()
+        if self.m <= 2:
+            self._vertices = self._compute_vertices()  # (p, m)
+            if self.m == 2:
+                self._setup_planar()
+        else:
+            # validity by two LPs, vertices only on request (C(k, m) solves: seconds at m = 8)
+            self._vertices = None
+            self._check_by_lp()
+            self._landmarks()
 
     @property
     def vertices(self) -> np.ndarray:
-        """U's vertices, shape (p, m) (counter-clockwise for m = 2)."""
+        """U's vertices, shape (p, m) (counter-clockwise for m = 2).
+
+        For m > 2 they are enumerated on first access (every m-row subset: C(k, m) solves) and
+        kept.
+
+        Raises:
+            FilterError: for m > 2, if C(k, m) exceeds :attr:`MAX_VERTEX_SUBSETS`.
+        """
         if self._vertices is None:
             self._vertices = self._lazy_vertices()
         return self._vertices
 
-    def _lazy_vertices(self) -> np.ndarray:  # pragma: no cover - only boxes defer them
-        return self._compute_vertices()
+    def _lazy_vertices(self) -> np.ndarray:
+        k, m = self._An.shape
+        subsets = math.comb(k, m)
+        if subsets > self.MAX_VERTEX_SUBSETS:
+            raise FilterError(
+                f"listing the vertices of {self!r} tries C({k}, {m}) = {subsets} row subsets; "
+                f"refused above MAX_VERTEX_SUBSETS = {self.MAX_VERTEX_SUBSETS} (support(), "
+                "support_point(), project() and the filter need none)"
+            )
+        return self._enumerate_vertices()
 
     # ----------------------------------------------------------------------------- geometry
     def _compute_vertices(self) -> np.ndarray:
@@ -167,6 +192,12 @@ class InputSet:
             raise FilterError(
                 f"input set {self!r} is unbounded; add constraints that limit every direction"
             )
+        return self._enumerate_vertices()
+
+    def _enumerate_vertices(self) -> np.ndarray:
+        """Every feasible solution of m rows held with equality (m >= 2), duplicates merged."""
+        A, b, m = self._An, self._bn, self.m
+        scale = 1.0 + float(np.max(np.abs(b)))
         points = []
         for subset in itertools.combinations(range(A.shape[0]), m):
             AS = A[list(subset)]
@@ -189,23 +220,174 @@ class InputSet:
         return vertices
 
     def _is_bounded(self) -> bool:
-        """True iff {d : A d <= 0} = {0}, i.e. the unit normals positively span R^m."""
-        A, m = self._An, self.m
-        if m == 2:
-            angles = np.sort(np.arctan2(A[:, 1], A[:, 0]))
-            gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * math.pi]))
-            return bool(np.max(gaps) < math.pi - 1e-12)
-        # General m: bounded iff max over {A d <= 0, -1 <= d <= 1} of +-d_i is 0 for every i.
-        from scipy.optimize import linprog  # local import: only for m > 2 polytopes
+        """True iff {d : A d <= 0} = {0}, i.e. the unit normals positively span R^m (m = 2)."""
+        A = self._An
+        angles = np.sort(np.arctan2(A[:, 1], A[:, 0]))
+        gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * math.pi]))
+        return bool(np.max(gaps) < math.pi - 1e-12)
 
-        for i in range(m):
+    def _check_by_lp(self) -> None:
+        """Bounded and non-empty (m > 2), by two HiGHS LPs; sets the Chebyshev centre.
+
+        Bounded iff {d : A d <= 0} = {0}, i.e. the unit normals positively span R^m: rank m and
+        some y >= 1 with A^T y = 0 (then A d <= 0 gives 0 = y . A d <= sum_i (A d)_i <= 0, so
+        A d = 0 and d = 0). Non-empty iff the largest ball margin
+        t* = max {t : A_n u + t <= b_n} is >= -1e-9 (1 + max |b_n|), the tolerance the vertex
+        enumeration accepts a vertex with; t* = 0 is a set without interior (a box with one
+        lower == upper), accepted as the enumeration accepts it.
+
+        Raises:
+            FilterError: if U is unbounded or empty (or HiGHS fails on it).
+        """
+        from scipy.optimize import linprog  # local import: only m > 2 polytopes need an LP
+
+        A, b, m = self._An, self._bn, self.m
+        k = A.shape[0]
+        bounded = np.linalg.matrix_rank(A) == m
+        if bounded:
+            res = linprog(np.zeros(k), A_eq=A.T, b_eq=np.zeros(m), bounds=(1, None), method="highs")
+            bounded = res.status == 0
+        if not bounded:
+            raise FilterError(
+                f"input set {self!r} is unbounded; add constraints that limit every direction"
+            )
+        cost = np.zeros(m + 1)
+        cost[m] = -1.0
+        res = linprog(
+            cost, A_ub=np.hstack([A, np.ones((k, 1))]), b_ub=b, bounds=(None, None), method="highs"
+        )
+        if res.status != 0:  # pragma: no cover - bounded, so the margin LP has a finite optimum
+            raise FilterError(
+                f"input set {self!r}: HiGHS could not decide whether it is empty ({res.message}); "
+                "rescale A and b"
+            )
+        margin = float(res.x[m])
+        scale = 1.0 + float(np.max(np.abs(b)))
+        if margin < -1e-9 * scale:
+            raise FilterError(
+                f"input set {self!r} is empty: no point satisfies A u <= b (every point violates "
+                f"a row by at least {-margin:.3g} after normalizing the rows); loosen b or drop "
+                "the conflicting rows"
+            )
+        self._centre = res.x[:m].copy()
+
+    def _first_basis(self) -> list[int] | None:
+        """m independent rows tight at one vertex, found from the centre (m > 2).
+
+        From the Chebyshev centre, move inside the rows already tight along a direction that
+        keeps them tight until another row becomes tight; after m moves the m rows define a
+        vertex (U is bounded, so every direction meets a row). None if rounding defeats this
+        (then :meth:`support` asks HiGHS).
+        """
+        A, b, m = self._An, self._bn, self.m
+        x = self._centre.copy()
+        basis: list[int] = []
+        for _ in range(m):
+            if basis:
+                AS = A[basis]
+                P = np.eye(m) - AS.T @ np.linalg.solve(AS @ AS.T, AS)  # onto null(A_S)
+            else:
+                P = np.eye(m)
+            d = P[:, int(np.argmax(np.linalg.norm(P, axis=0)))]
+            hit = self._ratio_test(x, d, basis)
+            if hit is None:
+                d = -d
+                hit = self._ratio_test(x, d, basis)
+            if hit is None:  # pragma: no cover - bounded: one of +-d meets a row
+                return None
+            i, t = hit
+            x = x + t * d
+            basis.append(i)
+        basis.sort()
+        try:
+            v = np.linalg.solve(A[basis], b[basis])
+        except np.linalg.LinAlgError:  # pragma: no cover - the moves keep the rows independent
+            return None
+        scale = 1.0 + float(np.max(np.abs(b)))
+        return basis if np.all(A @ v <= b + 1e-9 * scale) else None
+
+    def _landmarks(self) -> None:
+        """Start vertices of :meth:`support`: U's maximizers along +-e_i (2m simplex runs).
+
+        Each call starts from the one of them best along its direction, so the simplex method
+        usually needs a pivot or two, and the answer is a function of U and a only.
+        """
+        first = self._first_basis()
+        self._starts: list[tuple[int, ...]] = [] if first is None else [tuple(first)]
+        self._start_vertices = np.empty((0, self.m))
+        if first is None:  # pragma: no cover - rounding defeated the walk to a vertex
+            return
+        self._start_vertices = np.linalg.solve(self._An[first], self._bn[first])[None, :]
+        for i in range(self.m):
             for sign in (1.0, -1.0):
-                c = np.zeros(m)
-                c[i] = -sign
-                res = linprog(c, A_ub=A, b_ub=np.zeros(len(A)), bounds=[(-1, 1)] * m)
-                if res.status != 0 or -res.fun > 1e-9:
-                    return False
-        return True
+                e = np.zeros(self.m)
+                e[i] = sign
+                _, v, basis = self._support_vertex(e)
+                if basis is not None and tuple(basis) not in self._starts:
+                    self._starts.append(tuple(basis))
+                    self._start_vertices = np.vstack([self._start_vertices, v])
+
+    def _ratio_test(
+        self, x: np.ndarray, d: np.ndarray, basis: list[int]
+    ) -> tuple[int, float] | None:
+        """First row met on x + t d, t >= 0: (row, t), the smallest row on ties; None if none."""
+        rate = self._An @ d
+        rate[basis] = 0.0
+        ahead = rate > 1e-12 * float(np.linalg.norm(d))
+        if not ahead.any():
+            return None
+        room = np.maximum(self._bn - self._An @ x, 0.0)
+        steps = np.where(ahead, room / np.where(ahead, rate, 1.0), np.inf)
+        row = int(np.argmin(steps))  # the first minimum: the smallest row on ties (Bland)
+        return row, float(steps[row])
+
+    #: a vertex is optimal for support(a) when its multipliers are >= -SUPPORT_DUAL_TOL ||a||
+    SUPPORT_DUAL_TOL = 1e-11
+
+    def _support_vertex(self, a: np.ndarray) -> tuple[float, np.ndarray, list[int] | None]:
+        """(max_{w in U} a . w, a maximizer, its rows) for m > 2: the simplex method on vertices.
+
+        Start at the landmark vertex (:meth:`_landmarks`) with the largest a . v, rows S tight
+        (A_S v = b_S). The multipliers lam = A_S^{-T} a say whether v is optimal (lam >= 0: a is
+        in the cone of the tight normals) or which row to leave (lam_j < 0: moving off row j
+        raises a . w); the ratio test picks the row met first. Bland's rule (the smallest row
+        index both times) rules out cycling on degenerate vertices. The maximizer is
+        v = solve(A_S, b_S), as the enumeration computes it, and a . v is within
+        SUPPORT_DUAL_TOL ||a|| diam(U) (plus rounding) of the maximum. If rounding defeats the
+        method (no start vertex, a singular basis, the step bound), HiGHS answers instead
+        (scipy's linprog at its default tolerances, 1e-7 on feasibility and on the multipliers;
+        rows None).
+        """
+        A, b, m = self._An, self._bn, self.m
+        if self._starts:  # the landmark vertex best along a (the first on ties)
+            basis = list(self._starts[int(np.argmax(self._start_vertices @ a))])
+            steps = 50 * (A.shape[0] + m)
+        else:  # pragma: no cover - rounding left no start vertex
+            basis, steps = [], 0
+        tol = self.SUPPORT_DUAL_TOL * float(np.linalg.norm(a))
+        for _ in range(steps):
+            try:
+                inverse = np.linalg.inv(A[basis])
+            except np.linalg.LinAlgError:  # pragma: no cover - pivots keep the basis regular
+                break
+            lam = inverse.T @ a
+            negative = np.flatnonzero(lam < -tol)
+            if negative.size == 0:
+                v = np.linalg.solve(A[basis], b[basis])
+                return float(a @ v), v, basis
+            pos = int(negative[0])  # basis is sorted: the smallest row index (Bland)
+            d = -inverse[:, pos]  # A_S d = -e_pos: row basis[pos] loosens, the others stay tight
+            hit = self._ratio_test(inverse @ b[basis], d, basis)
+            if hit is None:  # pragma: no cover - U is bounded
+                break
+            basis[pos] = hit[0]
+            basis.sort()
+        from scipy.optimize import linprog  # local import: only on this rare path
+
+        res = linprog(-a, A_ub=A, b_ub=b, bounds=(None, None), method="highs")
+        if res.status != 0:  # pragma: no cover - U is non-empty and bounded
+            raise FilterError(f"support of {self!r} along {a.tolist()}: HiGHS {res.message}")
+        return float(-res.fun), np.asarray(res.x, dtype=float), None
 
     def _setup_planar(self) -> None:
         """Float tuples for the fast 2-D routines: halfspaces and counter-clockwise edges.
@@ -260,6 +442,11 @@ class InputSet:
     def support(self, a: Sequence[float] | np.ndarray) -> float:
         """Support function max_{w in U} a . w (attained at a vertex).
 
+        m <= 2: the maximum over the vertices. m > 2: the simplex method on U's vertices from a
+        fixed start (no vertex list; :meth:`_support_vertex`): the value a . v at a vertex v whose
+        multipliers are >= -1e-11 ||a||, i.e. within 1e-11 ||a|| diam(U) plus rounding of the
+        maximum; a pure function of U and a.
+
         Args:
             a: direction, shape (m,).
 
@@ -268,7 +455,30 @@ class InputSet:
         """
         if self.m == 2:
             return self.support2(float(a[0]), float(a[1]))
-        return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
+        if self.m == 1:
+            return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
+        return self._support_vertex(np.asarray(a, dtype=float))[0]
+
+    def support_point(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
+        """A point of U attaining :meth:`support` (a vertex), shape (m,).
+
+        Args:
+            a: direction, shape (m,).
+        """
+        a = np.asarray(a, dtype=float)
+        if self.m <= 2:  # the first vertex of the list with the largest a . v
+            return self.vertices[int(np.argmax(self.vertices @ a))]
+        return self._support_vertex(a)[1]
+
+    def inner_point(self) -> np.ndarray:
+        """A point of U away from its boundary where U has an interior, shape (m,).
+
+        m <= 2: the mean of the vertices; m > 2: the Chebyshev centre (the centre of the largest
+        ball in U, from the construction's LP; on U's affine hull if U has no interior).
+        """
+        if self.m <= 2:
+            return np.mean(self.vertices, axis=0)
+        return self._centre.copy()
 
     def support_range2(self, a0: float, a1: float) -> tuple[float, float]:
         """(min, max) of a . w over U for m = 2 (one pass over the vertices)."""
@@ -440,6 +650,17 @@ class BoxInputSet(InputSet):
     def support(self, a: Sequence[float] | np.ndarray) -> float:
         a = np.asarray(a, dtype=float)
         return float(np.sum(np.where(a > 0, a * self.upper, a * self.lower)))
+
+    def support_point(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
+        if self.m <= 2:
+            return super().support_point(a)
+        # the corner taking upper where a_i > 0, else lower (the first of the sorted corners)
+        return np.where(np.asarray(a, dtype=float) > 0, self.upper, self.lower)
+
+    def inner_point(self) -> np.ndarray:
+        if self.m <= 2:
+            return super().inner_point()
+        return 0.5 * (self.lower + self.upper)
 
     def support2(self, a0: float, a1: float) -> float:
         lo, hi = self._lo, self._hi

@@ -62,7 +62,7 @@ class Backend:
             # polynomial in m (the enumeration is exponential)
             u = enumerate_active_sets(G, r, wa) if self.m == 1 else nearest_feasible(G, r, wa)
             if u is None:  # only on rounding at the feasibility boundary: take the best vertex
-                u = U.vertices[int(np.argmax(U.vertices @ np.array(a)))]
+                u = U.support_point(np.array(a))  # m > 2: no vertex list (simplex on vertices)
             return tuple(float(v) for v in u)
         w0, w1 = w
         a0, a1 = a

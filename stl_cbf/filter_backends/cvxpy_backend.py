@@ -261,7 +261,7 @@ class Backend:
             for _ in range(CHECK_POINTS):
                 theta = rng.uniform(-1.0, 1.0, size=canonical.k)
                 if canonical.k > m:  # a unit, c = a . p at a point p of U, a . w < c: active
-                    p = np.zeros(m) if input_set is None else np.mean(input_set.vertices, axis=0)
+                    p = np.zeros(m) if input_set is None else input_set.inner_point()
                     theta[:m] += p
                     a = theta[m : 2 * m] / np.linalg.norm(theta[m : 2 * m])
                     theta[m : 2 * m] = -a if a @ (theta[:m] - p) > 0.0 else a
