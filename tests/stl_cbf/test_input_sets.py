@@ -158,8 +158,8 @@ def test_bad_input_sets_raise(call, match):
 # ------------------------------------------- m > 2: the exact active-set solve against Clarabel
 @functools.cache
 def _random_polytope(m: int) -> PolytopeInputSet:
-    # [-1, 1]^m cut by three random halfspaces a . u <= b with b > 0: 0 inside, bounded, and
-    # built once per m (the vertex list made at construction is C(2m + 3, m) solves)
+    # [-1, 1]^m cut by three random halfspaces a . u <= b with b > 0: 0 inside, bounded; built
+    # once per m (construction lists no vertices, but its LPs take milliseconds)
     rng = np.random.default_rng(100 + m)
     A = np.vstack([np.eye(m), -np.eye(m), rng.normal(size=(3, m))])
     b = np.concatenate([np.ones(2 * m), 0.1 + rng.uniform(0.0, 1.0, 3)])
@@ -213,8 +213,8 @@ def test_projection_and_closed_form_qp_equal_clarabel_for_m_up_to_8(m, w, a, lev
     p = U.project(w)
     np.testing.assert_allclose(p, _clarabel(U, w), atol=1e-6)
     _assert_kkt(U._An, U._bn, w, p)
-    values = U.vertices @ a
-    c = float(values.min() + level * (values.max() - values.min()))
+    lowest, highest = -U.support(-a), U.support(a)  # min and max of a . u over U
+    c = float(lowest + level * (highest - lowest))
     u = np.array(Backend(m, U).qp(tuple(w), tuple(a), c))
     np.testing.assert_allclose(u, _clarabel(U, w, a, c), atol=1e-6)
     _assert_kkt(np.vstack([U._An, -a]), np.concatenate([U._bn, [-c]]), w, u)

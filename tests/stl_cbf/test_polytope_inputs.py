@@ -1,0 +1,347 @@
+"""Input sets with m > 2: validity by LP, lazy vertices, support by the simplex method on vertices.
+
+Hand values are stated at each test; the support function is checked against the vertex
+enumeration (its definition: max over the vertices) and against HiGHS on random polytopes whose
+integer normals make many degenerate vertices (several rows through one vertex).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from stl_cbf import (
+    CBFFilter,
+    FilterError,
+    FilterStatus,
+    HalfspaceBarrier,
+    InputSet,
+    PolytopeInputSet,
+    SafetyFilter,
+    SingleIntegrator,
+)
+
+EYE3 = np.eye(3)
+#: the simplex {u >= 0, u0 + u1 + u2 <= 1}: vertices 0, e0, e1, e2
+SIMPLEX = PolytopeInputSet(np.vstack([-EYE3, [[1.0, 1.0, 1.0]]]), [0.0, 0.0, 0.0, 1.0])
+#: the cube [-1, 1]^3 as a general polytope (not a BoxInputSet, which answers coordinate-wise)
+CUBE = InputSet(np.vstack([EYE3, -EYE3]), np.ones(6))
+
+
+# ------------------------------------------------------------------------------- hand values
+@pytest.mark.parametrize(
+    "U, a, value",
+    [
+        (SIMPLEX, (1.0, 1.0, 1.0), 1.0),  # every point of the face u0 + u1 + u2 = 1
+        (SIMPLEX, (1.0, 2.0, 3.0), 3.0),  # at e2
+        (SIMPLEX, (-1.0, -1.0, -1.0), 0.0),  # at the origin
+        (SIMPLEX, (-1.0, 0.5, -2.0), 0.5),  # at e1
+        (CUBE, (1.0, 1.0, 1.0), 3.0),  # at (1, 1, 1)
+        (CUBE, (1.0, -2.0, 0.5), 3.5),  # at (1, -1, 1): 1 + 2 + 0.5
+        (CUBE, (0.0, 0.0, -4.0), 4.0),  # on the face u2 = -1
+    ],
+)
+def test_support_by_hand(U, a, value):
+    assert U.support(a) == pytest.approx(value, abs=1e-15)
+    p = U.support_point(a)
+    assert U.contains(p, tol=0.0) and float(np.dot(a, p)) == pytest.approx(value, abs=1e-15)
+
+
+def test_support_points_are_the_vertices_by_hand():
+    np.testing.assert_array_equal(SIMPLEX.support_point([1.0, 2.0, 3.0]), [0.0, 0.0, 1.0])
+    np.testing.assert_array_equal(CUBE.support_point([1.0, -2.0, 0.5]), [1.0, -1.0, 1.0])
+    np.testing.assert_array_equal(CUBE.support_point([-1.0, -1.0, -1.0]), [-1.0, -1.0, -1.0])
+
+
+def test_a_degenerate_apex_with_twelve_rows_through_it():
+    # a 12-sided pyramid: (cos t_j, sin t_j, 1) . u <= 1 for t_j = 2 pi j / 12, and u2 >= -1.
+    # All 12 slanted rows hold at the apex (0, 0, 1) (3 would define it): Bland's rule must not
+    # cycle there. Along a = (0.1, 0, 1) the apex is optimal (a = sum of the normals
+    # (1, 0, 1) and (cos 30, +-sin 30, 1) times positive weights, a . apex = 1) while the base's
+    # best corner (radius 2 / cos 15 deg = 2.07 at u2 = -1) gives at most 0.207 - 1 < 1.
+    angles = 2 * math.pi * np.arange(12) / 12
+    A = np.vstack([np.column_stack([np.cos(angles), np.sin(angles), np.ones(12)]), [0, 0, -1]])
+    U = PolytopeInputSet(A, np.ones(13))
+    for a in ([0.0, 0.0, 1.0], [0.1, 0.0, 1.0], [0.0, -0.2, 0.7]):
+        assert U.support(a) == pytest.approx(a[2], abs=1e-14)
+        np.testing.assert_allclose(U.support_point(a), [0.0, 0.0, 1.0], atol=1e-15)
+    # along (1, 0, 0): the base corner (2, 0, -1) (row j = 0 at u2 = -1: u0 = 2), by hand
+    assert U.support([1.0, 0.0, 0.0]) == pytest.approx(2.0, abs=1e-14)
+    assert U.support(np.array([1.0, 0.0, 0.0])) == max(U.vertices @ [1.0, 0.0, 0.0])
+
+
+# ------------------------------------------------------------------------ validity by LP
+@pytest.mark.parametrize(
+    "A, b, match",
+    [
+        # the cube without u2 >= -1: unbounded along -e2
+        (np.vstack([EYE3, -EYE3[:2]]), np.ones(5), "is unbounded; add constraints that limit"),
+        # a slab |u0| <= 1 in R^3: rank 1, unbounded along e1 and e2
+        ([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]], [1.0, 1.0], "is unbounded"),
+        # u0 <= 1 and u0 >= 2: the best point (u0 = 1.5) violates both rows by 0.5 (by hand)
+        (np.vstack([EYE3, -EYE3]), [1, 1, 1, -2, 1, 1], r"is empty: .* at least 0\.5 .* loosen b"),
+        # the simplex cut by u0 + u1 + u2 >= 1.3: the best point violates both by 0.3 / sqrt(3)
+        (
+            np.vstack([-EYE3, [[1, 1, 1]], [[-1, -1, -1]]]),
+            [0, 0, 0, 1, -1.3],
+            rf"is empty: .* at least {0.15 / math.sqrt(3):.3g} ",
+        ),
+    ],
+)
+def test_unbounded_and_empty_sets_are_refused_with_the_reason(A, b, match):
+    with pytest.raises(FilterError, match=match) as info:
+        PolytopeInputSet(A, b)
+    assert "PolytopeInputSet(A=" in str(info.value)  # names the set
+
+
+def test_a_set_without_interior_is_accepted():
+    # the cube with u1 = 0 (lower == upper): a square in the plane u1 = 0, vertices (+-1, 0, +-1)
+    U = InputSet(np.vstack([EYE3, -EYE3]), [1, 0, 1, 1, 0, 1])
+    assert U.support([1.0, 1.0, 1.0]) == pytest.approx(2.0, abs=1e-15)
+    assert U.support([0.0, -1.0, 0.0]) == pytest.approx(0.0, abs=1e-15)
+    np.testing.assert_allclose(U.project([2.0, 3.0, 0.5]), [1.0, 0.0, 0.5], atol=1e-12)
+    assert abs(U.inner_point()[1]) <= 1e-9 and U.contains(U.inner_point())
+    assert sorted(map(tuple, U.vertices.tolist())) == [
+        (-1, 0, -1),
+        (-1, 0, 1),
+        (1, 0, -1),
+        (1, 0, 1),
+    ]
+    # a single point (all bounds equal), and a segment
+    point = InputSet(np.vstack([EYE3, -EYE3]), [0.5, 0.25, -1.0, -0.5, -0.25, 1.0])
+    assert point.support([1.0, 2.0, 3.0]) == pytest.approx(0.5 + 0.5 - 3.0, abs=1e-15)
+    np.testing.assert_allclose(point.support_point([-1, 1, 1]), [0.5, 0.25, -1.0], atol=1e-15)
+    segment = InputSet(np.vstack([EYE3, -EYE3]), [1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+    assert segment.support([-3.0, 1.0, 1.0]) == pytest.approx(3.0, abs=1e-15)
+    # and the filter runs on it: u0 >= 0.5 (h = -0.25, alpha(h) = 2 h) with u_nom = 0 -> (0.5, 0, 0)
+    filt = CBFFilter(SingleIntegrator(3), input_set=U, mode="qp")
+    result = filt.filter([0, 0, 0], [0, 0, 0], -0.25, [1, 0, 0], 0.0)
+    assert result.status is FilterStatus.OK
+    np.testing.assert_allclose(result.u, [0.5, 0.0, 0.0], atol=1e-12)
+
+
+def test_a_barely_empty_set_follows_the_enumerations_tolerance():
+    # u0 <= 1 and u0 >= 1 + d: accepted for d up to 1e-9 (1 + max |b|) = 4e-9 (max |b| = 3 here)
+    # as the vertex enumeration accepts a vertex that far outside; refused beyond
+    A = np.vstack([EYE3, -EYE3])
+    PolytopeInputSet(A, [1, 1, 1, -(1 + 3e-9), 1, 3])
+    with pytest.raises(FilterError, match="is empty"):
+        PolytopeInputSet(A, [1, 1, 1, -(1 + 1e-8), 1, 3])
+
+
+# ----------------------------------------------------------------------------- lazy vertices
+def test_vertices_are_listed_on_first_access_only():
+    U = PolytopeInputSet(np.vstack([EYE3, -EYE3, [[1, 1, 1]]]), [1, 1, 1, 1, 1, 1, 2.5])
+    assert U._vertices is None  # construction lists none
+    U.support([1.0, 2.0, 3.0])
+    U.project([3.0, 3.0, 3.0])
+    assert U._vertices is None  # neither do support() and project()
+    # the cube's 8 corners less (1, 1, 1), which is cut off by u0 + u1 + u2 <= 2.5, plus the
+    # cut's three points (1, 1, 0.5), (1, 0.5, 1), (0.5, 1, 1): 10 vertices
+    assert len(U.vertices) == 10 and U._vertices is not None
+
+
+def test_listing_vertices_is_refused_above_the_subset_limit():
+    # m = 20, k = 41 rows: C(41, 20) = 269,128,937,220 subsets (hours); the filter needs none
+    m = 20
+    U = PolytopeInputSet(
+        np.vstack([np.ones((1, m)), np.eye(m), -np.eye(m)]), np.r_[5.0, np.ones(2 * m)]
+    )
+    with pytest.raises(FilterError, match=r"C\(41, 20\) = 269128937220 row subsets; refused"):
+        _ = U.vertices
+    # support by hand: 5 coordinates at 1 reach the cut u . 1 <= 5 (= 5); along -1: -m corners
+    assert U.support(np.ones(m)) == pytest.approx(5.0, abs=1e-12)
+    assert U.support(-np.ones(m)) == pytest.approx(20.0, abs=1e-12)
+
+
+# ------------------------------------------------ support against the enumeration and HiGHS
+@st.composite
+def polytopes(draw):
+    # [-c, c]-style boxes with integer bounds (some lower == upper) cut by rows with integer
+    # entries in [-2, 2]: many rows through one vertex (degenerate), and duplicated rows
+    m = draw(st.integers(3, 6))
+    lower = np.array(draw(st.lists(st.integers(-2, 0), min_size=m, max_size=m)), dtype=float)
+    upper = np.array(draw(st.lists(st.integers(0, 2), min_size=m, max_size=m)), dtype=float)
+    rows = draw(
+        st.lists(st.lists(st.integers(-2, 2), min_size=m, max_size=m), min_size=0, max_size=5)
+    )
+    rows = [r for r in rows if any(r)]
+    offsets = draw(st.lists(st.integers(0, 3), min_size=len(rows), max_size=len(rows)))
+    A = np.vstack([np.eye(m), -np.eye(m), *([np.array(rows, dtype=float)] if rows else [])])
+    b = np.concatenate([upper, -lower, np.array(offsets, dtype=float)])
+    return PolytopeInputSet(A, b)  # 0 is in it: non-empty
+
+
+directions = st.lists(st.floats(-3, 3), min_size=6, max_size=6)
+integer_directions = st.lists(st.integers(-2, 2), min_size=6, max_size=6)
+
+
+@settings(max_examples=150, deadline=None)
+@given(U=polytopes(), a=st.one_of(directions, integer_directions))
+def test_support_equals_the_maximum_over_the_enumerated_vertices(U, a):
+    # stated tolerance: 1e-9 (1 + ||a|| max |v|); seen: a few 1e-15
+    a = np.array(a[: U.m], dtype=float)
+    vertices = U.vertices
+    expected = float(np.max(vertices @ a))
+    tol = 1e-9 * (1.0 + float(np.linalg.norm(a)) * float(np.max(np.abs(vertices))))
+    assert abs(U.support(a) - expected) <= tol
+    p = U.support_point(a)
+    assert U.contains(p, tol=1e-12) and abs(float(a @ p) - U.support(a)) <= 1e-12
+    # its maximizer is one of the enumerated vertices
+    assert np.min(np.max(np.abs(vertices - p), axis=1)) <= 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(3, 6))
+def test_support_equals_highs_on_random_polytopes(seed, m):
+    # random normals and offsets around the origin; HiGHS at its default tolerances (1e-7)
+    from scipy.optimize import linprog
+
+    rng = np.random.default_rng(seed)
+    A = np.vstack([np.eye(m), -np.eye(m), rng.normal(size=(int(rng.integers(1, 8)), m))])
+    b = np.concatenate([rng.uniform(0.1, 2.0, 2 * m), rng.uniform(0.05, 1.0, len(A) - 2 * m)])
+    U = PolytopeInputSet(A, b)
+    for _ in range(5):
+        a = rng.normal(size=m)
+        res = linprog(-a, A_ub=A, b_ub=b, bounds=(None, None), method="highs")
+        assert U.support(a) == pytest.approx(-res.fun, abs=1e-7)
+        assert U.support(a) == pytest.approx(float(np.max(U.vertices @ a)), abs=1e-12)
+
+
+# ---------------------------------------------------------------- the filter with m = 8
+M8_ROWS = np.array(
+    [
+        [1, 1, 1, 1, 0, 0, 0, 0],
+        [0, 0, 0, 0, 1, 1, 1, 1],
+        [1, -1, 1, -1, 1, -1, 1, -1],
+        [-1, -1, -1, -1, -1, -1, -1, -1],
+    ],
+    dtype=float,
+)
+#: [-1, 1]^8 cut by four halfspaces: 20 rows, C(20, 8) = 125,970 subsets for the enumeration
+M8 = PolytopeInputSet(np.vstack([np.eye(8), -np.eye(8), M8_ROWS]), [*[1] * 16, 2, 2, 3, 2])
+
+
+def test_an_m8_polytope_support_by_hand():
+    # along (1, ..., 1): the first two rows cap u0..u3 and u4..u7 at 2 each: 4 (e.g. the point
+    # (1, 1, 0, 0, 1, 1, 0, 0) meets every row); along -(1, ..., 1): the last row caps it at 2
+    assert M8.support(np.ones(8)) == pytest.approx(4.0, abs=1e-12)
+    assert M8.support(-np.ones(8)) == pytest.approx(2.0, abs=1e-12)
+    # along e0: 1 (the box; (1, 0, ..., 0) meets every row)
+    assert M8.support(np.eye(8)[0]) == pytest.approx(1.0, abs=1e-12)
+    assert M8._vertices is None
+
+
+@pytest.mark.parametrize("mode", ["qp", "project"])
+def test_cbf_filter_with_an_m8_polytope_agrees_across_backends(mode):
+    # lg . u >= c with lg = (1, 2, 0, -1, 0.5, 0, 1, 0), c = 1.5 + alpha(h) with h = -0.75
+    pytest.importorskip("cvxpy")
+    pytest.importorskip("cvxopt")
+    lg = [1.0, 2.0, 0.0, -1.0, 0.5, 0.0, 1.0, 0.0]
+    w = [0.5, -0.5, 0.9, 0.2, -0.3, 0.4, 0.0, -0.8]
+    results = {
+        b: CBFFilter(SingleIntegrator(8), input_set=M8, mode=mode, backend=b).filter(
+            np.zeros(8), w, -0.75, lg, 0.0
+        )
+        for b in ("closed_form", "cvxopt", "cvxpy")
+    }
+    for name, result in results.items():
+        assert not result.fallback, name
+        assert result.status is results["cvxpy"].status, name
+        assert M8.contains(result.u, tol=1e-9), name
+        # lg . u + alpha(h) >= 0 with alpha(h) = 2 h = -1.5: lg . u >= 1.5 (qp: feasible, OK)
+        assert mode == "project" or result.status is FilterStatus.OK
+        if result.status is FilterStatus.OK:
+            assert float(np.dot(lg, result.u)) >= 1.5 - 1e-9, name
+        np.testing.assert_allclose(result.u, results["cvxpy"].u, atol=1e-6, err_msg=name)
+
+
+def test_cbf_filter_with_an_m8_polytope_relaxes_beyond_the_support():
+    # lg = e0 + e1 + e2 + e3: max lg . u over M8 is 2 (the first row); asking lg . u >= 2.5
+    # (h = -1.25) is infeasible: RELAXED, the level lowered to max_U a . u - RELAX_MARGIN for the
+    # unit a = lg / 2, which the answer (nearest to u_nom = 0) meets with equality
+    from stl_cbf.safety_filter import RELAX_MARGIN
+
+    lg = [1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+    filt = CBFFilter(SingleIntegrator(8), input_set=M8, mode="qp")
+    result = filt.filter(np.zeros(8), np.zeros(8), -1.25, lg, 0.0)
+    assert result.status is FilterStatus.RELAXED
+    assert M8.contains(result.u, tol=1e-9)
+    assert float(np.dot(lg, result.u)) / 2.0 == pytest.approx(1.0 - RELAX_MARGIN, abs=1e-9)
+
+
+@pytest.mark.parametrize("count", [1, 2])
+def test_safety_filter_with_an_m8_polytope_agrees_across_backends(count):
+    # one row: the numpy backend's closed form after U's support check; two: its general solve
+    pytest.importorskip("cvxpy")
+    pytest.importorskip("cvxopt")
+    bars = [
+        HalfspaceBarrier([1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], 0.5, coords=range(8)),
+        HalfspaceBarrier([0.0, 0.0, 0.0, 0.0, 1.0, -1.0, 0.0, 1.0], 0.2, coords=range(8)),
+    ][:count]
+    x = np.zeros(8)
+    w = [-0.4, -0.2, 0.3, 0.1, -0.5, 0.5, 0.0, 0.0]
+    results = {
+        b: SafetyFilter(SingleIntegrator(8), bars, input_set=M8, backend=b).filter(x, 0.0, w)
+        for b in ("numpy", "cvxopt", "cvxpy")
+    }
+    for name, result in results.items():
+        assert result.status is results["numpy"].status, name
+        assert M8.contains(result.u, tol=1e-9), name
+        # h = -0.5 and -0.2 at x = 0, alpha(h) = h (the barriers' default): u0 + u1 >= 0.5 and
+        # u4 - u5 + u7 >= 0.2
+        assert result.u[0] + result.u[1] >= 0.5 - 1e-9, name
+        assert count == 1 or result.u[4] - result.u[5] + result.u[7] >= 0.2 - 1e-9, name
+        np.testing.assert_allclose(result.u, results["numpy"].u, atol=1e-6, err_msg=name)
+
+
+def test_cvxpy_backend_builds_for_an_m3_polytope_away_from_the_origin():
+    # its self-check draws points around U's Chebyshev centre, not 0 (0 is not in U here)
+    pytest.importorskip("cvxpy")
+    U = PolytopeInputSet(np.vstack([EYE3, -EYE3, [[1, 1, 1]]]), [1, 1, 1, -0.5, -0.5, -0.5, 2.5])
+    # the centre c (1, 1, 1) of the largest ball: c - 0.5 = (2.5 - 3 c) / sqrt(3) (the faces
+    # u_i = 0.5 and the cut), c = (2.5 + 0.5 sqrt(3)) / (3 + sqrt(3)) = 0.7113 (1 - c = 0.289 more)
+    c = (2.5 + 0.5 * math.sqrt(3)) / (3 + math.sqrt(3))
+    np.testing.assert_allclose(U.inner_point(), [c, c, c], atol=1e-9)
+    filt = CBFFilter(SingleIntegrator(3), input_set=U, mode="qp", backend="cvxpy")
+    result = filt.filter(np.zeros(3), [0.0, 0.0, 0.0], -0.5, [1.0, 0.0, 0.0], 0.0)
+    # u0 >= 1 at the box's face u0 <= 1; nearest point to 0 with u >= 0.5: (1, 0.5, 0.5)
+    np.testing.assert_allclose(result.u, [1.0, 0.5, 0.5], atol=1e-6)
+
+
+def test_closed_form_rounding_fallback_takes_the_support_point():
+    # a . u >= c with c above max_U a . u: the exact solve finds no point and the closed form
+    # returns the maximizer of a . u over U (the filter only asks this after its support check,
+    # when rounding makes the level sit just above the maximum)
+    from stl_cbf.filter_backends.closed_form import Backend
+
+    a = np.array([1.0, 2.0, 3.0]) / math.sqrt(14.0)
+    u = Backend(3, SIMPLEX).qp((0.0, 0.0, 0.0), tuple(a), SIMPLEX.support(a) + 1e-6)
+    np.testing.assert_allclose(u, [0.0, 0.0, 1.0], atol=1e-15)
+
+
+# --------------------------------------------------------------------------------- imports
+def test_import_and_planar_filters_load_no_scipy_optimize():
+    # scipy.optimize is imported only when an m > 2 polytope is built (its two LPs)
+    code = (
+        "import json, sys, numpy as np, stl_cbf as s\n"
+        "U = s.BoxInputSet.paper() & s.WheelSpeedLimit()\n"
+        "f = s.CBFFilter(s.Unicycle(), input_set=U, mode='qp')\n"
+        "f.filter(np.zeros(3), [0.1, 0.0], -0.1, [1.0, 0.0, 0.0], 0.0)\n"
+        "before = 'scipy.optimize' in sys.modules\n"
+        "s.PolytopeInputSet(np.vstack([np.eye(3), -np.eye(3)]), np.ones(6))\n"
+        "print(json.dumps([before, 'scipy.optimize' in sys.modules]))"
+    )
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True
+    )
+    assert json.loads(out.stdout.strip().splitlines()[-1]) == [False, True]
