@@ -306,26 +306,38 @@ class InputSet:
         scale = 1.0 + float(np.max(np.abs(b)))
         return basis if np.all(A @ v <= b + 1e-9 * scale) else None
 
-    def _landmarks(self) -> None:
-        """Start vertices of :meth:`support`: U's maximizers along +-e_i (2m simplex runs).
+    #: landmark directions: +-e_i and this many fixed random ones (seed LANDMARK_SEED); more
+    #: landmarks, fewer pivots per support() call (m = 8, 19 rows: 5.6 pivots from the +-e_i
+    #: landmarks alone, 1.8 with 64 random ones) and a longer construction
+    LANDMARK_DIRECTIONS = 64
+    LANDMARK_SEED = 0
 
-        Each call starts from the one of them best along its direction, so the simplex method
-        usually needs a pivot or two, and the answer is a function of U and a only.
+    def _landmarks(self) -> None:
+        """Start vertices of :meth:`support`: U's maximizers along fixed directions.
+
+        The directions are +-e_i and LANDMARK_DIRECTIONS normal vectors drawn with
+        LANDMARK_SEED; each is solved from the landmarks found before it, and every
+        :meth:`support` call starts from the landmark best along its own direction, so the
+        simplex method needs a pivot or two, and the answer is a function of U and a only.
         """
+        m = self.m
         first = self._first_basis()
         self._starts: list[tuple[int, ...]] = [] if first is None else [tuple(first)]
-        self._start_vertices = np.empty((0, self.m))
+        self._start_vertices = np.empty((0, m))
         if first is None:  # pragma: no cover - rounding defeated the walk to a vertex
             return
         self._start_vertices = np.linalg.solve(self._An[first], self._bn[first])[None, :]
-        for i in range(self.m):
-            for sign in (1.0, -1.0):
-                e = np.zeros(self.m)
-                e[i] = sign
-                _, v, basis = self._support_vertex(e)
-                if basis is not None and tuple(basis) not in self._starts:
-                    self._starts.append(tuple(basis))
-                    self._start_vertices = np.vstack([self._start_vertices, v])
+        rng = np.random.default_rng(self.LANDMARK_SEED)
+        directions = np.vstack(
+            [np.eye(m), -np.eye(m), rng.normal(size=(self.LANDMARK_DIRECTIONS, m))]
+        )
+        found = [self._start_vertices[0]]
+        for e in directions:
+            _, v, basis = self._support_vertex(e)
+            if basis is not None and tuple(basis) not in self._starts:
+                self._starts.append(tuple(basis))
+                found.append(v)
+                self._start_vertices = np.array(found)
 
     def _ratio_test(
         self, x: np.ndarray, d: np.ndarray, basis: list[int]
