@@ -107,6 +107,9 @@ def main(argv: list[str] | None = None) -> int:
         u_gap = max(
             float(np.max(np.abs(p.u - q.u))) for p, q in zip(*outputs.values(), strict=True)
         )
+        status_mismatches = sum(
+            p.status is not q.status for p, q in zip(*outputs.values(), strict=True)
+        )
         relaxed = sum(r.status.name == "RELAXED" for r in outputs["new"])
         outside = sum(not new.contains(w) for w, _, _ in cases)
 
@@ -145,6 +148,7 @@ def main(argv: list[str] | None = None) -> int:
             "total_ratio": total_old / total_new,
             "support_gap": gap,
             "u_gap": u_gap,
+            "status_mismatches": status_mismatches,
             "relaxed_cases": relaxed,
             "u_nominal_outside_U": outside,
         }

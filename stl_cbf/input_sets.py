@@ -12,12 +12,27 @@ Every set is a non-empty bounded polytope. Each one answers, exactly:
 
 * ``project(u)`` — argmin_{w in U} ||w - u||;
 * ``support(a)`` — max_{w in U} a . w (the filter uses it to decide exactly whether the CBF
-  constraint can be met inside U);
+  constraint can be met inside U), and ``support_point(a)``, a vertex attaining it;
 * ``contains(u, tol)``.
 
 Two-dimensional sets (every unicycle set) keep their vertices in counter-clockwise order and answer
-with plain float arithmetic (a few microseconds); higher-dimensional polytopes use an exact
-active-set enumeration (fine for a handful of constraints).
+with plain float arithmetic (a few microseconds); m = 1 lists its one or two end points. A box
+with m > 2 answers coordinate-wise. A general polytope with m > 2 inputs lists no vertices (the
+enumeration tries all C(k, m) m-row subsets: seconds at m = 8, hours at m = 20):
+
+* construction decides validity by two HiGHS LPs (scipy's ``linprog``, imported only then):
+  bounded iff rank(A) = m and some y >= 1 has A^T y = 0; non-empty iff the Chebyshev margin
+  t* = max {t : A_n u + t <= b_n} (unit rows) is >= -1e-9 (1 + max |b_n|), the tolerance the
+  enumeration accepts a vertex with; t* = 0 (no interior, e.g. a box with lower == upper in one
+  coordinate) is accepted. Then it finds landmark vertices (the maximizers along +-e_i and 64
+  seeded random directions) for the next point;
+* ``support(a)`` is the simplex method on U's vertices from the landmark best along a, with
+  Bland's rule: the value a . v at a vertex v = solve(A_S, b_S) whose multipliers are
+  >= -1e-11 ||a||, so within 1e-11 ||a|| diam(U) plus rounding of the maximum; a function of U and
+  a only (HiGHS answers, at its 1e-7 tolerances, only if rounding defeats the method);
+* ``project(u)`` is the exact dual active-set solve (:func:`nearest_feasible`);
+* ``vertices`` are enumerated on first access (exact, as for m <= 2), refused with a
+  :class:`~stl_cbf.errors.FilterError` when C(k, m) > ``InputSet.MAX_VERTEX_SUBSETS`` (10^6).
 """
 
 from __future__ import annotations
@@ -246,7 +261,12 @@ class InputSet:
         bounded = np.linalg.matrix_rank(A) == m
         if bounded:
             res = linprog(np.zeros(k), A_eq=A.T, b_eq=np.zeros(m), bounds=(1, None), method="highs")
-            bounded = res.status == 0
+            if res.status not in (0, 2):  # pragma: no cover - HiGHS settles a feasibility LP
+                raise FilterError(
+                    f"input set {self!r}: HiGHS could not decide whether it is bounded "
+                    f"({res.message}); rescale A and b"
+                )
+            bounded = res.status == 0  # 2: no such y, some direction d != 0 has A d <= 0
         if not bounded:
             raise FilterError(
                 f"input set {self!r} is unbounded; add constraints that limit every direction"
@@ -322,22 +342,32 @@ class InputSet:
         """
         m = self.m
         first = self._first_basis()
-        self._starts: list[tuple[int, ...]] = [] if first is None else [tuple(first)]
+        # per landmark: its rows, its vertex solve(A_S, b_S) and A_S^{-1} (a call whose start is
+        # already optimal costs a product, an argmax and one multiplier check)
+        self._starts: list[tuple[int, ...]] = []
         self._start_vertices = np.empty((0, m))
+        self._start_inverses = np.empty((0, m, m))
         if first is None:  # pragma: no cover - rounding defeated the walk to a vertex
             return
-        self._start_vertices = np.linalg.solve(self._An[first], self._bn[first])[None, :]
         rng = np.random.default_rng(self.LANDMARK_SEED)
         directions = np.vstack(
             [np.eye(m), -np.eye(m), rng.normal(size=(self.LANDMARK_DIRECTIONS, m))]
         )
-        found = [self._start_vertices[0]]
-        for e in directions:
-            _, v, basis = self._support_vertex(e)
-            if basis is not None and tuple(basis) not in self._starts:
-                self._starts.append(tuple(basis))
-                found.append(v)
-                self._start_vertices = np.array(found)
+        vertices, inverses = [], []
+        basis: list[int] | None = first
+        for e in [None, *directions]:
+            if e is not None:
+                _, _, basis = self._support_vertex(e)
+            if basis is None or tuple(basis) in self._starts:
+                continue
+            try:
+                inverses.append(np.linalg.inv(self._An[basis]))
+            except np.linalg.LinAlgError:  # pragma: no cover - a basis is regular
+                continue
+            self._starts.append(tuple(basis))
+            vertices.append(np.linalg.solve(self._An[basis], self._bn[basis]))
+            self._start_vertices = np.array(vertices)
+            self._start_inverses = np.array(inverses)
 
     def _ratio_test(
         self, x: np.ndarray, d: np.ndarray, basis: list[int]
@@ -371,12 +401,19 @@ class InputSet:
         rows None).
         """
         A, b, m = self._An, self._bn, self.m
-        if self._starts:  # the landmark vertex best along a (the first on ties)
-            basis = list(self._starts[int(np.argmax(self._start_vertices @ a))])
-            steps = 50 * (A.shape[0] + m)
-        else:  # pragma: no cover - rounding left no start vertex
-            basis, steps = [], 0
         tol = self.SUPPORT_DUAL_TOL * float(np.linalg.norm(a))
+        if self._starts:  # the landmark vertex best along a (the first on ties)
+            j = int(np.argmax(self._start_vertices @ a))
+            if np.all(self._start_inverses[j].T @ a >= -tol):  # optimal already
+                return (
+                    float(a @ self._start_vertices[j]),
+                    self._start_vertices[j].copy(),
+                    [*self._starts[j]],
+                )
+            basis = list(self._starts[j])
+            steps = 50 * (A.shape[0] + m)
+        else:  # rounding left no start vertex: HiGHS answers
+            basis, steps = [], 0
         for _ in range(steps):
             try:
                 inverse = np.linalg.inv(A[basis])
@@ -469,7 +506,7 @@ class InputSet:
             return self.support2(float(a[0]), float(a[1]))
         if self.m == 1:
             return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
-        return self._support_vertex(np.asarray(a, dtype=float))[0]
+        return self._support_vertex(self._direction(a))[0]
 
     def support_point(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
         """A point of U attaining :meth:`support` (a vertex), shape (m,).
@@ -477,10 +514,19 @@ class InputSet:
         Args:
             a: direction, shape (m,).
         """
-        a = np.asarray(a, dtype=float)
         if self.m <= 2:  # the first vertex of the list with the largest a . v
+            a = np.asarray(a, dtype=float)
             return self.vertices[int(np.argmax(self.vertices @ a))]
-        return self._support_vertex(a)[1]
+        return self._support_vertex(self._direction(a))[1]
+
+    def _direction(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
+        """a as a finite float vector of shape (m,) (m > 2; the simplex method needs one)."""
+        a = np.asarray(a, dtype=float)
+        if a.shape != (self.m,) or not np.all(np.isfinite(a)):
+            raise FilterError(
+                f"direction {a.tolist()} must be {self.m} finite numbers (one per input of U)"
+            )
+        return a
 
     def inner_point(self) -> np.ndarray:
         """A point of U away from its boundary where U has an interior, shape (m,).

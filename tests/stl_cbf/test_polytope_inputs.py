@@ -78,6 +78,23 @@ def test_a_degenerate_apex_with_twelve_rows_through_it():
     assert U.support(np.array([1.0, 0.0, 0.0])) == max(U.vertices @ [1.0, 0.0, 0.0])
 
 
+def test_without_a_start_vertex_highs_answers(monkeypatch):
+    # if rounding defeats the walk to a first vertex, support() asks HiGHS (tolerance 1e-7)
+    monkeypatch.setattr(InputSet, "_first_basis", lambda self: None)
+    U = InputSet(np.vstack([EYE3, -EYE3]), np.ones(6))
+    assert U._starts == []
+    assert U.support([1.0, -2.0, 0.5]) == pytest.approx(3.5, abs=1e-7)
+    np.testing.assert_allclose(U.support_point([1.0, -2.0, 0.5]), [1, -1, 1], atol=1e-7)
+
+
+@pytest.mark.parametrize("a", [[1.0, 2.0], [1.0, math.nan, 0.0], [math.inf, 0.0, 0.0]])
+def test_a_bad_direction_is_an_error_not_nan(a):
+    with pytest.raises(FilterError, match=r"must be 3 finite numbers"):
+        CUBE.support(a)
+    with pytest.raises(FilterError, match=r"must be 3 finite numbers"):
+        CUBE.support_point(a)
+
+
 # ------------------------------------------------------------------------ validity by LP
 @pytest.mark.parametrize(
     "A, b, match",
