@@ -18,7 +18,7 @@ Every set is a non-empty bounded polytope. Each one answers, exactly:
 Two-dimensional sets (every unicycle set) keep their vertices in counter-clockwise order and answer
 with plain float arithmetic (a few microseconds); m = 1 lists its one or two end points. A box
 with m > 2 answers coordinate-wise. A general polytope with m > 2 inputs lists no vertices (the
-enumeration tries all C(k, m) m-row subsets: seconds at m = 8, hours at m = 20):
+enumeration tries all C(k, m) m-row subsets: seconds at m = 8, months at m = 20):
 
 * construction decides validity by two HiGHS LPs (scipy's ``linprog``, imported only then):
   bounded iff rank(A) = m and some y >= 1 has A^T y = 0; non-empty iff the Chebyshev margin
