@@ -28,8 +28,10 @@ enumeration tries all C(k, m) m-row subsets: seconds at m = 8, months at m = 20)
   seeded random directions) for the next point;
 * ``support(a)`` is the simplex method on U's vertices from the landmark best along a, with
   Bland's rule: the value a . v at a vertex v = solve(A_S, b_S) whose multipliers are
-  >= -1e-11 ||a||, so within 1e-11 ||a|| diam(U) plus rounding of the maximum; a function of U and
-  a only (HiGHS answers, at its 1e-7 tolerances, only if rounding defeats the method);
+  >= -1e-11 ||a||, so within 1e-11 ||a|| diam(U) plus rounding of the maximum over the points
+  with A_n w <= b_n + 1e-9 (1 + max |b_n|) (the enumeration's tolerance: a row within 1e-9 of
+  parallel to the tight ones is not pivoted on); a function of U and a only (HiGHS answers, at
+  its 1e-7 tolerances, only if rounding defeats the method);
 * ``project(u)`` is the exact dual active-set solve (:func:`nearest_feasible`);
 * ``vertices`` are enumerated on first access (exact, as for m <= 2), refused with a
   :class:`~stl_cbf.errors.FilterError` when C(k, m) > ``InputSet.MAX_VERTEX_SUBSETS`` (10^6).
@@ -302,29 +304,32 @@ class InputSet:
         A, b, m = self._An, self._bn, self.m
         x = self._centre.copy()
         basis: list[int] = []
-        for _ in range(m):
-            if basis:
-                AS = A[basis]
-                P = np.eye(m) - AS.T @ np.linalg.solve(AS @ AS.T, AS)  # onto null(A_S)
-            else:
-                P = np.eye(m)
-            d = P[:, int(np.argmax(np.linalg.norm(P, axis=0)))]
-            hit = self._ratio_test(x, d, basis)
-            if hit is None:
-                d = -d
-                hit = self._ratio_test(x, d, basis)
-            if hit is None:  # pragma: no cover - bounded: one of +-d meets a row
-                return None
-            i, t = hit
-            x = x + t * d
-            basis.append(i)
-        basis.sort()
         try:
+            for _ in range(m):
+                if basis:  # the first direction orthogonal to the tight rows (complete QR)
+                    d = np.linalg.qr(A[basis].T, mode="complete")[0][:, len(basis)]
+                else:
+                    d = np.eye(m)[0]
+                hit = self._ratio_test(x, d, basis)
+                if hit is None:
+                    d = -d
+                    hit = self._ratio_test(x, d, basis)
+                if hit is None:  # pragma: no cover - bounded: one of +-d meets a row
+                    return None
+                i, t = hit
+                x = x + t * d
+                basis.append(i)
+            basis.sort()
             v = np.linalg.solve(A[basis], b[basis])
-        except np.linalg.LinAlgError:  # pragma: no cover - the moves keep the rows independent
+        except np.linalg.LinAlgError:  # pragma: no cover - the pivot bound keeps rows independent
             return None
-        scale = 1.0 + float(np.max(np.abs(b)))
-        return basis if np.all(A @ v <= b + 1e-9 * scale) else None
+        return basis if self._feasible(v) else None
+
+    def _feasible(self, v: np.ndarray) -> bool:
+        """A_n v <= b_n + 1e-9 (1 + max |b_n|): the vertex enumeration's acceptance test."""
+        return bool(
+            np.all(self._An @ v <= self._bn + 1e-9 * (1.0 + float(np.max(np.abs(self._bn)))))
+        )
 
     #: landmark directions: +-e_i and this many fixed random ones (seed LANDMARK_SEED); more
     #: landmarks, fewer pivots per support() call (m = 8, 19 rows: 5.6 pivots from the +-e_i
@@ -375,7 +380,9 @@ class InputSet:
         """First row met on x + t d, t >= 0: (row, t), the smallest row on ties; None if none."""
         rate = self._An @ d
         rate[basis] = 0.0
-        ahead = rate > 1e-12 * float(np.linalg.norm(d))
+        # rows nearly parallel to the tight ones (|rate| <= 1e-9 |d|) are not pivoted on: they
+        # would make the next basis nearly singular, and a step t breaks them by at most 1e-9 t |d|
+        ahead = rate > 1e-9 * float(np.linalg.norm(d))
         if not ahead.any():
             return None
         room = np.maximum(self._bn - self._An @ x, 0.0)
@@ -423,6 +430,8 @@ class InputSet:
             negative = np.flatnonzero(lam < -tol)
             if negative.size == 0:
                 v = np.linalg.solve(A[basis], b[basis])
+                if not self._feasible(v):  # pragma: no cover - rounding on an ill-posed U
+                    break
                 return float(a @ v), v, basis
             pos = int(negative[0])  # basis is sorted: the smallest row index (Bland)
             d = -inverse[:, pos]  # A_S d = -e_pos: row basis[pos] loosens, the others stay tight
@@ -492,9 +501,10 @@ class InputSet:
         """Support function max_{w in U} a . w (attained at a vertex).
 
         m <= 2: the maximum over the vertices. m > 2: the simplex method on U's vertices from a
-        fixed start (no vertex list; :meth:`_support_vertex`): the value a . v at a vertex v whose
-        multipliers are >= -1e-11 ||a||, i.e. within 1e-11 ||a|| diam(U) plus rounding of the
-        maximum; a pure function of U and a.
+        landmark vertex (no vertex list; :meth:`_support_vertex`): the value a . v at a vertex v
+        whose multipliers are >= -1e-11 ||a||, i.e. within 1e-11 ||a|| diam(U) plus rounding of
+        the maximum (over A_n w <= b_n + 1e-9 (1 + max |b_n|), the enumeration's tolerance); a
+        function of U and a only.
 
         Args:
             a: direction, shape (m,).

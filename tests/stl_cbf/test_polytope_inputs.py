@@ -78,6 +78,24 @@ def test_a_degenerate_apex_with_twelve_rows_through_it():
     assert U.support(np.array([1.0, 0.0, 0.0])) == max(U.vertices @ [1.0, 0.0, 0.0])
 
 
+def test_duplicated_and_nearly_parallel_rows():
+    # the cube cut by r . u <= 0.2 three times: once exactly repeated and once with r tilted by
+    # ~1e-10. Pivoting on the tilted copy made a nearly singular basis (LinAlgError while finding
+    # the first vertex); rows that close to parallel to the tight ones are not pivoted on now.
+    from scipy.optimize import linprog
+
+    r = np.array([1.5, 1.0, -0.3])
+    A = np.vstack([EYE3, -EYE3, r, r + np.array([-1.4e-10, 1e-11, 1.5e-10]), r])
+    b = [1.0] * 6 + [0.2] * 3
+    U = PolytopeInputSet(A, b)
+    for a in ([1.0, 2.0, 3.0], [-1.0, 0.5, 0.0], r, -r):
+        expected = float(np.max(U.vertices @ a))
+        assert U.support(a) == pytest.approx(expected, abs=1e-9)
+        res = linprog(-np.array(a), A_ub=A, b_ub=b, bounds=(None, None), method="highs")
+        assert U.support(a) == pytest.approx(-res.fun, abs=1e-7)
+    assert U.support(r) == pytest.approx(0.2, abs=1e-9)  # the cut itself (r . u <= 0.2)
+
+
 def test_without_a_start_vertex_highs_answers(monkeypatch):
     # if rounding defeats the walk to a first vertex, support() asks HiGHS (tolerance 1e-7)
     monkeypatch.setattr(InputSet, "_first_basis", lambda self: None)
