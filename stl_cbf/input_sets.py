@@ -292,6 +292,7 @@ class InputSet:
                 "the conflicting rows"
             )
         self._centre = res.x[:m].copy()
+        self._bn_loose = b + 1e-9 * scale  # the enumeration's acceptance bound (_feasible)
 
     def _first_basis(self) -> list[int] | None:
         """m independent rows tight at one vertex, found from the centre (m > 2).
@@ -327,9 +328,7 @@ class InputSet:
 
     def _feasible(self, v: np.ndarray) -> bool:
         """A_n v <= b_n + 1e-9 (1 + max |b_n|): the vertex enumeration's acceptance test."""
-        return bool(
-            np.all(self._An @ v <= self._bn + 1e-9 * (1.0 + float(np.max(np.abs(self._bn)))))
-        )
+        return bool(np.all(self._An @ v <= self._bn_loose))
 
     #: landmark directions: +-e_i and this many fixed random ones (seed LANDMARK_SEED); more
     #: landmarks, fewer pivots per support() call (m = 8, 19 rows: 5.6 pivots from the +-e_i
