@@ -64,18 +64,20 @@ def test_support_points_are_the_vertices_by_hand():
 def test_a_degenerate_apex_with_twelve_rows_through_it():
     # a 12-sided pyramid: (cos t_j, sin t_j, 1) . u <= 1 for t_j = 2 pi j / 12, and u2 >= -1.
     # All 12 slanted rows hold at the apex (0, 0, 1) (3 would define it): Bland's rule must not
-    # cycle there. Along a = (0.1, 0, 1) the apex is optimal (a = sum of the normals
-    # (1, 0, 1) and (cos 30, +-sin 30, 1) times positive weights, a . apex = 1) while the base's
-    # best corner (radius 2 / cos 15 deg = 2.07 at u2 = -1) gives at most 0.207 - 1 < 1.
+    # cycle there. Along a = (0.1, 0, 1) the apex is optimal: a = 0.55 (1, 0, 1) + 0.45 (-1, 0, 1)
+    # (the normals at 0 and 180 deg, weights >= 0), a . apex = 1, while the base's corners
+    # (radius 2 / cos 15 deg = 2.07 at u2 = -1) give at most 0.207 - 1 < 1; along (0, -0.2, 0.7):
+    # 0.25 (0, 1, 1) + 0.45 (0, -1, 1) (90 and 270 deg).
     angles = 2 * math.pi * np.arange(12) / 12
     A = np.vstack([np.column_stack([np.cos(angles), np.sin(angles), np.ones(12)]), [0, 0, -1]])
     U = PolytopeInputSet(A, np.ones(13))
     for a in ([0.0, 0.0, 1.0], [0.1, 0.0, 1.0], [0.0, -0.2, 0.7]):
         assert U.support(a) == pytest.approx(a[2], abs=1e-14)
         np.testing.assert_allclose(U.support_point(a), [0.0, 0.0, 1.0], atol=1e-15)
-    # along (1, 0, 0): the base corner (2, 0, -1) (row j = 0 at u2 = -1: u0 = 2), by hand
+    # along (1, 0, 0): the base's edge on row j = 0 (u0 = 1 - u2 = 2 at u2 = -1, its corners at
+    # +-15 deg), by hand, and the vertex maximum
     assert U.support([1.0, 0.0, 0.0]) == pytest.approx(2.0, abs=1e-14)
-    assert U.support(np.array([1.0, 0.0, 0.0])) == max(U.vertices @ [1.0, 0.0, 0.0])
+    assert U.support([1.0, 0.0, 0.0]) == pytest.approx(max(U.vertices @ [1, 0, 0]), abs=1e-14)
 
 
 def test_duplicated_and_nearly_parallel_rows():
@@ -123,7 +125,8 @@ def test_a_bad_direction_is_an_error_not_nan(a):
         ([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]], [1.0, 1.0], "is unbounded"),
         # u0 <= 1 and u0 >= 2: the best point (u0 = 1.5) violates both rows by 0.5 (by hand)
         (np.vstack([EYE3, -EYE3]), [1, 1, 1, -2, 1, 1], r"is empty: .* at least 0\.5 .* loosen b"),
-        # the simplex cut by u0 + u1 + u2 >= 1.3: the best point violates both by 0.3 / sqrt(3)
+        # the simplex cut by u0 + u1 + u2 >= 1.3: the planes sum = 1 and 1.3 are 0.3 / sqrt(3)
+        # apart, so the best point (between them) violates both by 0.15 / sqrt(3)
         (
             np.vstack([-EYE3, [[1, 1, 1]], [[-1, -1, -1]]]),
             [0, 0, 0, 1, -1.3],
@@ -185,14 +188,15 @@ def test_vertices_are_listed_on_first_access_only():
 
 
 def test_listing_vertices_is_refused_above_the_subset_limit():
-    # m = 20, k = 41 rows: C(41, 20) = 269,128,937,220 subsets (hours); the filter needs none
+    # m = 20, k = 41 rows: C(41, 20) = 269,128,937,220 subsets (months at ~30 us each); the
+    # filter needs none
     m = 20
     U = PolytopeInputSet(
         np.vstack([np.ones((1, m)), np.eye(m), -np.eye(m)]), np.r_[5.0, np.ones(2 * m)]
     )
     with pytest.raises(FilterError, match=r"C\(41, 20\) = 269128937220 row subsets; refused"):
         _ = U.vertices
-    # support by hand: 5 coordinates at 1 reach the cut u . 1 <= 5 (= 5); along -1: -m corners
+    # support by hand: along 1 the cut u . 1 <= 5 (5 coordinates at 1); along -1 the corner -1: 20
     assert U.support(np.ones(m)) == pytest.approx(5.0, abs=1e-12)
     assert U.support(-np.ones(m)) == pytest.approx(20.0, abs=1e-12)
 
