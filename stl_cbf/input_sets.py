@@ -417,14 +417,16 @@ class InputSet:
                     [*self._starts[j]],
                 )
             basis = list(self._starts[j])
+            inverse = self._start_inverses[j]
             steps = 50 * (A.shape[0] + m)
         else:  # rounding left no start vertex: HiGHS answers
-            basis, steps = [], 0
+            basis, inverse, steps = [], None, 0
         for _ in range(steps):
-            try:
-                inverse = np.linalg.inv(A[basis])
-            except np.linalg.LinAlgError:  # pragma: no cover - pivots keep the basis regular
-                break
+            if inverse is None:  # a new basis (the landmark's inverse is kept)
+                try:
+                    inverse = np.linalg.inv(A[basis])
+                except np.linalg.LinAlgError:  # pragma: no cover - pivots keep it regular
+                    break
             lam = inverse.T @ a
             negative = np.flatnonzero(lam < -tol)
             if negative.size == 0:
@@ -439,6 +441,7 @@ class InputSet:
                 break
             basis[pos] = hit[0]
             basis.sort()
+            inverse = None
         from scipy.optimize import linprog  # local import: only on this rare path
 
         res = linprog(-a, A_ub=A, b_ub=b, bounds=(None, None), method="highs")
