@@ -4,7 +4,12 @@ Sets: [-1, 1]^m cut by three random halfspaces a . u <= b (a standard normal, b 
 [0.1, 1.1], seed 0): 2m + 3 rows, C(2m + 3, m) row subsets for the vertex enumeration (84, 330,
 5005, 75582 at m = 3, 4, 6, 8).
 
-* construct: ``PolytopeInputSet(A, b)`` (two HiGHS LPs, 2m simplex runs for the landmark
+"new" is the path of a set with more than ``InputSet.ENUMERATE_SUBSETS`` (10^4) row subsets,
+forced at every size (``ENUMERATE_SUBSETS = 0``); "default lists" says which path
+``PolytopeInputSet(A, b)`` takes by default (1: it lists the vertices, i.e. the baseline's
+support and filter figures are its own).
+
+* construct: the new path (two HiGHS LPs, 2m simplex runs for the landmark
   vertices); baseline: the same with its vertex list forced (``.vertices``: the enumeration the
   construction ran before), and the enumeration alone.
 * support: ``U.support(a)`` for 50 random directions (the simplex method on vertices); baseline:
@@ -41,6 +46,12 @@ SEED = 0
 DIMENSIONS = (3, 4, 6, 8)
 DIRECTIONS = 50
 CASES = 50
+
+
+class Simplex(PolytopeInputSet):
+    """The path of a set with more than ``ENUMERATE_SUBSETS`` row subsets, at every size."""
+
+    ENUMERATE_SUBSETS = 0
 
 
 class VertexSupport(PolytopeInputSet):
@@ -92,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
             (rng.uniform(-1.5, 1.5, m), rng.normal(size=m), float(rng.uniform(-1.0, 0.5)))
             for _ in range(CASES)
         ]
-        new = PolytopeInputSet(A, b)
+        new = Simplex(A, b)
         old = VertexSupport(A, b)
         # the answers agree (the benchmark times equal work)
         gap = max(abs(new.support(a) - old.support(a)) for a in directions)
@@ -113,8 +124,8 @@ def main(argv: list[str] | None = None) -> int:
         relaxed = sum(r.status.name == "RELAXED" for r in outputs["new"])
         outside = sum(not new.contains(w) for w, _, _ in cases)
 
-        t_new = cpu_median(lambda A=A, b=b: PolytopeInputSet(A, b), runs)
-        t_forced = cpu_median(lambda A=A, b=b: PolytopeInputSet(A, b).vertices, runs)
+        t_new = cpu_median(lambda A=A, b=b: Simplex(A, b), runs)
+        t_forced = cpu_median(lambda A=A, b=b: Simplex(A, b).vertices, runs)
         t_enum = cpu_median(new._enumerate_vertices, runs)
         s_new = cpu_median(lambda U=new, D=directions: [U.support(a) for a in D], runs)
         s_old = cpu_median(lambda U=old, D=directions: [U.support(a) for a in D], runs)
@@ -133,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         total_old = t_forced + s_old + f_old
         row = {
             "rows": len(A),
+            "default_lists_vertices": int(PolytopeInputSet(A, b)._listed),
             "construct_ms": t_new * 1e3,
             "construct_forced_ms": t_forced * 1e3,
             "enumeration_ms": t_enum * 1e3,
@@ -159,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"{'m':>2} {'rows':>4} | {'construct ms':>12} {'forced ms':>10} {'enum ms':>9} "
         f"{'ratio':>7} | {'support us':>10} {'vertices us':>11} {'ratio':>6} | {'filter us':>9} "
-        f"{'vertices us':>11} {'ratio':>6} | {'total ratio':>11}"
+        f"{'vertices us':>11} {'ratio':>6} | {'total ratio':>11} | default lists"
     )
     for m, r in rows:
         print(
@@ -167,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{r['enumeration_ms']:9.2f} {r['construct_ratio']:6.1f}x | {r['support_us']:10.1f} "
             f"{r['support_vertices_us']:11.1f} {r['support_ratio']:5.2f}x | {r['filter_us']:9.1f} "
             f"{r['filter_vertices_us']:11.1f} {r['filter_ratio']:5.2f}x | {r['total_ratio']:10.1f}x"
+            f" | {'yes' if r['default_lists_vertices'] else 'no'}"
         )
     worst_support = max(r["support_gap"] for _, r in rows)
     worst_u = max(r["u_gap"] for _, r in rows)

@@ -17,8 +17,10 @@ Every set is a non-empty bounded polytope. Each one answers, exactly:
 
 Two-dimensional sets (every unicycle set) keep their vertices in counter-clockwise order and answer
 with plain float arithmetic (a few microseconds); m = 1 lists its one or two end points. A box
-with m > 2 answers coordinate-wise. A general polytope with m > 2 inputs lists no vertices (the
-enumeration tries all C(k, m) m-row subsets: seconds at m = 8, months at m = 20):
+with m > 2 answers coordinate-wise. A general polytope with m > 2 inputs lists its vertices at
+construction only when the enumeration has at most ``InputSet.ENUMERATE_SUBSETS`` (10^4) m-row
+subsets to try, C(k, m), and answers ``support`` from them; a larger one lists none (the
+enumeration: seconds at m = 8, months at m = 20):
 
 * construction decides validity by two HiGHS LPs (scipy's ``linprog``, imported only then):
   bounded iff rank(A) = m and some y >= 1 has A^T y = 0; non-empty iff the Chebyshev margin
@@ -150,6 +152,14 @@ class InputSet:
     #: most this many m-row subsets to try, C(k, m) (~30 us each: 10^6 is about half a minute)
     MAX_VERTEX_SUBSETS = 10**6
 
+    #: an m > 2 polytope with at most this many m-row subsets, C(k, m), lists its vertices at
+    #: construction (~25 us a subset: ~0.25 s at this size) and answers support() from them (a
+    #: product and a max, ~5 us); a larger one lists none and answers by the simplex method
+    #: (~20-200 us a call, benchmarks/input_sets.py), so that construction never grows as
+    #: C(k, m) while a set the enumeration handles quickly keeps the cheaper calls
+    ENUMERATE_SUBSETS = 10_000
+    _listed = False  # an m > 2 set whose vertices were listed at construction
+
     def __init__(self, A: object, b: object) -> None:
         self.A, self.b = _as_matrix(A, b)
         self.m = self.A.shape[1]
@@ -162,10 +172,15 @@ class InputSet:
             if self.m == 2:
                 self._setup_planar()
         else:
-            # validity by two LPs, vertices only on request (C(k, m) solves: seconds at m = 8)
-            self._vertices = None
+            # validity by two LPs; the vertices now only if they are few (C(k, m) solves:
+            # seconds at m = 8), else on request
             self._check_by_lp()
-            self._landmarks()
+            self._listed = math.comb(self._An.shape[0], self.m) <= self.ENUMERATE_SUBSETS
+            if self._listed:
+                self._vertices = self._enumerate_vertices()
+            else:
+                self._vertices = None
+                self._landmarks()
 
     @property
     def vertices(self) -> np.ndarray:
@@ -518,6 +533,8 @@ class InputSet:
             return self.support2(float(a[0]), float(a[1]))
         if self.m == 1:
             return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
+        if self._listed:  # listed at construction (not on a later access: the same answers)
+            return float(np.max(self._vertices @ self._direction(a)))
         return self._support_vertex(self._direction(a))[0]
 
     def support_point(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -529,6 +546,8 @@ class InputSet:
         if self.m <= 2:  # the first vertex of the list with the largest a . v
             a = np.asarray(a, dtype=float)
             return self.vertices[int(np.argmax(self.vertices @ a))]
+        if self._listed:
+            return self._vertices[int(np.argmax(self._vertices @ self._direction(a)))]
         return self._support_vertex(self._direction(a))[1]
 
     def _direction(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -543,11 +562,13 @@ class InputSet:
     def inner_point(self) -> np.ndarray:
         """A point of U away from its boundary where U has an interior, shape (m,).
 
-        m <= 2: the mean of the vertices; m > 2: the Chebyshev centre (the centre of the largest
-        ball in U, from the construction's LP; on U's affine hull if U has no interior).
+        The mean of the vertices if they were listed at construction (every m <= 2 set, and
+        m > 2 sets with at most :attr:`ENUMERATE_SUBSETS` row subsets), else the Chebyshev
+        centre (the centre of the largest ball in U, from the construction's LP; on U's affine
+        hull if U has no interior).
         """
-        if self.m <= 2:
-            return np.mean(self.vertices, axis=0)
+        if self.m <= 2 or self._listed:
+            return np.mean(self._vertices, axis=0)
         return self._centre.copy()
 
     def support_range2(self, a0: float, a1: float) -> tuple[float, float]:

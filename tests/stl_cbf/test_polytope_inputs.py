@@ -29,11 +29,20 @@ from stl_cbf import (
     SingleIntegrator,
 )
 
+
+class SimplexPath(PolytopeInputSet):
+    """The path of an m > 2 set with more than ``InputSet.ENUMERATE_SUBSETS`` row subsets (no
+    vertex list, support by the simplex method), taken here at every size: these tests' sets
+    are small enough to list their vertices by default."""
+
+    ENUMERATE_SUBSETS = 0
+
+
 EYE3 = np.eye(3)
 #: the simplex {u >= 0, u0 + u1 + u2 <= 1}: vertices 0, e0, e1, e2
-SIMPLEX = PolytopeInputSet(np.vstack([-EYE3, [[1.0, 1.0, 1.0]]]), [0.0, 0.0, 0.0, 1.0])
+SIMPLEX = SimplexPath(np.vstack([-EYE3, [[1.0, 1.0, 1.0]]]), [0.0, 0.0, 0.0, 1.0])
 #: the cube [-1, 1]^3 as a general polytope (not a BoxInputSet, which answers coordinate-wise)
-CUBE = InputSet(np.vstack([EYE3, -EYE3]), np.ones(6))
+CUBE = SimplexPath(np.vstack([EYE3, -EYE3]), np.ones(6))
 
 
 # ------------------------------------------------------------------------------- hand values
@@ -70,7 +79,7 @@ def test_a_degenerate_apex_with_twelve_rows_through_it():
     # 0.25 (0, 1, 1) + 0.45 (0, -1, 1) (90 and 270 deg).
     angles = 2 * math.pi * np.arange(12) / 12
     A = np.vstack([np.column_stack([np.cos(angles), np.sin(angles), np.ones(12)]), [0, 0, -1]])
-    U = PolytopeInputSet(A, np.ones(13))
+    U = SimplexPath(A, np.ones(13))
     for a in ([0.0, 0.0, 1.0], [0.1, 0.0, 1.0], [0.0, -0.2, 0.7]):
         assert U.support(a) == pytest.approx(a[2], abs=1e-14)
         np.testing.assert_allclose(U.support_point(a), [0.0, 0.0, 1.0], atol=1e-15)
@@ -89,7 +98,7 @@ def test_duplicated_and_nearly_parallel_rows():
     r = np.array([1.5, 1.0, -0.3])
     A = np.vstack([EYE3, -EYE3, r, r + np.array([-1.4e-10, 1e-11, 1.5e-10]), r])
     b = [1.0] * 6 + [0.2] * 3
-    U = PolytopeInputSet(A, b)
+    U = SimplexPath(A, b)
     for a in ([1.0, 2.0, 3.0], [-1.0, 0.5, 0.0], r, -r):
         expected = float(np.max(U.vertices @ a))
         assert U.support(a) == pytest.approx(expected, abs=1e-9)
@@ -101,7 +110,7 @@ def test_duplicated_and_nearly_parallel_rows():
 def test_without_a_start_vertex_highs_answers(monkeypatch):
     # if rounding defeats the walk to a first vertex, support() asks HiGHS (tolerance 1e-7)
     monkeypatch.setattr(InputSet, "_first_basis", lambda self: None)
-    U = InputSet(np.vstack([EYE3, -EYE3]), np.ones(6))
+    U = SimplexPath(np.vstack([EYE3, -EYE3]), np.ones(6))
     assert U._starts == []
     assert U.support([1.0, -2.0, 0.5]) == pytest.approx(3.5, abs=1e-7)
     np.testing.assert_allclose(U.support_point([1.0, -2.0, 0.5]), [1, -1, 1], atol=1e-7)
@@ -134,15 +143,16 @@ def test_a_bad_direction_is_an_error_not_nan(a):
         ),
     ],
 )
-def test_unbounded_and_empty_sets_are_refused_with_the_reason(A, b, match):
+@pytest.mark.parametrize("cls", [PolytopeInputSet, SimplexPath])
+def test_unbounded_and_empty_sets_are_refused_with_the_reason(A, b, match, cls):
     with pytest.raises(FilterError, match=match) as info:
-        PolytopeInputSet(A, b)
-    assert "PolytopeInputSet(A=" in str(info.value)  # names the set
+        cls(A, b)
+    assert f"{cls.__name__}(A=" in str(info.value)  # names the set
 
 
 def test_a_set_without_interior_is_accepted():
     # the cube with u1 = 0 (lower == upper): a square in the plane u1 = 0, vertices (+-1, 0, +-1)
-    U = InputSet(np.vstack([EYE3, -EYE3]), [1, 0, 1, 1, 0, 1])
+    U = SimplexPath(np.vstack([EYE3, -EYE3]), [1, 0, 1, 1, 0, 1])
     assert U.support([1.0, 1.0, 1.0]) == pytest.approx(2.0, abs=1e-15)
     assert U.support([0.0, -1.0, 0.0]) == pytest.approx(0.0, abs=1e-15)
     np.testing.assert_allclose(U.project([2.0, 3.0, 0.5]), [1.0, 0.0, 0.5], atol=1e-12)
@@ -154,10 +164,10 @@ def test_a_set_without_interior_is_accepted():
         (1, 0, 1),
     ]
     # a single point (all bounds equal), and a segment
-    point = InputSet(np.vstack([EYE3, -EYE3]), [0.5, 0.25, -1.0, -0.5, -0.25, 1.0])
+    point = SimplexPath(np.vstack([EYE3, -EYE3]), [0.5, 0.25, -1.0, -0.5, -0.25, 1.0])
     assert point.support([1.0, 2.0, 3.0]) == pytest.approx(0.5 + 0.5 - 3.0, abs=1e-15)
     np.testing.assert_allclose(point.support_point([-1, 1, 1]), [0.5, 0.25, -1.0], atol=1e-15)
-    segment = InputSet(np.vstack([EYE3, -EYE3]), [1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+    segment = SimplexPath(np.vstack([EYE3, -EYE3]), [1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
     assert segment.support([-3.0, 1.0, 1.0]) == pytest.approx(3.0, abs=1e-15)
     # and the filter runs on it: u0 >= 0.5 (h = -0.25, alpha(h) = 2 h) with u_nom = 0 -> (0.5, 0, 0)
     filt = CBFFilter(SingleIntegrator(3), input_set=U, mode="qp")
@@ -170,14 +180,46 @@ def test_a_barely_empty_set_follows_the_enumerations_tolerance():
     # u0 <= 1 and u0 >= 1 + d: accepted for d up to 1e-9 (1 + max |b|) = 4e-9 (max |b| = 3 here)
     # as the vertex enumeration accepts a vertex that far outside; refused beyond
     A = np.vstack([EYE3, -EYE3])
-    PolytopeInputSet(A, [1, 1, 1, -(1 + 3e-9), 1, 3])
+    SimplexPath(A, [1, 1, 1, -(1 + 3e-9), 1, 3])
     with pytest.raises(FilterError, match="is empty"):
-        PolytopeInputSet(A, [1, 1, 1, -(1 + 1e-8), 1, 3])
+        SimplexPath(A, [1, 1, 1, -(1 + 1e-8), 1, 3])
+
+
+# ------------------------------------------------------- few row subsets: vertices listed
+def test_a_set_with_few_row_subsets_lists_its_vertices_at_construction():
+    # the cube cut by u0 + u1 + u2 <= 2.5: 7 rows, C(7, 3) = 35 <= ENUMERATE_SUBSETS, so its 10
+    # vertices (below) are listed now and support() is their maximum, to the bit
+    A, b = np.vstack([EYE3, -EYE3, [[1, 1, 1]]]), [1, 1, 1, 1, 1, 1, 2.5]
+    U = PolytopeInputSet(A, b)
+    assert U._listed and len(U._vertices) == 10
+    rng = np.random.default_rng(5)
+    for a in rng.normal(size=(20, 3)):
+        assert U.support(a) == float(np.max(U._vertices @ a))
+        assert U.support(a) == pytest.approx(SimplexPath(A, b).support(a), abs=1e-12)
+    # along (1, 1, 1) the cut: 2.5 (by hand); support_point a listed vertex on the cut
+    assert U.support([1.0, 1.0, 1.0]) == pytest.approx(2.5, abs=1e-15)
+    assert float(np.sum(U.support_point([1.0, 1.0, 1.0]))) == pytest.approx(2.5, abs=1e-15)
+    np.testing.assert_array_equal(U.inner_point(), np.mean(U._vertices, axis=0))
+    with pytest.raises(FilterError, match="must be 3 finite numbers"):
+        U.support([1.0, math.nan, 0.0])
+
+
+def test_the_subset_count_chooses_the_path():
+    # m = 6 with 2m + 2 = 14 rows: C(14, 6) = 3003 subsets, listed; with 2m + 5 = 17 rows:
+    # C(17, 6) = 12376 > 10^4, not listed (support by the simplex method)
+    assert math.comb(14, 6) == 3003 and math.comb(17, 6) == 12376
+    eye = np.eye(6)
+    cuts = np.ones((5, 6)) * np.arange(1, 6)[:, None] ** 0.5
+    few = PolytopeInputSet(np.vstack([eye, -eye, cuts[:2]]), np.r_[np.ones(12), 3.0, 4.0])
+    many = PolytopeInputSet(np.vstack([eye, -eye, cuts]), np.r_[np.ones(12), 3.0, 4.0, 5, 6, 7])
+    assert few._listed and few._vertices is not None
+    assert not many._listed and many._vertices is None
+    assert InputSet.ENUMERATE_SUBSETS == 10_000
 
 
 # ----------------------------------------------------------------------------- lazy vertices
 def test_vertices_are_listed_on_first_access_only():
-    U = PolytopeInputSet(np.vstack([EYE3, -EYE3, [[1, 1, 1]]]), [1, 1, 1, 1, 1, 1, 2.5])
+    U = SimplexPath(np.vstack([EYE3, -EYE3, [[1, 1, 1]]]), [1, 1, 1, 1, 1, 1, 2.5])
     assert U._vertices is None  # construction lists none
     U.support([1.0, 2.0, 3.0])
     U.project([3.0, 3.0, 3.0])
@@ -191,9 +233,7 @@ def test_listing_vertices_is_refused_above_the_subset_limit():
     # m = 20, k = 41 rows: C(41, 20) = 269,128,937,220 subsets (months at ~30 us each); the
     # filter needs none
     m = 20
-    U = PolytopeInputSet(
-        np.vstack([np.ones((1, m)), np.eye(m), -np.eye(m)]), np.r_[5.0, np.ones(2 * m)]
-    )
+    U = SimplexPath(np.vstack([np.ones((1, m)), np.eye(m), -np.eye(m)]), np.r_[5.0, np.ones(2 * m)])
     with pytest.raises(FilterError, match=r"C\(41, 20\) = 269128937220 row subsets; refused"):
         _ = U.vertices
     # support by hand: along 1 the cut u . 1 <= 5 (5 coordinates at 1); along -1 the corner -1: 20
@@ -216,7 +256,7 @@ def polytopes(draw):
     offsets = draw(st.lists(st.integers(0, 3), min_size=len(rows), max_size=len(rows)))
     A = np.vstack([np.eye(m), -np.eye(m), *([np.array(rows, dtype=float)] if rows else [])])
     b = np.concatenate([upper, -lower, np.array(offsets, dtype=float)])
-    return PolytopeInputSet(A, b)  # 0 is in it: non-empty
+    return SimplexPath(A, b)  # 0 is in it: non-empty
 
 
 directions = st.lists(st.floats(-3, 3), min_size=6, max_size=6)
@@ -247,7 +287,7 @@ def test_support_equals_highs_on_random_polytopes(seed, m):
     rng = np.random.default_rng(seed)
     A = np.vstack([np.eye(m), -np.eye(m), rng.normal(size=(int(rng.integers(1, 8)), m))])
     b = np.concatenate([rng.uniform(0.1, 2.0, 2 * m), rng.uniform(0.05, 1.0, len(A) - 2 * m)])
-    U = PolytopeInputSet(A, b)
+    U = SimplexPath(A, b)
     for _ in range(5):
         a = rng.normal(size=m)
         res = linprog(-a, A_ub=A, b_ub=b, bounds=(None, None), method="highs")
@@ -266,7 +306,7 @@ M8_ROWS = np.array(
     dtype=float,
 )
 #: [-1, 1]^8 cut by four halfspaces: 20 rows, C(20, 8) = 125,970 subsets for the enumeration
-M8 = PolytopeInputSet(np.vstack([np.eye(8), -np.eye(8), M8_ROWS]), [*[1] * 16, 2, 2, 3, 2])
+M8 = SimplexPath(np.vstack([np.eye(8), -np.eye(8), M8_ROWS]), [*[1] * 16, 2, 2, 3, 2])
 
 
 def test_an_m8_polytope_support_by_hand():
@@ -345,7 +385,7 @@ def test_safety_filter_with_an_m8_polytope_agrees_across_backends(count):
 def test_cvxpy_backend_builds_for_an_m3_polytope_away_from_the_origin():
     # its self-check draws points around U's Chebyshev centre, not 0 (0 is not in U here)
     pytest.importorskip("cvxpy")
-    U = PolytopeInputSet(np.vstack([EYE3, -EYE3, [[1, 1, 1]]]), [1, 1, 1, -0.5, -0.5, -0.5, 2.5])
+    U = SimplexPath(np.vstack([EYE3, -EYE3, [[1, 1, 1]]]), [1, 1, 1, -0.5, -0.5, -0.5, 2.5])
     # the centre c (1, 1, 1) of the largest ball: c - 0.5 = (2.5 - 3 c) / sqrt(3) (the faces
     # u_i = 0.5 and the cut), c = (2.5 + 0.5 sqrt(3)) / (3 + sqrt(3)) = 0.7113 (1 - c = 0.289 more)
     c = (2.5 + 0.5 * math.sqrt(3)) / (3 + math.sqrt(3))
