@@ -12,12 +12,31 @@ Every set is a non-empty bounded polytope. Each one answers, exactly:
 
 * ``project(u)`` — argmin_{w in U} ||w - u||;
 * ``support(a)`` — max_{w in U} a . w (the filter uses it to decide exactly whether the CBF
-  constraint can be met inside U);
+  constraint can be met inside U), and ``support_point(a)``, a vertex attaining it;
 * ``contains(u, tol)``.
 
 Two-dimensional sets (every unicycle set) keep their vertices in counter-clockwise order and answer
-with plain float arithmetic (a few microseconds); higher-dimensional polytopes use an exact
-active-set enumeration (fine for a handful of constraints).
+with plain float arithmetic (a few microseconds); m = 1 lists its one or two end points. A box
+with m > 2 answers coordinate-wise. A general polytope with m > 2 inputs lists its vertices at
+construction only when the enumeration has at most ``InputSet.ENUMERATE_SUBSETS`` (10^4) m-row
+subsets to try, C(k, m), and answers ``support`` from them; a larger one lists none (the
+enumeration: seconds at m = 8, months at m = 20):
+
+* construction decides validity by two HiGHS LPs (scipy's ``linprog``, imported only then):
+  bounded iff rank(A) = m and some y >= 1 has A^T y = 0; non-empty iff the Chebyshev margin
+  t* = max {t : A_n u + t <= b_n} (unit rows) is >= -1e-9 (1 + max |b_n|), the tolerance the
+  enumeration accepts a vertex with; t* = 0 (no interior, e.g. a box with lower == upper in one
+  coordinate) is accepted. Then it finds landmark vertices (the maximizers along +-e_i and 64
+  seeded random directions) for the next point;
+* ``support(a)`` is the simplex method on U's vertices from the landmark best along a, with
+  Bland's rule: the value a . v at a vertex v = solve(A_S, b_S) whose multipliers are
+  >= -1e-11 ||a||, so within 1e-11 ||a|| diam(U) plus rounding of the maximum over the points
+  with A_n w <= b_n + 1e-9 (1 + max |b_n|) (the enumeration's tolerance: a row within 1e-9 of
+  parallel to the tight ones is not pivoted on); a function of U and a only (HiGHS answers, at
+  its 1e-7 tolerances, only if rounding defeats the method);
+* ``project(u)`` is the exact dual active-set solve (:func:`nearest_feasible`);
+* ``vertices`` are enumerated on first access (exact, as for m <= 2), refused with a
+  :class:`~stl_cbf.errors.FilterError` when C(k, m) > ``InputSet.MAX_VERTEX_SUBSETS`` (10^6).
 """
 
 from __future__ import annotations
@@ -129,6 +148,18 @@ class InputSet:
             polytope is empty or unbounded.
     """
 
+    #: vertices of an m > 2 polytope are listed (on first access) only if the enumeration has at
+    #: most this many m-row subsets to try, C(k, m) (~30 us each: 10^6 is about half a minute)
+    MAX_VERTEX_SUBSETS = 10**6
+
+    #: an m > 2 polytope with at most this many m-row subsets, C(k, m), lists its vertices at
+    #: construction (~25 us a subset: ~0.25 s at this size) and answers support() from them (a
+    #: product and a max, ~5 us); a larger one lists none and answers by the simplex method
+    #: (~20-200 us a call, benchmarks/input_sets.py), so that construction never grows as
+    #: C(k, m) while a set the enumeration handles quickly keeps the cheaper calls
+    ENUMERATE_SUBSETS = 10_000
+    _listed = False  # an m > 2 set whose vertices were listed at construction
+
     def __init__(self, A: object, b: object) -> None:
         self.A, self.b = _as_matrix(A, b)
         self.m = self.A.shape[1]
@@ -136,19 +167,45 @@ class InputSet:
         norms = np.linalg.norm(self.A, axis=1)
         self._An = self.A / norms[:, None]
         self._bn = self.b / norms
-        self._vertices = self._compute_vertices()  # (p, m)
-        if self.m == 2:
-            self._setup_planar()
+        if self.m <= 2:
+            self._vertices = self._compute_vertices()  # (p, m)
+            if self.m == 2:
+                self._setup_planar()
+        else:
+            # validity by two LPs; the vertices now only if they are few (C(k, m) solves:
+            # seconds at m = 8), else on request
+            self._check_by_lp()
+            self._listed = math.comb(self._An.shape[0], self.m) <= self.ENUMERATE_SUBSETS
+            if self._listed:
+                self._vertices = self._enumerate_vertices()
+            else:
+                self._vertices = None
+                self._landmarks()
 
     @property
     def vertices(self) -> np.ndarray:
-        """U's vertices, shape (p, m) (counter-clockwise for m = 2)."""
+        """U's vertices, shape (p, m) (counter-clockwise for m = 2).
+
+        For m > 2 they are enumerated on first access (every m-row subset: C(k, m) solves) and
+        kept.
+
+        Raises:
+            FilterError: for m > 2, if C(k, m) exceeds :attr:`MAX_VERTEX_SUBSETS`.
+        """
         if self._vertices is None:
             self._vertices = self._lazy_vertices()
         return self._vertices
 
-    def _lazy_vertices(self) -> np.ndarray:  # pragma: no cover - only boxes defer them
-        return self._compute_vertices()
+    def _lazy_vertices(self) -> np.ndarray:
+        k, m = self._An.shape
+        subsets = math.comb(k, m)
+        if subsets > self.MAX_VERTEX_SUBSETS:
+            raise FilterError(
+                f"listing the vertices of {self!r} tries C({k}, {m}) = {subsets} row subsets; "
+                f"refused above MAX_VERTEX_SUBSETS = {self.MAX_VERTEX_SUBSETS} (support(), "
+                "support_point(), project() and the filter need none)"
+            )
+        return self._enumerate_vertices()
 
     # ----------------------------------------------------------------------------- geometry
     def _compute_vertices(self) -> np.ndarray:
@@ -167,6 +224,12 @@ class InputSet:
             raise FilterError(
                 f"input set {self!r} is unbounded; add constraints that limit every direction"
             )
+        return self._enumerate_vertices()
+
+    def _enumerate_vertices(self) -> np.ndarray:
+        """Every feasible solution of m rows held with equality (m >= 2), duplicates merged."""
+        A, b, m = self._An, self._bn, self.m
+        scale = 1.0 + float(np.max(np.abs(b)))
         points = []
         for subset in itertools.combinations(range(A.shape[0]), m):
             AS = A[list(subset)]
@@ -189,23 +252,217 @@ class InputSet:
         return vertices
 
     def _is_bounded(self) -> bool:
-        """True iff {d : A d <= 0} = {0}, i.e. the unit normals positively span R^m."""
-        A, m = self._An, self.m
-        if m == 2:
-            angles = np.sort(np.arctan2(A[:, 1], A[:, 0]))
-            gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * math.pi]))
-            return bool(np.max(gaps) < math.pi - 1e-12)
-        # General m: bounded iff max over {A d <= 0, -1 <= d <= 1} of +-d_i is 0 for every i.
-        from scipy.optimize import linprog  # local import: only for m > 2 polytopes
+        """True iff {d : A d <= 0} = {0}, i.e. the unit normals positively span R^m (m = 2)."""
+        A = self._An
+        angles = np.sort(np.arctan2(A[:, 1], A[:, 0]))
+        gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * math.pi]))
+        return bool(np.max(gaps) < math.pi - 1e-12)
 
-        for i in range(m):
-            for sign in (1.0, -1.0):
-                c = np.zeros(m)
-                c[i] = -sign
-                res = linprog(c, A_ub=A, b_ub=np.zeros(len(A)), bounds=[(-1, 1)] * m)
-                if res.status != 0 or -res.fun > 1e-9:
-                    return False
-        return True
+    def _check_by_lp(self) -> None:
+        """Bounded and non-empty (m > 2), by two HiGHS LPs; sets the Chebyshev centre.
+
+        Bounded iff {d : A d <= 0} = {0}, i.e. the unit normals positively span R^m: rank m and
+        some y >= 1 with A^T y = 0 (then A d <= 0 gives 0 = y . A d <= sum_i (A d)_i <= 0, so
+        A d = 0 and d = 0). Non-empty iff the largest ball margin
+        t* = max {t : A_n u + t <= b_n} is >= -1e-9 (1 + max |b_n|), the tolerance the vertex
+        enumeration accepts a vertex with; t* = 0 is a set without interior (a box with one
+        lower == upper), accepted as the enumeration accepts it.
+
+        Raises:
+            FilterError: if U is unbounded or empty (or HiGHS fails on it).
+        """
+        from scipy.optimize import linprog  # local import: only m > 2 polytopes need an LP
+
+        A, b, m = self._An, self._bn, self.m
+        k = A.shape[0]
+        bounded = np.linalg.matrix_rank(A) == m
+        if bounded:
+            res = linprog(np.zeros(k), A_eq=A.T, b_eq=np.zeros(m), bounds=(1, None), method="highs")
+            if res.status not in (0, 2):  # pragma: no cover - HiGHS settles a feasibility LP
+                raise FilterError(
+                    f"input set {self!r}: HiGHS could not decide whether it is bounded "
+                    f"({res.message}); rescale A and b"
+                )
+            bounded = res.status == 0  # 2: no such y, some direction d != 0 has A d <= 0
+        if not bounded:
+            raise FilterError(
+                f"input set {self!r} is unbounded; add constraints that limit every direction"
+            )
+        cost = np.zeros(m + 1)
+        cost[m] = -1.0
+        res = linprog(
+            cost, A_ub=np.hstack([A, np.ones((k, 1))]), b_ub=b, bounds=(None, None), method="highs"
+        )
+        if res.status != 0:  # pragma: no cover - bounded, so the margin LP has a finite optimum
+            raise FilterError(
+                f"input set {self!r}: HiGHS could not decide whether it is empty ({res.message}); "
+                "rescale A and b"
+            )
+        margin = float(res.x[m])
+        scale = 1.0 + float(np.max(np.abs(b)))
+        if margin < -1e-9 * scale:
+            raise FilterError(
+                f"input set {self!r} is empty: no point satisfies A u <= b (every point violates "
+                f"a row by at least {-margin:.3g} after normalizing the rows); loosen b or drop "
+                "the conflicting rows"
+            )
+        self._centre = res.x[:m].copy()
+        self._bn_loose = b + 1e-9 * scale  # the enumeration's acceptance bound (_feasible)
+
+    def _first_basis(self) -> list[int] | None:
+        """m independent rows tight at one vertex, found from the centre (m > 2).
+
+        From the Chebyshev centre, move inside the rows already tight along a direction that
+        keeps them tight until another row becomes tight; after m moves the m rows define a
+        vertex (U is bounded, so every direction meets a row). None if rounding defeats this
+        (then :meth:`support` asks HiGHS).
+        """
+        A, b, m = self._An, self._bn, self.m
+        x = self._centre.copy()
+        basis: list[int] = []
+        try:
+            for _ in range(m):
+                if basis:  # the first direction orthogonal to the tight rows (complete QR)
+                    d = np.linalg.qr(A[basis].T, mode="complete")[0][:, len(basis)]
+                else:
+                    d = np.eye(m)[0]
+                hit = self._ratio_test(x, d, basis)
+                if hit is None:
+                    d = -d
+                    hit = self._ratio_test(x, d, basis)
+                if hit is None:  # pragma: no cover - bounded: one of +-d meets a row
+                    return None
+                i, t = hit
+                x = x + t * d
+                basis.append(i)
+            basis.sort()
+            v = np.linalg.solve(A[basis], b[basis])
+        except np.linalg.LinAlgError:  # pragma: no cover - the pivot bound keeps rows independent
+            return None
+        return basis if self._feasible(v) else None
+
+    def _feasible(self, v: np.ndarray) -> bool:
+        """A_n v <= b_n + 1e-9 (1 + max |b_n|): the vertex enumeration's acceptance test."""
+        return bool(np.all(self._An @ v <= self._bn_loose))
+
+    #: landmark directions: +-e_i and this many fixed random ones (seed LANDMARK_SEED); more
+    #: landmarks, fewer pivots per support() call (m = 8, 19 rows: 5.6 pivots from the +-e_i
+    #: landmarks alone, 1.8 with 64 random ones) and a longer construction
+    LANDMARK_DIRECTIONS = 64
+    LANDMARK_SEED = 0
+
+    def _landmarks(self) -> None:
+        """Start vertices of :meth:`support`: U's maximizers along fixed directions.
+
+        The directions are +-e_i and LANDMARK_DIRECTIONS normal vectors drawn with
+        LANDMARK_SEED; each is solved from the landmarks found before it, and every
+        :meth:`support` call starts from the landmark best along its own direction, so the
+        simplex method needs a pivot or two, and the answer is a function of U and a only.
+        """
+        m = self.m
+        first = self._first_basis()
+        # per landmark: its rows, its vertex solve(A_S, b_S) and A_S^{-1} (a call whose start is
+        # already optimal costs a product, an argmax and one multiplier check)
+        self._starts: list[tuple[int, ...]] = []
+        self._start_vertices = np.empty((0, m))
+        self._start_inverses = np.empty((0, m, m))
+        if first is None:  # pragma: no cover - rounding defeated the walk to a vertex
+            return
+        rng = np.random.default_rng(self.LANDMARK_SEED)
+        directions = np.vstack(
+            [np.eye(m), -np.eye(m), rng.normal(size=(self.LANDMARK_DIRECTIONS, m))]
+        )
+        vertices, inverses = [], []
+        basis: list[int] | None = first
+        for e in [None, *directions]:
+            if e is not None:
+                _, _, basis = self._support_vertex(e)
+            if basis is None or tuple(basis) in self._starts:
+                continue
+            try:
+                inverses.append(np.linalg.inv(self._An[basis]))
+            except np.linalg.LinAlgError:  # pragma: no cover - a basis is regular
+                continue
+            self._starts.append(tuple(basis))
+            vertices.append(np.linalg.solve(self._An[basis], self._bn[basis]))
+            self._start_vertices = np.array(vertices)
+            self._start_inverses = np.array(inverses)
+
+    def _ratio_test(
+        self, x: np.ndarray, d: np.ndarray, basis: list[int]
+    ) -> tuple[int, float] | None:
+        """First row met on x + t d, t >= 0: (row, t), the smallest row on ties; None if none."""
+        rate = self._An @ d
+        rate[basis] = 0.0
+        # rows nearly parallel to the tight ones (|rate| <= 1e-9 |d|) are not pivoted on: they
+        # would make the next basis nearly singular, and a step t breaks them by at most 1e-9 t |d|
+        ahead = rate > 1e-9 * float(np.linalg.norm(d))
+        if not ahead.any():
+            return None
+        room = np.maximum(self._bn - self._An @ x, 0.0)
+        steps = np.where(ahead, room / np.where(ahead, rate, 1.0), np.inf)
+        row = int(np.argmin(steps))  # the first minimum: the smallest row on ties (Bland)
+        return row, float(steps[row])
+
+    #: a vertex is optimal for support(a) when its multipliers are >= -SUPPORT_DUAL_TOL ||a||
+    SUPPORT_DUAL_TOL = 1e-11
+
+    def _support_vertex(self, a: np.ndarray) -> tuple[float, np.ndarray, list[int] | None]:
+        """(max_{w in U} a . w, a maximizer, its rows) for m > 2: the simplex method on vertices.
+
+        Start at the landmark vertex (:meth:`_landmarks`) with the largest a . v, rows S tight
+        (A_S v = b_S). The multipliers lam = A_S^{-T} a say whether v is optimal (lam >= 0: a is
+        in the cone of the tight normals) or which row to leave (lam_j < 0: moving off row j
+        raises a . w); the ratio test picks the row met first. Bland's rule (the smallest row
+        index both times) rules out cycling on degenerate vertices. The maximizer is
+        v = solve(A_S, b_S), as the enumeration computes it, and a . v is within
+        SUPPORT_DUAL_TOL ||a|| diam(U) (plus rounding) of the maximum. If rounding defeats the
+        method (no start vertex, a singular basis, the step bound), HiGHS answers instead
+        (scipy's linprog at its default tolerances, 1e-7 on feasibility and on the multipliers;
+        rows None).
+        """
+        A, b, m = self._An, self._bn, self.m
+        tol = self.SUPPORT_DUAL_TOL * float(np.linalg.norm(a))
+        if self._starts:  # the landmark vertex best along a (the first on ties)
+            j = int(np.argmax(self._start_vertices @ a))
+            if np.all(self._start_inverses[j].T @ a >= -tol):  # optimal already
+                return (
+                    float(a @ self._start_vertices[j]),
+                    self._start_vertices[j].copy(),
+                    [*self._starts[j]],
+                )
+            basis = list(self._starts[j])
+            inverse = self._start_inverses[j]
+            steps = 50 * (A.shape[0] + m)
+        else:  # rounding left no start vertex: HiGHS answers
+            basis, inverse, steps = [], None, 0
+        for _ in range(steps):
+            if inverse is None:  # a new basis (the landmark's inverse is kept)
+                try:
+                    inverse = np.linalg.inv(A[basis])
+                except np.linalg.LinAlgError:  # pragma: no cover - pivots keep it regular
+                    break
+            lam = inverse.T @ a
+            negative = np.flatnonzero(lam < -tol)
+            if negative.size == 0:
+                v = np.linalg.solve(A[basis], b[basis])
+                if not self._feasible(v):  # pragma: no cover - rounding on an ill-posed U
+                    break
+                return float(a @ v), v, basis
+            pos = int(negative[0])  # basis is sorted: the smallest row index (Bland)
+            d = -inverse[:, pos]  # A_S d = -e_pos: row basis[pos] loosens, the others stay tight
+            hit = self._ratio_test(inverse @ b[basis], d, basis)
+            if hit is None:  # pragma: no cover - U is bounded
+                break
+            basis[pos] = hit[0]
+            basis.sort()
+            inverse = None
+        from scipy.optimize import linprog  # local import: only on this rare path
+
+        res = linprog(-a, A_ub=A, b_ub=b, bounds=(None, None), method="highs")
+        if res.status != 0:  # pragma: no cover - U is non-empty and bounded
+            raise FilterError(f"support of {self!r} along {a.tolist()}: HiGHS {res.message}")
+        return float(-res.fun), np.asarray(res.x, dtype=float), None
 
     def _setup_planar(self) -> None:
         """Float tuples for the fast 2-D routines: halfspaces and counter-clockwise edges.
@@ -260,6 +517,12 @@ class InputSet:
     def support(self, a: Sequence[float] | np.ndarray) -> float:
         """Support function max_{w in U} a . w (attained at a vertex).
 
+        m <= 2: the maximum over the vertices. m > 2: the simplex method on U's vertices from a
+        landmark vertex (no vertex list; :meth:`_support_vertex`): the value a . v at a vertex v
+        whose multipliers are >= -1e-11 ||a||, i.e. within 1e-11 ||a|| diam(U) plus rounding of
+        the maximum (over A_n w <= b_n + 1e-9 (1 + max |b_n|), the enumeration's tolerance); a
+        function of U and a only.
+
         Args:
             a: direction, shape (m,).
 
@@ -268,7 +531,45 @@ class InputSet:
         """
         if self.m == 2:
             return self.support2(float(a[0]), float(a[1]))
-        return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
+        if self.m == 1:
+            return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
+        if self._listed:  # listed at construction (not on a later access: the same answers)
+            return float(np.max(self._vertices @ self._direction(a)))
+        return self._support_vertex(self._direction(a))[0]
+
+    def support_point(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
+        """A point of U attaining :meth:`support` (a vertex), shape (m,).
+
+        Args:
+            a: direction, shape (m,).
+        """
+        if self.m <= 2:  # the first vertex of the list with the largest a . v
+            a = np.asarray(a, dtype=float)
+            return self.vertices[int(np.argmax(self.vertices @ a))]
+        if self._listed:
+            return self._vertices[int(np.argmax(self._vertices @ self._direction(a)))]
+        return self._support_vertex(self._direction(a))[1]
+
+    def _direction(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
+        """a as a finite float vector of shape (m,) (m > 2; the simplex method needs one)."""
+        a = np.asarray(a, dtype=float)
+        if a.shape != (self.m,) or not np.all(np.isfinite(a)):
+            raise FilterError(
+                f"direction {a.tolist()} must be {self.m} finite numbers (one per input of U)"
+            )
+        return a
+
+    def inner_point(self) -> np.ndarray:
+        """A point of U away from its boundary where U has an interior, shape (m,).
+
+        The mean of the vertices if they were listed at construction (every m <= 2 set, and
+        m > 2 sets with at most :attr:`ENUMERATE_SUBSETS` row subsets), else the Chebyshev
+        centre (the centre of the largest ball in U, from the construction's LP; on U's affine
+        hull if U has no interior).
+        """
+        if self.m <= 2 or self._listed:
+            return np.mean(self._vertices, axis=0)
+        return self._centre.copy()
 
     def support_range2(self, a0: float, a1: float) -> tuple[float, float]:
         """(min, max) of a . w over U for m = 2 (one pass over the vertices)."""
@@ -440,6 +741,17 @@ class BoxInputSet(InputSet):
     def support(self, a: Sequence[float] | np.ndarray) -> float:
         a = np.asarray(a, dtype=float)
         return float(np.sum(np.where(a > 0, a * self.upper, a * self.lower)))
+
+    def support_point(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
+        if self.m <= 2:
+            return super().support_point(a)
+        # the corner taking upper where a_i > 0, else lower (the first of the sorted corners)
+        return np.where(np.asarray(a, dtype=float) > 0, self.upper, self.lower)
+
+    def inner_point(self) -> np.ndarray:
+        if self.m <= 2:
+            return super().inner_point()
+        return 0.5 * (self.lower + self.upper)
 
     def support2(self, a0: float, a1: float) -> float:
         lo, hi = self._lo, self._hi
