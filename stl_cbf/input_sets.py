@@ -57,8 +57,22 @@ _GEOMETRY_TOL = 1e-12
 
 
 def _as_matrix(A: object, b: object) -> tuple[np.ndarray, np.ndarray]:
+    for name, value in (("A", A), ("b", b)):
+        try:
+            kind = np.asarray(value).dtype.kind
+        except Exception:  # e.g. a ragged nesting
+            kind = "O"
+        if kind not in "iuf":  # complex, bool, strings, objects: not silently converted
+            shown = repr(value)
+            raise FilterError(
+                f"{name} must hold real numbers; got "
+                f"{shown if len(shown) <= 200 else shown[:200] + ' ...'}"
+                f"{'' if kind == 'O' else f' (dtype kind {kind!r})'}"
+            )
     A = np.array(A, dtype=float, ndmin=2)
     b = np.array(b, dtype=float, ndmin=1)
+    if A.ndim == 2 and A.shape[1] == 0:
+        raise FilterError(f"A has shape {A.shape}: no inputs; an input set needs m >= 1 columns")
     if A.ndim != 2 or b.ndim != 1 or A.shape[0] != b.shape[0] or A.shape[0] == 0:
         raise FilterError(
             f"A has shape {A.shape} and b has shape {b.shape}; expected A (k, m) and b (k,), k >= 1"
@@ -240,9 +254,16 @@ class InputSet:
                 points.append(p)
         if not points:
             raise FilterError(f"input set {self!r} is empty: no point satisfies A u <= b")
+        # Points closer than `merge` are one vertex solved from several row subsets (rounding:
+        # ~1e-16 |p| cond(A_S)). 1e-9 (1 + max |b_n|), but at most 1e-3 of the set's extent
+        # (not below 1e-14 (1 + max |b_n|), for a set that is one point), so that a set
+        # narrower than 1e-9 (1 + max |b_n|) (tiny, or narrow far from the origin) keeps its
+        # distinct vertices
+        extent = float(np.max(np.ptp(np.array(points), axis=0)))
+        merge = min(1e-9 * scale, max(1e-3 * extent, 1e-14 * scale))
         unique: list[np.ndarray] = []
         for p in points:
-            if all(np.max(np.abs(p - q)) > 1e-9 * scale for q in unique):
+            if all(np.max(np.abs(p - q)) > merge for q in unique):
                 unique.append(p)
         vertices = np.array(unique)
         if m == 2 and len(vertices) > 2:
@@ -511,7 +532,7 @@ class InputSet:
             u: input, shape (m,).
             tol: allowed violation, in input units.
         """
-        u = np.asarray(u, dtype=float)
+        u = self._direction(u, "point")
         return bool(np.all(self._An @ u - self._bn <= tol))
 
     def support(self, a: Sequence[float] | np.ndarray) -> float:
@@ -529,13 +550,14 @@ class InputSet:
         Returns:
             the maximum of a . w over U.
         """
+        a = self._direction(a)
         if self.m == 2:
             return self.support2(float(a[0]), float(a[1]))
         if self.m == 1:
-            return float(np.max(self.vertices @ np.asarray(a, dtype=float)))
+            return float(np.max(self.vertices @ a))
         if self._listed:  # listed at construction (not on a later access: the same answers)
-            return float(np.max(self._vertices @ self._direction(a)))
-        return self._support_vertex(self._direction(a))[0]
+            return float(np.max(self._vertices @ a))
+        return self._support_vertex(a)[0]
 
     def support_point(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
         """A point of U attaining :meth:`support` (a vertex), shape (m,).
@@ -543,21 +565,32 @@ class InputSet:
         Args:
             a: direction, shape (m,).
         """
-        if self.m <= 2:  # the first vertex of the list with the largest a . v
-            a = np.asarray(a, dtype=float)
+        a = self._direction(a)
+        if self.m <= 2 or self._listed:  # the first vertex of the list with the largest a . v
             return self.vertices[int(np.argmax(self.vertices @ a))]
-        if self._listed:
-            return self._vertices[int(np.argmax(self._vertices @ self._direction(a)))]
-        return self._support_vertex(self._direction(a))[1]
+        return self._support_vertex(a)[1]
 
-    def _direction(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
-        """a as a finite float vector of shape (m,) (m > 2; the simplex method needs one)."""
-        a = np.asarray(a, dtype=float)
-        if a.shape != (self.m,) or not np.all(np.isfinite(a)):
+    def _direction(self, a: Sequence[float] | np.ndarray, what: str = "direction") -> np.ndarray:
+        """``a`` as a finite float vector of shape (m,): the argument of :meth:`support`,
+        :meth:`support_point`, :meth:`project` and :meth:`contains`.
+
+        Raises:
+            FilterError: naming ``a`` if it is not m real finite numbers (a NaN direction would
+                give -inf or NaN, a NaN point a NaN projection, a wrong length a numpy error).
+        """
+        try:
+            raw = np.asarray(a)
+        except Exception:  # e.g. a ragged nesting numpy cannot make an array of
+            raw = None
+        if raw is None or raw.dtype.kind not in "iuf" or raw.shape != (self.m,):
             raise FilterError(
-                f"direction {a.tolist()} must be {self.m} finite numbers (one per input of U)"
+                f"{what} {a!r} must be {self.m} real numbers (one per input of U), shape "
+                f"({self.m},)"
             )
-        return a
+        v = raw.astype(float)
+        if not np.all(np.isfinite(v)):
+            raise FilterError(f"{what} {v.tolist()} must be finite (no NaN or inf)")
+        return v
 
     def inner_point(self) -> np.ndarray:
         """A point of U away from its boundary where U has an interior, shape (m,).
@@ -600,9 +633,9 @@ class InputSet:
         Returns:
             the closest point of U, shape (m,).
         """
+        w = self._direction(u, "point")
         if self.m == 2:
-            return np.array(self.project2(float(u[0]), float(u[1])))
-        w = np.asarray(u, dtype=float)
+            return np.array(self.project2(float(w[0]), float(w[1])))
         if self.m == 1:  # k candidate sets of one row: the enumeration is the cheap exact way
             result = enumerate_active_sets(self._An, self._bn, w)
         else:  # polynomial in m (the enumeration is exponential)
@@ -675,7 +708,14 @@ class InputSet:
         return PolytopeInputSet(np.vstack([self.A, other.A]), np.concatenate([self.b, other.b]))
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(A={self.A.tolist()}, b={self.b.tolist()})"
+        k, m = self.A.shape
+        if k * (m + 1) <= 40:  # small sets in full (every m <= 2 set of the paper)
+            return f"{type(self).__name__}(A={self.A.tolist()}, b={self.b.tolist()})"
+        # larger ones by shape and their first rows, so that an error message stays readable
+        return (
+            f"{type(self).__name__}(A={self.A[:3].tolist()} ... ({k} rows, m = {m}), "
+            f"b={self.b[:3].tolist()} ...)"
+        )
 
 
 class PolytopeInputSet(InputSet):
@@ -694,6 +734,13 @@ class BoxInputSet(InputSet):
     """
 
     def __init__(self, lower: Sequence[float], upper: Sequence[float]) -> None:
+        for name, value in (("lower", lower), ("upper", upper)):
+            try:
+                kind = np.asarray(value).dtype.kind
+            except Exception:  # e.g. a ragged nesting
+                kind = "O"
+            if kind not in "iuf":
+                raise FilterError(f"box {name} {value!r} must be real numbers")
         lo = np.array(lower, dtype=float, ndmin=1)
         hi = np.array(upper, dtype=float, ndmin=1)
         if lo.ndim != 1 or lo.shape != hi.shape:
@@ -739,14 +786,14 @@ class BoxInputSet(InputSet):
         return cls([-0.2, -math.pi / 4], [0.2, math.pi / 4])
 
     def support(self, a: Sequence[float] | np.ndarray) -> float:
-        a = np.asarray(a, dtype=float)
+        a = self._direction(a)
         return float(np.sum(np.where(a > 0, a * self.upper, a * self.lower)))
 
     def support_point(self, a: Sequence[float] | np.ndarray) -> np.ndarray:
         if self.m <= 2:
             return super().support_point(a)
         # the corner taking upper where a_i > 0, else lower (the first of the sorted corners)
-        return np.where(np.asarray(a, dtype=float) > 0, self.upper, self.lower)
+        return np.where(self._direction(a) > 0, self.upper, self.lower)
 
     def inner_point(self) -> np.ndarray:
         if self.m <= 2:
@@ -758,7 +805,7 @@ class BoxInputSet(InputSet):
         return (a0 * hi[0] if a0 > 0 else a0 * lo[0]) + (a1 * hi[1] if a1 > 0 else a1 * lo[1])
 
     def project(self, u: Sequence[float] | np.ndarray) -> np.ndarray:
-        return np.clip(np.asarray(u, dtype=float), self.lower, self.upper)
+        return np.clip(self._direction(u, "point"), self.lower, self.upper)
 
     def project2(self, u0: float, u1: float) -> tuple[float, float]:
         lo, hi = self._lo, self._hi

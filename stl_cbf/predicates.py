@@ -49,7 +49,12 @@ def _vector(v: Any, what: str) -> np.ndarray:
         arr = np.array(v)
         arr.setflags(write=False)
         return arr
-    arr = real_array(v, what, SpecificationError).reshape(-1)
+    arr = real_array(v, what, SpecificationError)
+    if arr.ndim > 1:  # a (1, d) or (d, 1) nesting is a mistake, not a vector to flatten
+        raise SpecificationError(
+            f"{what} = {v!r} has shape {arr.shape}: expected a vector, shape (d,)"
+        )
+    arr = arr.reshape(-1)
     if arr.size == 0 or not np.all(np.isfinite(arr)):
         raise SpecificationError(f"{what} = {v!r}: expected a non-empty vector of finite numbers")
     arr = arr.copy()
@@ -60,6 +65,10 @@ def _vector(v: Any, what: str) -> np.ndarray:
 def _dims(dims: Sequence[int] | None, d: int | None, what: str) -> tuple[int, ...] | None:
     if dims is None:
         return None
+    if isinstance(dims, (str, bytes)) or not hasattr(dims, "__iter__"):
+        raise SpecificationError(
+            f"{what} dims = {dims!r}: expected a sequence of state indices, e.g. dims=[0]"
+        )
     if any(isinstance(i, (bool, np.bool_)) or not isinstance(i, (int, np.integer)) for i in dims):
         raise SpecificationError(f"{what} dims = {dims!r}: expected integer state indices")
     out = tuple(int(i) for i in dims)

@@ -76,8 +76,11 @@ def polish(
     Let S be the rows with slack <= ACTIVE_TOL at the solver's u. Every constraint active at the
     optimum u* is in S (if |u - u*| <= ACTIVE_TOL), and u* is the projection of w onto the affine
     hull of some subset of S; u* is also the closest feasible point to w. So the closest feasible
-    point among the projections onto the subsets of S (S itself if it has more than ``max_rows``
-    rows) is u*. If none is feasible, the solver's u is returned unchanged.
+    point among the projections onto the subsets of S is u*. If S has more than ``max_rows``
+    rows (a degenerate vertex, where many rows meet), the subsets are not listed: the exact dual
+    active-set method projects w onto {G_S u <= r_S} (a relaxation of the problem, so its
+    answer, if feasible for every row, is u*). If no candidate is feasible, the solver's u is
+    returned unchanged.
 
     Args:
         G: constraint rows, shape (k, m), unit norm.
@@ -90,12 +93,25 @@ def polish(
         the polished point, shape (m,).
     """
     active = np.flatnonzero(r - G @ u <= ACTIVE_TOL)
+    tol = 1e-12 * (1.0 + float(np.max(np.abs(r))))
+    best, best_distance = u, math.inf
     if len(active) <= max_rows:
         subsets = [list(c) for size in range(len(active) + 1) for c in combinations(active, size)]
     else:
-        subsets = [list(active)]
-    tol = 1e-12 * (1.0 + float(np.max(np.abs(r))))
-    best, best_distance = u, math.inf
+        subsets = []
+        from stl_cbf.errors import ActiveSetError
+        from stl_cbf.filter_backends.active_set import solve_projection
+
+        GS = G[active]
+        try:
+            y, _, _ = solve_projection(GS, r[active] - GS @ w)
+        except ActiveSetError:
+            y = None
+        if y is not None and np.all(G @ (w + y) - r <= tol):
+            best = w + y
+            best_distance = float(np.sum(y**2))
+        else:  # the projection onto the affine hull of S, as for few rows
+            subsets = [list(active)]
     for subset in subsets:
         if subset:
             GS = G[subset]

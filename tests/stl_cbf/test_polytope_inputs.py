@@ -19,6 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stl_cbf import (
+    BoxInputSet,
     CBFFilter,
     FilterError,
     FilterStatus,
@@ -116,11 +117,18 @@ def test_without_a_start_vertex_highs_answers(monkeypatch):
     np.testing.assert_allclose(U.support_point([1.0, -2.0, 0.5]), [1, -1, 1], atol=1e-7)
 
 
-@pytest.mark.parametrize("a", [[1.0, 2.0], [1.0, math.nan, 0.0], [math.inf, 0.0, 0.0]])
-def test_a_bad_direction_is_an_error_not_nan(a):
-    with pytest.raises(FilterError, match=r"must be 3 finite numbers"):
+@pytest.mark.parametrize(
+    "a, match",
+    [
+        ([1.0, 2.0], r"must be 3 real numbers .* shape \(3,\)"),
+        ([1.0, math.nan, 0.0], r"must be finite \(no NaN or inf\)"),
+        ([math.inf, 0.0, 0.0], r"must be finite"),
+    ],
+)
+def test_a_bad_direction_is_an_error_not_nan(a, match):
+    with pytest.raises(FilterError, match=match):
         CUBE.support(a)
-    with pytest.raises(FilterError, match=r"must be 3 finite numbers"):
+    with pytest.raises(FilterError, match=match):
         CUBE.support_point(a)
 
 
@@ -200,7 +208,7 @@ def test_a_set_with_few_row_subsets_lists_its_vertices_at_construction():
     assert U.support([1.0, 1.0, 1.0]) == pytest.approx(2.5, abs=1e-15)
     assert float(np.sum(U.support_point([1.0, 1.0, 1.0]))) == pytest.approx(2.5, abs=1e-15)
     np.testing.assert_array_equal(U.inner_point(), np.mean(U._vertices, axis=0))
-    with pytest.raises(FilterError, match="must be 3 finite numbers"):
+    with pytest.raises(FilterError, match="must be finite"):
         U.support([1.0, math.nan, 0.0])
 
 
@@ -424,3 +432,136 @@ def test_import_and_planar_filters_load_no_scipy_optimize():
         [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True
     )
     assert json.loads(out.stdout.strip().splitlines()[-1]) == [False, True]
+
+
+# ------------------------------------------- backends at degenerate vertices (many rows meet)
+@pytest.mark.parametrize("h", [-(8 - 1e-6 * math.sqrt(30)) / 2, -5.0])
+def test_backends_agree_at_a_vertex_where_five_rows_meet(h):
+    # docs/filter.md's U4 (four inputs in [-1, 1], budget sum <= 2) along a = (1, 2, 3, 4): the
+    # support 8 is at (-1, 1, 1, 1), where five rows hold (u0 >= -1, u1, u2, u3 <= 1, the
+    # budget). Asking a . u >= 8 - 1e-6 |a| (h above; |a| = sqrt(30)) or more (h = -5: RELAXED to
+    # that level) puts the answer within 1e-5 of that vertex, where the solvers' near-active set
+    # has five rows: polish() then projects exactly (dual active set) instead of returning the
+    # solver's u, which was 5e-6 off the closed form's exact answer.
+    U4 = PolytopeInputSet(np.vstack([np.eye(4), -np.eye(4), np.ones((1, 4))]), [1.0] * 8 + [2.0])
+    a = np.array([1.0, 2.0, 3.0, 4.0])
+    answers = {
+        backend: CBFFilter(SingleIntegrator(4), input_set=U4, mode="qp", backend=backend).filter(
+            np.zeros(4), np.zeros(4), h, a, 0.0
+        )
+        for backend in ("closed_form", "cvxopt", "cvxpy")
+    }
+    exact = answers["closed_form"].u
+    for result in answers.values():
+        assert result.status is answers["closed_form"].status
+        np.testing.assert_allclose(result.u, exact, atol=1e-9)
+    # by hand: both levels are 8 - e, e = 1e-6 sqrt(30) (h = -5 is RELAXED to support - 1e-6 |a|);
+    # with u2 = u3 = 1, a . u = u0 + 2 u1 + 7 >= 8 - e and the budget u0 + u1 <= 0 leave the
+    # nearest point to 0 at u0 = -u1, u1 = 1 - e: (-(1 - e), 1 - e, 1, 1)
+    e = 1e-6 * math.sqrt(30)
+    np.testing.assert_allclose(exact, [-(1 - e), 1 - e, 1.0, 1.0], atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.sampled_from([4, 5, 8]))
+def test_backends_agree_near_degenerate_vertices(seed, m):
+    # [-1, 1]^m with a budget sum <= m / 2 (vertices where m + 1 rows meet), levels just inside
+    # and beyond the support along random directions
+    rng = np.random.default_rng(seed)
+    eye = np.eye(m)
+    U = PolytopeInputSet(np.vstack([eye, -eye, np.ones((1, m))]), np.r_[np.ones(2 * m), m / 2])
+    a = rng.normal(size=m)
+    level = U.support(a) + rng.choice([-1e-6, -1e-7, 0.5]) * np.linalg.norm(a)
+    u_nom = rng.uniform(-1.5, 1.5, m)
+    answers = [
+        CBFFilter(SingleIntegrator(m), input_set=U, mode="qp", backend=backend).filter(
+            np.zeros(m), u_nom, -level / 2, a, 0.0
+        )
+        for backend in ("closed_form", "cvxopt", "cvxpy")
+    ]
+    for result in answers[1:]:
+        assert result.status is answers[0].status
+        np.testing.assert_allclose(result.u, answers[0].u, atol=1e-8)
+
+
+# ------------------------------------------------------------- tiny and narrow listed sets
+@pytest.mark.parametrize(
+    "A, b, count, a, value",
+    [
+        # the square [-1e-10, 1e-10]^2: 4 corners; along (-1, -1) the corner (-1e-10, -1e-10)
+        (np.vstack([np.eye(2), -np.eye(2)]), np.full(4, 1e-10), 4, [-1.0, -1.0], 2e-10),
+        # the box [1e6, 1e6 + 1e-4]^3: 8 corners; along -e0 the face u0 = 1e6
+        (
+            np.vstack([EYE3, -EYE3]),
+            np.r_[[1e6 + 1e-4] * 3, [-1e6] * 3],
+            8,
+            [-1.0, 0.0, 0.0],
+            -1e6,
+        ),
+        # the point (0.5, 0.25, -1): one vertex
+        (np.vstack([EYE3, -EYE3]), [0.5, 0.25, -1.0, -0.5, -0.25, 1.0], 1, [1.0, 2.0, 3.0], -2.0),
+    ],
+)
+def test_tiny_narrow_and_one_point_sets_keep_their_vertices(A, b, count, a, value):
+    # duplicates are merged within 1e-9 (1 + max |b_n|) but at most 1e-3 of the set's extent:
+    # with the plain 1e-9 (1 + max |b_n|) the square and the box above collapsed to one vertex
+    U = PolytopeInputSet(A, b)
+    assert len(U.vertices) == count
+    assert U.support(a) == pytest.approx(value, rel=1e-12, abs=1e-22)
+
+
+def test_a_tiny_square_is_filtered_as_feasible():
+    # a . u >= c with a = (-1, -1), c = 1e-10 (h = -0.5e-10, alpha(h) = 2 h) inside the square of
+    # half-width 1e-10: feasible (support 2e-10), nearest to 0 on the line: (-5e-11, -5e-11)
+    U = PolytopeInputSet(np.vstack([np.eye(2), -np.eye(2)]), np.full(4, 1e-10))
+    result = CBFFilter(SingleIntegrator(2), input_set=U, mode="qp").filter(
+        np.zeros(2), np.zeros(2), -0.5e-10, [-1.0, -1.0], 0.0
+    )
+    assert result.status is FilterStatus.OK
+    np.testing.assert_allclose(result.u, [-5e-11, -5e-11], rtol=1e-9, atol=1e-24)
+
+
+# ---------------------------------------------------------------- bad arguments, every kind
+_P2 = PolytopeInputSet(np.vstack([np.eye(2), -np.eye(2)]), np.ones(4))
+_B1 = BoxInputSet([-1.0], [1.0])
+_B3 = BoxInputSet([-1.0] * 3, [1.0] * 3)
+_P3 = PolytopeInputSet(np.vstack([EYE3, -EYE3]), np.ones(6))
+_P3_SIMPLEX = SimplexPath(np.vstack([EYE3, -EYE3]), np.ones(6))
+
+
+@pytest.mark.parametrize("U", [_P2, _B1, _B3, _P3, _P3_SIMPLEX], ids=repr)
+@pytest.mark.parametrize("method", ["support", "support_point", "project", "contains"])
+def test_every_set_refuses_a_bad_argument_by_name(U, method):
+    # a NaN direction gave -inf or NaN (m = 2, boxes), a NaN point a NaN projection or an
+    # IndexError (m = 3), a wrong length was ignored (m = 2) or broadcast (boxes)
+    m = U.m
+    what = "direction" if method.startswith("support") else "point"
+    for bad in ([math.nan] * m, [0.0] * (m - 1) + [math.inf], [1.0] * (m + 1), 1.0, ["a"] * m):
+        with pytest.raises(FilterError, match=what):
+            getattr(U, method)(bad)
+    with pytest.raises(FilterError, match="real numbers"):
+        getattr(U, method)([1 + 1j] + [0.0] * (m - 1))
+
+
+@pytest.mark.parametrize(
+    "A, b, match",
+    [
+        (np.vstack([EYE3, -EYE3]) + 1j, np.ones(6), "A must hold real numbers"),  # was a warning
+        (np.eye(2, dtype=bool), [1, 1], "A must hold real numbers"),
+        ([["a", 1.0], [1.0, 1.0]], [1, 1], "A must hold real numbers"),
+        (np.vstack([EYE3, -EYE3]), ["1"] * 6, "b must hold real numbers"),
+        (np.ones((6, 0)), np.ones(6), r"no inputs; an input set needs m >= 1"),  # was "zero rows"
+    ],
+)
+def test_non_real_matrices_are_refused(A, b, match):
+    with pytest.raises(FilterError, match=match):
+        InputSet(A, b)
+
+
+def test_box_bounds_must_be_real_and_long_sets_print_short():
+    with pytest.raises(FilterError, match="box lower"):
+        BoxInputSet([True, False], [1.0, 1.0])
+    # m = 12, 25 rows: the repr (hence every error message naming the set) shows 3 rows
+    m = 12
+    U = SimplexPath(np.vstack([np.eye(m), -np.eye(m), np.ones((1, m))]), np.r_[np.ones(2 * m), 3])
+    assert len(repr(U)) < 400 and "(25 rows, m = 12)" in repr(U)

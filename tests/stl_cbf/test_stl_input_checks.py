@@ -248,3 +248,19 @@ def test_a_macro_prints_expanded_and_reads_back_with_its_own_names():
     with pytest.raises(STLSyntaxError, match=r"known predicate name \(known: m\)"):
         parse(str(phi), {"m": macro})  # the macro's name is not in the text
     assert parse(str(phi), {"a": A}) == phi  # the names it prints are
+
+
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        # dims as one int (was a bare TypeError: 'int' object is not iterable) or a string
+        (lambda: LinearPredicate([1.0], 0.0, dims=0), r"dims = 0: expected a sequence"),
+        (lambda: LinearPredicate([1.0], 0.0, dims="0"), r"dims = '0': expected a sequence"),
+        # a nested vector (was flattened silently)
+        (lambda: LinearPredicate([[1.0]], 0.0), r"shape \(1, 1\): expected a vector"),
+        (lambda: BallDistance([[0.0, 0.0]], 1.0), r"shape \(1, 2\): expected a vector"),
+    ],
+)
+def test_dims_and_vectors_of_the_wrong_kind_are_refused(make, match):
+    with pytest.raises(SpecificationError, match=match):
+        make()
