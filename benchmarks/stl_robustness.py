@@ -717,7 +717,7 @@ def main(argv: list[str] | None = None) -> int:
         "ours_ms": {str(n): at(n, "ours_ms") for n in sizes},
         "sentil_ms": {str(n): at(n, "sentil_ms") for n in sizes} if sentil else None,
         "x_sentil": {str(n): at(n, "x_sentil") for n in sizes} if sentil else None,
-        "sentil_max_abs_diff": max((r.get("sentil_diff", 0.0) for r in rows), default=0.0),
+        "sentil_max_abs_diff": max(r["sentil_diff"] for r in rows) if sentil else None,
         "construction_us": build,
         "construction_x_cheaper_than_baseline": cheaper,
         "construction_floor_x_cheaper_than_baseline": at_floor,

@@ -186,6 +186,17 @@ class InputSet:
             if self.m == 2:
                 self._setup_planar()
         else:
+            # a row repeated (the same unit normal) is one constraint, its smallest offset: the
+            # geometry below reads each once (a repeated row made C(k, m) count it again and
+            # left the simplex method degenerate bases); A and b stay as given
+            first: dict[bytes, int] = {}
+            for i, row in enumerate(self._An):
+                j = first.setdefault(row.tobytes(), i)
+                if self._bn[i] < self._bn[j]:
+                    self._bn[j] = self._bn[i]
+            if len(first) < len(self._An):
+                keep = sorted(first.values())
+                self._An, self._bn = self._An[keep], self._bn[keep]
             # validity by two LPs; the vertices now only if they are few (C(k, m) solves:
             # seconds at m = 8), else on request
             self._check_by_lp()

@@ -217,9 +217,9 @@ def test_the_subset_count_chooses_the_path():
     # C(17, 6) = 12376 > 10^4, not listed (support by the simplex method)
     assert math.comb(14, 6) == 3003 and math.comb(17, 6) == 12376
     eye = np.eye(6)
-    cuts = np.ones((5, 6)) * np.arange(1, 6)[:, None] ** 0.5
-    few = PolytopeInputSet(np.vstack([eye, -eye, cuts[:2]]), np.r_[np.ones(12), 3.0, 4.0])
-    many = PolytopeInputSet(np.vstack([eye, -eye, cuts]), np.r_[np.ones(12), 3.0, 4.0, 5, 6, 7])
+    cuts = eye[:5] + eye[1:]  # u_i + u_(i+1) <= 1.5, five distinct rows
+    few = PolytopeInputSet(np.vstack([eye, -eye, cuts[:2]]), np.r_[np.ones(12), 1.5, 1.5])
+    many = PolytopeInputSet(np.vstack([eye, -eye, cuts]), np.r_[np.ones(12), [1.5] * 5])
     assert few._listed and few._vertices is not None
     assert not many._listed and many._vertices is None
     assert InputSet.ENUMERATE_SUBSETS == 10_000
@@ -565,3 +565,17 @@ def test_box_bounds_must_be_real_and_long_sets_print_short():
     m = 12
     U = SimplexPath(np.vstack([np.eye(m), -np.eye(m), np.ones((1, m))]), np.r_[np.ones(2 * m), 3])
     assert len(repr(U)) < 400 and "(25 rows, m = 12)" in repr(U)
+
+
+def test_repeated_rows_count_once():
+    # the cube's six rows, each ten times (the copies of u0 <= 1 also as 2 u0 <= 2 and one as
+    # u0 <= 0.5, the tightest): C(60, 3) = 34220 subsets would take the simplex path, where the
+    # repeated rows made every basis degenerate (HiGHS answered each call); the six distinct
+    # rows list their 8 corners (u0 <= 0.5 cuts the cube: support along e0 is 0.5 by hand)
+    rows = np.vstack([EYE3, -EYE3])
+    A = np.vstack([rows] * 5 + [2 * rows] * 4 + [rows])
+    b = np.r_[np.ones(30), 2 * np.ones(24), [0.5], np.ones(5)]
+    U = PolytopeInputSet(A, b)
+    assert U._listed and len(U.vertices) == 8 and U.A.shape == (60, 3)
+    assert U.support([1.0, 0.0, 0.0]) == pytest.approx(0.5, abs=1e-15)
+    assert U.support([-1.0, 1.0, 1.0]) == pytest.approx(3.0, abs=1e-15)
