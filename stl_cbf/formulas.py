@@ -899,10 +899,11 @@ class _Temporal(Formula):
             a, b = self._iv.to_samples(ctx.dt)
         if b == 0:  # [0, 0]: rho(t) = rho_phi(t), the child's trace itself (it is fresh)
             return child._eval(ctx, boolean)
-        if a == 0 and not boolean:
+        if a == 0 and not boolean and len(ctx.x) > sliding._FILTER_MAX:
             # _WINDOW's plan and suffix-scan paths with the child's trace written straight into
             # their kept input array (see Formula._into): the same operations, no copy and no
-            # array of the child's own
+            # array of the child's own (shorter signals take the compiled filter, chosen from
+            # the samples: no such path, and this test first keeps their cost)
             T = ctx.x.shape[0]
             if b is None or b >= T - 1:  # every window reaches the end: one suffix scan
                 buf = _SUFFIX_INPUT(T)
@@ -927,7 +928,7 @@ class _Temporal(Formula):
         child, a, b = self._t
         if a is None:
             a, b = self._iv.to_samples(ctx.dt)
-        if a != 0 or b is None or b == 0 or 2 * b >= ctx.x.shape[0]:
+        if a != 0 or b is None or b == 0 or 2 * b >= len(ctx.x):
             return False
         plan = _DOUBLING_PLAN(ctx.x.shape[0], b + 1, self._op, self._neutral)
         if plan is None:
