@@ -320,7 +320,7 @@ class _Context:
     read it.
     """
 
-    __slots__ = ("_cols", "_k", "dt", "exo", "start", "x")
+    __slots__ = ("_cols", "_k", "dt", "exo", "into", "start", "x")
 
     def __init__(
         self,
@@ -335,6 +335,9 @@ class _Context:
         self.exo = exo
         self.dt = dt
         self._k: np.ndarray | None = None
+        # window nodes may have their operands write into kept arrays (Formula._into): only on
+        # signals the kept doubling plans and suffix input serve (set once, read per node)
+        self.into = sliding._FILTER_MAX < x.shape[0] <= sliding._PLAN_MAX
         # False: read columns of x as they are; None: make the contiguous copy on first use
         # (a context kept on its Signal, see Formula.robustness_trace)
         self._cols: np.ndarray | bool | None = None if columns else False
@@ -899,11 +902,11 @@ class _Temporal(Formula):
             a, b = self._iv.to_samples(ctx.dt)
         if b == 0:  # [0, 0]: rho(t) = rho_phi(t), the child's trace itself (it is fresh)
             return child._eval(ctx, boolean)
-        if a == 0 and not boolean and len(ctx.x) > sliding._FILTER_MAX:
+        if ctx.into and a == 0 and not boolean:
             # _WINDOW's plan and suffix-scan paths with the child's trace written straight into
             # their kept input array (see Formula._into): the same operations, no copy and no
-            # array of the child's own (shorter signals take the compiled filter, chosen from
-            # the samples: no such path, and this test first keeps their cost)
+            # array of the child's own (ctx.into: the signal's length is in their range; shorter
+            # signals take the compiled filter, chosen from the samples)
             T = ctx.x.shape[0]
             if b is None or b >= T - 1:  # every window reaches the end: one suffix scan
                 buf = _SUFFIX_INPUT(T)
