@@ -15,7 +15,8 @@ has the details and the campaign's numbers.
 Crowded arenas: with more than 4 robots (``--robots`` or an instance file's) the run takes the
 settings of ``experiments/configs/patrol_ten.toml`` (``CROWDED``): the space-time grid planner
 (walks that side-step, wait and park off the others' paths; re-plans on the grid too), pairwise
-barrier gain 3, start turn at 2 rad/s, and for a generated instance its two keep-out discs of
+barrier gain 3, start turn at 2 rad/s, the plan at t = 0 made at the requested starts and led in
+from the poses the initialization left, and for a generated instance its two keep-out discs of
 radius 0.10-0.15 m (strict separation of a generated draw as in the defaults); so ``--robots 10
 --seed S`` runs the instance and parameters of that campaign's trial with instance seed S. Up to
 4 robots: the defaults (straight paths timed sample by sample).
@@ -97,6 +98,7 @@ CROWDED = {
     "robot_alpha": 3.0,  # the pairwise barriers hold robots back only within ~0.25 m
     "turn_rate": 2.0,  # [rad/s] the start turn (1: robots wait at their starts too long)
     "strict_separation": True,  # as the defaults: a draw the planner cannot keep apart is redrawn
+    "plan_requested_starts": True,  # step 0 runs the plan the generator checked, led in
     "replan_grid": True,  # re-plans side-step, wait and park on the space-time grid too
     "n_discs": 2,  # a generated instance: the campaign's two keep-out discs
     "disc_radius": (0.1, 0.15),

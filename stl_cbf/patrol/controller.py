@@ -3,7 +3,9 @@
 At step k (time t = k * 0.033 s), with the poses x (3, N) read by ``get_poses()``:
 
 1. At k = 0: one demonstration per robot from the poses (``planner.plan_all``, falling back to
-   the demonstration that comes closest to ``separation`` when none keeps it) and its tube
+   the demonstration that comes closest to ``separation`` when none keeps it; with
+   ``plan_requested_starts`` the plan at the instance's requested starts, led in from the poses,
+   ``planner.plan_from_requested``) and its tube
    h_i(x, t) = rho_i^2 - ||x - s_i(t)||^2_Q, Q = diag(1, 1, 0), L = 1 (``ExpertTube.from_spec``,
    Eq. (18)). Otherwise: h_i of the tube in force at x_k is logged (the verdict
    of the state after the previous step).
@@ -65,7 +67,7 @@ from stl_cbf import (
 from stl_cbf.patrol.gridtime import GridReplanner
 from stl_cbf.patrol.instance import Disc, PatrolInstance
 from stl_cbf.patrol.parameters import ARENA, TIME_STEP, PatrolParameters
-from stl_cbf.patrol.planner import Demonstration, plan_all, plan_robot
+from stl_cbf.patrol.planner import Demonstration, plan_all, plan_from_requested, plan_robot
 from stl_cbf.patrol.record import PatrolRecord
 from stl_cbf.patrol.spacetime import replan_spacetime
 from stl_cbf.robotarium import robotarium_error_counts, robotarium_iterations
@@ -208,7 +210,10 @@ class PatrolController:
         rec.t[k] = k * self.dt
         rec.poses[k] = x
         if k == 0:
-            demos = plan_all(self.instance, self.params, self.specs, x, strict=False)
+            if self.params.plan_requested_starts:
+                demos = plan_from_requested(self.instance, self.params, self.specs, x)
+            else:
+                demos = plan_all(self.instance, self.params, self.specs, x, strict=False)
             for i, demo in enumerate(demos):
                 self._set_demo(i, demo)
             if self.params.replan_grid and self.params.replan:

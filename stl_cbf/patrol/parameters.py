@@ -61,6 +61,11 @@ class PatrolParameters:
             ``separation`` (False: every robot has a demonstration with rho > 0; at run time the
             barriers and re-planning keep the robots apart). The controller's own plan always
             falls back to the demonstration that comes closest.
+        plan_requested_starts: The controller's plan at step 0 is the plan at the instance's
+            requested starts (the one the generator checked), each demonstration led in from
+            the pose the Robotarium's initialization left (``planner.plan_from_requested``;
+            the plan at those poses instead if that one is not ``separation`` apart and the
+            other is farther apart). False: the plan at those poses.
         tube_alpha: Class-K gain of the tube CBF (the paper: 2).
         robot_alpha: Class-K gain of each robot's half of a pairwise barrier.
         tube_shrink: The filter uses a tube of radius tube_shrink * rho (in (0, 1]); the
@@ -98,6 +103,7 @@ class PatrolParameters:
     max_delay: float = 10.0
     coordination: str = "spacetime"
     strict_separation: bool = True
+    plan_requested_starts: bool = False
     tube_alpha: float = 2.0
     robot_alpha: float = 1.0
     tube_shrink: float = 0.85
@@ -163,8 +169,8 @@ class PatrolParameters:
             raise bad("plan_speed", "<= 0.2 m/s (the Robotarium's MAX_LINEAR_VELOCITY)")
         if self.grid > 0.2:
             raise bad("grid", "<= 0.2 m")
-        flags = ("replan", "replan_grid", "strict_separation", "show_figure", "sim_in_real_time")
-        for name in (*flags, "skip_initialization"):
+        flags = ("replan", "replan_grid", "strict_separation", "plan_requested_starts")
+        for name in (*flags, "show_figure", "sim_in_real_time", "skip_initialization"):
             if not isinstance(getattr(self, name), bool):
                 raise bad(name, "true or false")
         if self.replan_grid and not self.replan:

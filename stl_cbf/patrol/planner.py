@@ -411,6 +411,99 @@ def plan_all(
     return demos
 
 
+#: [m/s] a demonstration led in from the robot's pose (:func:`lead_in`) takes the offset out at
+#: most this fast: on top of a demonstration's plan_speed <= 0.15 m/s it stays inside the
+#: filter's 0.19 m/s (docs/patrol.md, Method item 3)
+LEAD_IN_SPEED = 0.02
+
+
+def lead_in(demo: Demonstration, pose: np.ndarray, spec: Formula) -> Demonstration:
+    """``demo``, planned from another start, led in from the robot's ``pose`` at sample 0.
+
+    The offset o = pose - demo(0) (position only) is added to the demonstration with a weight
+    that falls linearly from 1 at sample 0 to 0 at sample K and stays 0 after:
+    s'(k) = s(k) + max(0, 1 - k / K) o, K = max(k_leave, ceil(|o| / LEAD_IN_SPEED / dt)), k_leave
+    the first sample at which ``demo`` leaves its start. So s'(0) is the robot's position (its
+    tube starts at h = rho^2), s' is s from sample K on, and while the demonstration rests at its
+    start (it turns in place there) it moves from the pose to that start at <= LEAD_IN_SPEED.
+    The heading column is ``demo``'s (the tube weights position only, Q = diag(1, 1, 0)).
+
+    Args:
+        demo: A demonstration of (T, 3) values.
+        pose: (>= 2,) the robot's pose at sample 0.
+        spec: The robot's parsed spec: rho(s', 0) is computed again.
+
+    Returns:
+        The led-in demonstration (``demo`` itself if the offset is 0); its ``gap`` is ``demo``'s.
+    """
+    values = np.array(demo.values, dtype=float)
+    offset = np.asarray(pose, float)[:2] - values[0, :2]
+    distance = float(np.hypot(*offset))
+    if distance == 0.0:
+        return demo
+    left = np.hypot(*(values[:, :2] - values[0, :2]).T) > 1e-9
+    k_leave = int(np.argmax(left)) if left.any() else len(values)
+    n = max(k_leave, math.ceil(distance / LEAD_IN_SPEED / demo.dt - 1e-9), 1)
+    w = np.clip(1.0 - np.arange(len(values)) / n, 0.0, 1.0)
+    values[:, :2] += w[:, None] * offset
+    rho = float(spec.robustness(Signal(values, dt=demo.dt), 0))
+    return Demonstration(values, demo.dt, rho, demo.delays, demo.gap)
+
+
+def closest_pair(demos: Sequence[Demonstration]) -> float:
+    """Smallest distance [m] between two of the demonstrations at one sample (inf: < 2)."""
+    out = math.inf
+    for a, first in enumerate(demos):
+        out = min(out, gap(first.values, [d.values for d in demos[a + 1 :]]))
+    return out
+
+
+def plan_from_requested(
+    instance: PatrolInstance,
+    params: PatrolParameters,
+    specs: Sequence[Formula],
+    poses: np.ndarray,
+    min_rho: float = 0.02,
+) -> list[Demonstration]:
+    """The plan from the instance's requested starts, led in from ``poses`` (the step 0 plan).
+
+    The generator checked :func:`plan_all` at the requested starts (``strict_separation``: every
+    pair ``separation`` apart); the Robotarium's initialization leaves the robots off them (up
+    to its 0.05 m and 0.2 rad), and a plan made at those poses starts from other grid cells and
+    other start turns, which may not be separated. So the plan made here is the one at the
+    requested starts, each demonstration led in from its robot's pose (:func:`lead_in`). If a
+    led-in demonstration has rho(s, 0) < ``min_rho``, its plan has two demonstrations closer
+    than ``separation`` (:func:`closest_pair`) or there is none at the requested starts
+    (``PlanningError``), the plan made at ``poses`` (``plan_all(..., strict=False)``) is made
+    too and the one whose closest pair is farther apart is taken (the led-in one on a tie).
+
+    Args:
+        instance: The instance (its requested starts: ``initial_poses()``).
+        params: Planner parameters.
+        specs: Each robot's parsed spec.
+        poses: (3, N) the poses at t = 0 (after the Robotarium's initialization).
+        min_rho: Smallest acceptable rho(s, 0) [m].
+
+    Raises:
+        PlanningError: As ``plan_all(instance, params, specs, poses, strict=False)`` when the
+            requested starts give no plan either.
+    """
+    poses = np.asarray(poses, float)
+    try:
+        planned = plan_all(instance, params, specs, instance.initial_poses(), min_rho, strict=False)
+    except PlanningError:
+        return plan_all(instance, params, specs, poses, min_rho, strict=False)
+    led = [lead_in(d, poses[:, i], specs[i]) for i, d in enumerate(planned)]
+    if all(d.rho >= min_rho for d in led):
+        closest = closest_pair(led)
+        if closest >= params.separation:
+            return led
+    else:
+        closest = -math.inf
+    here = plan_all(instance, params, specs, poses, min_rho, strict=False)
+    return here if closest_pair(here) > closest else led
+
+
 def _plan_spacetime(
     instance: PatrolInstance,
     params: PatrolParameters,

@@ -12,7 +12,18 @@ from hypothesis import strategies as st
 
 from stl_cbf.patrol.instance import PatrolInstance, generate
 from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
-from stl_cbf.patrol.planner import GridPlanner, PlanningError, gap, plan_all, timed_signal
+from stl_cbf.patrol.planner import (
+    LEAD_IN_SPEED,
+    Demonstration,
+    GridPlanner,
+    PlanningError,
+    closest_pair,
+    gap,
+    lead_in,
+    plan_all,
+    plan_from_requested,
+    timed_signal,
+)
 
 PARAMS = PatrolParameters()
 
@@ -154,3 +165,80 @@ def test_the_cause_names_the_whole_always_part_of_a_spec_with_discs():
     with pytest.raises(PlanningError) as info:
         plan_all(instance, params, instance.specs(), instance.initial_poses(), strict=False)
     assert "its spec's G[0,40](!keep_out & arena) gives rho(s, 0) <= 0.01 m" in str(info.value)
+
+
+def one_robot(start=(-1.0, 0.0, 0.0)) -> PatrolInstance:
+    return PatrolInstance.from_dict(
+        {
+            "robots": [
+                {"start": list(start), "A": [0.0, 0.0, 0.12], "B": [0.0, 0.6, 0.12],
+                 "window_A": [0.0, 20.0], "window_B": [20.0, 40.0]},
+            ],
+        }
+    )  # fmt: skip
+
+
+def resting_then_moving(rest: int, n: int = 200) -> Demonstration:
+    """At (-1, 0) up to sample ``rest`` (it leaves at rest + 1), then along +x at 0.15 m/s."""
+    k = np.arange(n)
+    x = -1.0 + 0.15 * TIME_STEP * np.maximum(k - rest, 0)
+    values = np.c_[x, np.zeros(n), np.full(n, math.pi / 2)]
+    return Demonstration(values, TIME_STEP, 0.1, (0.0, 0.0))
+
+
+@pytest.mark.parametrize(("rest", "n_lead"), [(40, 41), (10, 34), (0, 34)])
+def test_lead_in_by_hand(rest, n_lead):
+    # offset o = (0.01, -0.02), |o| = 0.02236 m: at 0.02 m/s that takes 1.118 s = 33.9 samples,
+    # so K = max(k_leave, 34): the sample it leaves its start at when later (41), else 34
+    demo = resting_then_moving(rest)
+    spec = one_robot().spec(0)
+    pose = np.array([-0.99, -0.02, 0.3])
+    led = lead_in(demo, pose, spec)
+    k = np.arange(len(demo.values))
+    weight = np.clip(1.0 - k / n_lead, 0.0, 1.0)
+    expected = demo.values[:, :2] + weight[:, None] * np.array([0.01, -0.02])
+    assert led.values[:, :2] == pytest.approx(expected, abs=1e-15)
+    assert np.array_equal(led.values[n_lead:], demo.values[n_lead:])  # the planned one from K
+    assert led.values[0, :2] == pytest.approx(pose[:2], abs=1e-15)  # starts at the robot
+    assert np.array_equal(led.values[:, 2], demo.values[:, 2])  # the heading column is kept
+    assert led.rho == spec.robustness(led.signal, 0) and led.delays == demo.delays
+    assert lead_in(demo, demo.values[0], spec) is demo  # no offset: the demonstration itself
+
+
+@settings(max_examples=30)
+@given(
+    rest=st.integers(0, 80),
+    dx=st.floats(-0.05, 0.05),
+    dy=st.floats(-0.05, 0.05),
+)
+def test_lead_in_moves_at_most_lead_in_speed_faster(rest, dx, dy):
+    demo = resting_then_moving(rest)
+    pose = demo.values[0] + np.array([dx, dy, 0.0])
+    led = lead_in(demo, pose, one_robot().spec(0))
+    step = np.hypot(*np.diff(led.values[:, :2], axis=0).T)
+    planned = np.hypot(*np.diff(demo.values[:, :2], axis=0).T)
+    # the weight falls by at most 1 / K per sample, K >= |o| / (LEAD_IN_SPEED dt)
+    assert np.all(step <= planned + LEAD_IN_SPEED * TIME_STEP + 1e-12)
+    assert np.allclose(led.values[0, :2], pose[:2], atol=1e-15)
+
+
+def test_closest_pair_by_hand():
+    # two robots resting 0.5 m apart, a third passing 0.2 m from the second at sample 1
+    values = [np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))]
+    values[1][:, 0] = 0.5
+    values[2][:, :2] = [[0.5, 1.0], [0.5, 0.2], [0.5, -1.0]]
+    demos = [Demonstration(v, TIME_STEP, 0.1, (0.0, 0.0)) for v in values]
+    assert closest_pair(demos) == pytest.approx(0.2)
+    assert closest_pair(demos[:2]) == pytest.approx(0.5)
+    assert closest_pair(demos[:1]) == math.inf
+
+
+def test_plan_from_requested_is_the_requested_plan_led_in():
+    # one robot 2 cm off its requested start: the plan at the requested start, led in
+    instance = one_robot()
+    spec = instance.specs()
+    planned = plan_all(instance, PARAMS, spec, instance.initial_poses())
+    pose = np.array([[-0.98], [0.01], [0.1]])
+    (led,) = plan_from_requested(instance, PARAMS, spec, pose)
+    expected = lead_in(planned[0], pose[:, 0], spec[0])
+    assert np.array_equal(led.values, expected.values) and led.rho == expected.rho
