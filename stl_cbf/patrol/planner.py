@@ -411,22 +411,25 @@ def plan_all(
     return demos
 
 
-#: [m/s] a demonstration led in from the robot's pose (:func:`lead_in`) takes the offset out at
-#: most this fast: on top of a demonstration's plan_speed <= 0.15 m/s it stays inside the
-#: filter's 0.19 m/s (docs/patrol.md, Method item 3)
-LEAD_IN_SPEED = 0.02
+#: A demonstration led in from the robot's pose (:func:`lead_in`) takes the offset out at this
+#: many metres per metre it moves along its path: its direction turns by at most
+#: asin(0.1) = 5.7 deg and its speed grows by at most 10 % (0.15 -> 0.165 m/s: inside the
+#: filter's 0.19 m/s)
+LEAD_IN_SLOPE = 0.1
 
 
 def lead_in(demo: Demonstration, pose: np.ndarray, spec: Formula) -> Demonstration:
     """``demo``, planned from another start, led in from the robot's ``pose`` at sample 0.
 
-    The offset o = pose - demo(0) (position only) is added to the demonstration with a weight
-    that falls linearly from 1 at sample 0 to 0 at sample K and stays 0 after:
-    s'(k) = s(k) + max(0, 1 - k / K) o, K = max(k_leave, ceil(|o| / LEAD_IN_SPEED / dt)), k_leave
-    the first sample at which ``demo`` leaves its start. So s'(0) is the robot's position (its
-    tube starts at h = rho^2), s' is s from sample K on, and while the demonstration rests at its
-    start (it turns in place there) it moves from the pose to that start at <= LEAD_IN_SPEED.
-    The heading column is ``demo``'s (the tube weights position only, Q = diag(1, 1, 0)).
+    With o = pose - demo(0) (position only) and a(k) the path length ``demo`` has moved by
+    sample k: s'(k) = s(k) + max(0, 1 - a(k) / D) o, D = |o| / LEAD_IN_SLOPE. So s'(0) is the
+    robot's position (its tube starts at h = rho^2); while ``demo`` rests (at its start, turning
+    in place) s' rests at the pose, so the tracker turns the robot in place as planned; a step
+    of s' is the step of s plus at most LEAD_IN_SLOPE times its length, so at most 10 % longer
+    and turned by at most asin(LEAD_IN_SLOPE) = 5.7 deg; from the sample at which ``demo`` has
+    moved D on, s' is ``demo``. (A path shorter than D takes the offset out over its whole
+    length, those bounds then |o| / length; a demonstration that never moves rests at the
+    pose.) The heading column is ``demo``'s (the tube weights position only, Q = diag(1, 1, 0)).
 
     Args:
         demo: A demonstration of (T, 3) values.
@@ -441,10 +444,9 @@ def lead_in(demo: Demonstration, pose: np.ndarray, spec: Formula) -> Demonstrati
     distance = float(np.hypot(*offset))
     if distance == 0.0:
         return demo
-    left = np.hypot(*(values[:, :2] - values[0, :2]).T) > 1e-9
-    k_leave = int(np.argmax(left)) if left.any() else len(values)
-    n = max(k_leave, math.ceil(distance / LEAD_IN_SPEED / demo.dt - 1e-9), 1)
-    w = np.clip(1.0 - np.arange(len(values)) / n, 0.0, 1.0)
+    moved = np.r_[0.0, np.cumsum(np.hypot(*np.diff(values[:, :2], axis=0).T))]
+    span = min(distance / LEAD_IN_SLOPE, float(moved[-1]))
+    w = np.clip(1.0 - moved / span, 0.0, 1.0) if span > 0 else np.ones(len(values))
     values[:, :2] += w[:, None] * offset
     rho = float(spec.robustness(Signal(values, dt=demo.dt), 0))
     return Demonstration(values, demo.dt, rho, demo.delays, demo.gap)

@@ -42,7 +42,7 @@ def test_ten_robot_config_is_a_reported_patrol_campaign():
     assert trial["n_robots"] == 10 and trial["coordination"] == "grid"
     assert trial["robot_alpha"] == 3.0 and trial["turn_rate"] == 2.0
     assert trial["strict_separation"] is True and trial["start_spacing"] == 0.5
-    assert trial["replan_grid"] is True
+    assert trial["replan_grid"] is True and trial["plan_requested_starts"] is True
 
 
 @pytest.mark.parametrize(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,8 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from stl_cbf.patrol.controller import PatrolController
-from stl_cbf.patrol.instance import PatrolInstance
+from stl_cbf.patrol.instance import PatrolInstance, generate
 from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
+from stl_cbf.patrol.planner import closest_pair, lead_in, plan_all
 
 
 def head_on(offset: float) -> PatrolInstance:
@@ -135,3 +137,44 @@ def test_replan_grid_falls_back_to_the_straight_re_planner(monkeypatch):
     record, calls = grid_head_on(monkeypatch, grid_finds=False)
     assert calls[:2] == ["grid", "straight"] and record.metadata["params"]["replan_grid"]
     assert calls.count("grid") == calls.count("straight")
+
+
+#: patrol_ten.toml's [trial] (docs/patrol.md "Ten robots"), with and without the step-0 switch
+TEN = {
+    "n_robots": 10, "n_discs": 2, "disc_radius": (0.1, 0.15), "coordination": "grid",
+    "robot_alpha": 3.0, "turn_rate": 2.0, "replan_grid": True,
+}  # fmt: skip
+#: campaign seed 19, trial 79 (instance seed 3944947457, its first draw): the poses rps 2.1.0's
+#: initialization left in the shim (its record's poses[0], rounded to 0.1 mm), (3, 10)
+TRIAL_79_POSES = np.array(
+    [
+        [1.0818, -0.2841, 0.8568, -0.6112, 0.2286, -0.0223, 0.7124, -1.2978, 1.3356, -1.3375],
+        [0.5604, -0.2519, -0.7542, -0.6626, -0.744, 0.3878, -0.2425, 0.0245, -0.6149, -0.4784],
+        [1.0943, 1.9909, 0.033, -1.1804, -2.2563, -1.0603, -1.7252, -0.1766, 2.4273, 2.0904],
+    ]
+)
+
+
+def test_plan_requested_starts_makes_the_separated_plan_the_generator_checked():
+    # the generator kept this draw: its plan at the requested starts keeps every pair 0.3 m
+    # apart. The plan at the poses the initialization left (1-2 cm and up to 0.1 rad off) does
+    # not: a robot gets the delay planner's closest demonstration, 0.01 m from another (the
+    # trial failed). With plan_requested_starts step 0 makes the checked plan, led in.
+    params = PatrolParameters(instance_seed=3944947457, **TEN)
+    instance = generate(params, 0)
+    specs = instance.specs()
+    requested = plan_all(instance, params, specs, instance.initial_poses())  # strict: separated
+    assert closest_pair(requested) >= 0.3
+    at_poses = PatrolController(instance, params)
+    at_poses.step(TRIAL_79_POSES, 0.0)
+    assert closest_pair(at_poses.demos) < 0.02  # the switch off: the plan at the poses
+    on = dataclasses.replace(params, plan_requested_starts=True)
+    controller = PatrolController(instance, on)
+    controller.step(TRIAL_79_POSES, 0.0)
+    assert closest_pair(controller.demos) >= 0.3
+    for i, demo in enumerate(controller.demos):
+        expected = lead_in(requested[i], TRIAL_79_POSES[:, i], specs[i])
+        assert np.array_equal(demo.values, expected.values)
+        assert demo.values[0, :2] == pytest.approx(TRIAL_79_POSES[:2, i], abs=1e-12)
+    # each tube starts centred on its robot: h = rho^2 at step 0
+    assert controller.record.h[0] == pytest.approx([d.rho**2 for d in controller.demos])

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from stl_cbf.patrol.instance import PatrolInstance, generate
 from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
 from stl_cbf.patrol.planner import (
-    LEAD_IN_SPEED,
+    LEAD_IN_SLOPE,
     Demonstration,
     GridPlanner,
     PlanningError,
@@ -186,39 +186,57 @@ def resting_then_moving(rest: int, n: int = 200) -> Demonstration:
     return Demonstration(values, TIME_STEP, 0.1, (0.0, 0.0))
 
 
-@pytest.mark.parametrize(("rest", "n_lead"), [(40, 41), (10, 34), (0, 34)])
-def test_lead_in_by_hand(rest, n_lead):
-    # offset o = (0.01, -0.02), |o| = 0.02236 m: at 0.02 m/s that takes 1.118 s = 33.9 samples,
-    # so K = max(k_leave, 34): the sample it leaves its start at when later (41), else 34
+@pytest.mark.parametrize("rest", [0, 10, 40])
+def test_lead_in_by_hand(rest):
+    # offset o = (0.01, -0.02), |o| = 0.0223607 m: taken out over D = |o| / 0.1 = 0.223607 m
+    # of the path, which moves 0.15 m/s * 0.033 s = 0.00495 m a sample from sample rest + 1:
+    # D is reached after 45.17 samples, so s' = s from sample rest + 46 on
     demo = resting_then_moving(rest)
     spec = one_robot().spec(0)
     pose = np.array([-0.99, -0.02, 0.3])
     led = lead_in(demo, pose, spec)
     k = np.arange(len(demo.values))
-    weight = np.clip(1.0 - k / n_lead, 0.0, 1.0)
+    moved = 0.00495 * np.maximum(k - rest, 0)
+    weight = np.clip(1.0 - moved / 0.2236068, 0.0, 1.0)
     expected = demo.values[:, :2] + weight[:, None] * np.array([0.01, -0.02])
-    assert led.values[:, :2] == pytest.approx(expected, abs=1e-15)
-    assert np.array_equal(led.values[n_lead:], demo.values[n_lead:])  # the planned one from K
-    assert led.values[0, :2] == pytest.approx(pose[:2], abs=1e-15)  # starts at the robot
+    assert led.values[:, :2] == pytest.approx(expected, abs=1e-7)
+    assert np.all(led.values[: rest + 1, :2] == pose[:2])  # rests at the robot while s rests
+    assert not np.array_equal(led.values[rest + 45], demo.values[rest + 45])
+    assert np.array_equal(led.values[rest + 46 :], demo.values[rest + 46 :])  # the plan from D
     assert np.array_equal(led.values[:, 2], demo.values[:, 2])  # the heading column is kept
     assert led.rho == spec.robustness(led.signal, 0) and led.delays == demo.delays
     assert lead_in(demo, demo.values[0], spec) is demo  # no offset: the demonstration itself
 
 
+def test_lead_in_over_a_short_path_ends_where_the_demonstration_ends():
+    # the path is 10 samples * 0.00495 m = 0.0495 m < D = 0.2236 m: over the whole path
+    demo = resting_then_moving(20, n=31)
+    led = lead_in(demo, np.array([-0.99, -0.02, 0.0]), one_robot().spec(0))
+    assert np.array_equal(led.values[-1], demo.values[-1])
+    assert led.values[:21, :2] == pytest.approx(np.tile([-0.99, -0.02], (21, 1)))
+    resting = resting_then_moving(40, n=41)  # never moves: rests at the pose
+    still = lead_in(resting, np.array([-0.99, -0.02, 0.0]), one_robot().spec(0))
+    assert np.all(still.values[:, :2] == [-0.99, -0.02])
+
+
 @settings(max_examples=30)
 @given(
     rest=st.integers(0, 80),
-    dx=st.floats(-0.05, 0.05),
-    dy=st.floats(-0.05, 0.05),
+    dx=st.floats(-0.03, 0.03),
+    dy=st.floats(-0.03, 0.03),
 )
-def test_lead_in_moves_at_most_lead_in_speed_faster(rest, dx, dy):
+def test_lead_in_steps_are_at_most_ten_percent_longer_and_turned_by_asin(rest, dx, dy):
+    # D = |o| / 0.1 <= 0.42 m, shorter than the >= 0.59 m the demonstration moves
     demo = resting_then_moving(rest)
     pose = demo.values[0] + np.array([dx, dy, 0.0])
     led = lead_in(demo, pose, one_robot().spec(0))
-    step = np.hypot(*np.diff(led.values[:, :2], axis=0).T)
-    planned = np.hypot(*np.diff(demo.values[:, :2], axis=0).T)
-    # the weight falls by at most 1 / K per sample, K >= |o| / (LEAD_IN_SPEED dt)
-    assert np.all(step <= planned + LEAD_IN_SPEED * TIME_STEP + 1e-12)
+    step = np.diff(led.values[:, :2], axis=0)
+    planned = np.diff(demo.values[:, :2], axis=0)
+    length, planned_length = np.hypot(*step.T), np.hypot(*planned.T)
+    assert np.all(length <= (1.0 + LEAD_IN_SLOPE) * planned_length + 1e-12)
+    moving = planned_length > 0
+    cos = np.sum(step[moving] * planned[moving], axis=1) / (length[moving] * planned_length[moving])
+    assert np.all(cos >= math.cos(math.asin(LEAD_IN_SLOPE)) - 1e-9)
     assert np.allclose(led.values[0, :2], pose[:2], atol=1e-15)
 
 
