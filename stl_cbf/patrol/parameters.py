@@ -63,9 +63,10 @@ class PatrolParameters:
             falls back to the demonstration that comes closest.
         plan_requested_starts: The controller's plan at step 0 is the plan at the instance's
             requested starts (the one the generator checked), each demonstration led in from
-            the pose the Robotarium's initialization left (``planner.plan_from_requested``;
-            the plan at those poses instead if that one is not ``separation`` apart and the
-            other is farther apart). False: the plan at those poses.
+            the pose the Robotarium's initialization left (``planner.plan_from_requested``,
+            ``planner.lead_in``; the plan at those poses instead if the led-in one is not
+            ``separation`` apart and that one keeps its closest pair farther apart). False:
+            the plan at those poses.
         tube_alpha: Class-K gain of the tube CBF (the paper: 2).
         robot_alpha: Class-K gain of each robot's half of a pairwise barrier.
         tube_shrink: The filter uses a tube of radius tube_shrink * rho (in (0, 1]); the

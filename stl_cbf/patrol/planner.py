@@ -473,7 +473,8 @@ def plan_from_requested(
     pair ``separation`` apart); the Robotarium's initialization leaves the robots off them (up
     to its 0.05 m and 0.2 rad), and a plan made at those poses starts from other grid cells and
     other start turns, which may not be separated. So the plan made here is the one at the
-    requested starts, each demonstration led in from its robot's pose (:func:`lead_in`). If a
+    requested starts, each demonstration led in from its robot's pose (:func:`lead_in`: a pair
+    keeps at least its planned distance - |o_i| - |o_j|, o the robots' offsets). If a
     led-in demonstration has rho(s, 0) < ``min_rho``, its plan has two demonstrations closer
     than ``separation`` (:func:`closest_pair`) or there is none at the requested starts
     (``PlanningError``), the plan made at ``poses`` (``plan_all(..., strict=False)``) is made

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 
 import numpy as np
@@ -159,7 +160,10 @@ def test_plan_requested_starts_makes_the_separated_plan_the_generator_checked():
     # the generator kept this draw: its plan at the requested starts keeps every pair 0.3 m
     # apart. The plan at the poses the initialization left (1-2 cm and up to 0.1 rad off) does
     # not: a robot gets the delay planner's closest demonstration, 0.01 m from another (the
-    # trial failed). With plan_requested_starts step 0 makes the checked plan, led in.
+    # trial failed). With plan_requested_starts step 0 makes the checked plan, led in: a led-in
+    # sample is within w |o_i| <= |o_i| of the checked one, so a pair keeps at least its
+    # checked distance - |o_i| - |o_j| (triangle inequality); here 0.294 m, farther than the
+    # 0.01 m of the plan at the poses, which is therefore not taken.
     params = PatrolParameters(instance_seed=3944947457, **TEN)
     instance = generate(params, 0)
     specs = instance.specs()
@@ -171,7 +175,12 @@ def test_plan_requested_starts_makes_the_separated_plan_the_generator_checked():
     on = dataclasses.replace(params, plan_requested_starts=True)
     controller = PatrolController(instance, on)
     controller.step(TRIAL_79_POSES, 0.0)
-    assert closest_pair(controller.demos) >= 0.3
+    offsets = np.hypot(*(TRIAL_79_POSES[:2] - instance.initial_poses()[:2]))
+    for i, j in itertools.combinations(range(10), 2):
+        pair = [controller.demos[i], controller.demos[j]]
+        checked = [requested[i], requested[j]]
+        assert closest_pair(pair) >= closest_pair(checked) - offsets[i] - offsets[j] - 1e-12
+    assert closest_pair(controller.demos) > 0.29  # the robots' barriers keep 0.2 m
     for i, demo in enumerate(controller.demos):
         expected = lead_in(requested[i], TRIAL_79_POSES[:, i], specs[i])
         assert np.array_equal(demo.values, expected.values)

@@ -260,3 +260,34 @@ def test_plan_from_requested_is_the_requested_plan_led_in():
     (led,) = plan_from_requested(instance, PARAMS, spec, pose)
     expected = lead_in(planned[0], pose[:, 0], spec[0])
     assert np.array_equal(led.values, expected.values) and led.rho == expected.rho
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    offsets=st.lists(st.tuples(st.floats(-0.035, 0.035), st.floats(-0.035, 0.035)), min_size=3,
+                     max_size=3),
+)  # fmt: skip
+def test_plan_from_requested_keeps_separation_or_beats_the_plan_at_the_poses(seed, offsets):
+    # the rule of plan_from_requested: its closest pair is >= separation, or >= the closest
+    # pair of the plan made at the poses (then it is the farther of the two)
+    params = PatrolParameters(instance_seed=seed, n_robots=3, coordination="grid")
+    try:
+        instance = generate(params)
+        specs = instance.specs()
+        requested = plan_all(instance, params, specs, instance.initial_poses())
+    except PlanningError:
+        return  # the generator would redraw
+    poses = instance.initial_poses()
+    poses[:2] += np.array(offsets).T
+    demos = plan_from_requested(instance, params, specs, poses)
+    assert all(np.allclose(d.values[0, :2], poses[:2, i]) for i, d in enumerate(demos))
+    closest = closest_pair(demos)
+    if closest < params.separation:
+        assert closest >= closest_pair(plan_all(instance, params, specs, poses, strict=False))
+    # a led-in pair keeps its planned distance minus both offsets (triangle inequality)
+    norms = np.hypot(*np.array(offsets).T)
+    led = [lead_in(d, poses[:, i], specs[i]) for i, d in enumerate(requested)]
+    for i, j in itertools.combinations(range(3), 2):
+        bound = closest_pair([requested[i], requested[j]]) - norms[i] - norms[j]
+        assert closest_pair([led[i], led[j]]) >= bound - 1e-12
