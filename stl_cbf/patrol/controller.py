@@ -67,7 +67,13 @@ from stl_cbf import (
 from stl_cbf.patrol.gridtime import GridReplanner
 from stl_cbf.patrol.instance import Disc, PatrolInstance
 from stl_cbf.patrol.parameters import ARENA, TIME_STEP, PatrolParameters
-from stl_cbf.patrol.planner import Demonstration, plan_all, plan_from_requested, plan_robot
+from stl_cbf.patrol.planner import (
+    Demonstration,
+    closest_pair,
+    plan_all,
+    plan_from_requested,
+    plan_robot,
+)
 from stl_cbf.patrol.record import PatrolRecord
 from stl_cbf.patrol.spacetime import replan_spacetime
 from stl_cbf.robotarium import robotarium_error_counts, robotarium_iterations
@@ -116,6 +122,7 @@ class PatrolController:
             params, separation=min(params.separation, params.robot_distance + 0.05)
         )
         self._grid: GridReplanner | None = None  # the replan_grid planner (step 0)
+        self.step0: dict[str, Any] = {}  # the step-0 plan: its closest pair [m], led in or not
         self._start = time.perf_counter()
 
     def initial_poses(self) -> np.ndarray:
@@ -210,12 +217,16 @@ class PatrolController:
         rec.t[k] = k * self.dt
         rec.poses[k] = x
         if k == 0:
+            led_in = False
             if self.params.plan_requested_starts:
-                demos = plan_from_requested(self.instance, self.params, self.specs, x)
+                demos, led_in = plan_from_requested(self.instance, self.params, self.specs, x)
             else:
                 demos = plan_all(self.instance, self.params, self.specs, x, strict=False)
             for i, demo in enumerate(demos):
                 self._set_demo(i, demo)
+            # whether a failure was known at step 0: two demonstrations closer than separation
+            closest = closest_pair(demos)
+            self.step0 = {"closest_pair": closest if closest < math.inf else None, "led_in": led_in}
             if self.params.replan_grid and self.params.replan:
                 # the planning step stamps every demonstration's re-planning table, so that a
                 # step that re-plans pays for the sweeps only
@@ -287,6 +298,7 @@ class PatrolController:
                 "attempt": self.attempt,
                 "specs": [str(spec) for spec in self.specs],
                 "rho_demonstrations": self.rho_history,
+                "step0_plan": self.step0,
                 "replans": int(rec.replan.sum()),
                 "replans_failed": self.replans_failed,
                 "solver_failures": self.solver_failures[:20],

@@ -466,7 +466,7 @@ def plan_from_requested(
     specs: Sequence[Formula],
     poses: np.ndarray,
     min_rho: float = 0.02,
-) -> list[Demonstration]:
+) -> tuple[list[Demonstration], bool]:
     """The plan from the instance's requested starts, led in from ``poses`` (the step 0 plan).
 
     The generator checked :func:`plan_all` at the requested starts (``strict_separation``: every
@@ -487,6 +487,10 @@ def plan_from_requested(
         poses: (3, N) the poses at t = 0 (after the Robotarium's initialization).
         min_rho: Smallest acceptable rho(s, 0) [m].
 
+    Returns:
+        One demonstration per robot, and True if they are the led-in plan (False: the plan at
+        ``poses``).
+
     Raises:
         PlanningError: As ``plan_all(instance, params, specs, poses, strict=False)`` when the
             requested starts give no plan either.
@@ -495,16 +499,16 @@ def plan_from_requested(
     try:
         planned = plan_all(instance, params, specs, instance.initial_poses(), min_rho, strict=False)
     except PlanningError:
-        return plan_all(instance, params, specs, poses, min_rho, strict=False)
+        return plan_all(instance, params, specs, poses, min_rho, strict=False), False
     led = [lead_in(d, poses[:, i], specs[i]) for i, d in enumerate(planned)]
     if all(d.rho >= min_rho for d in led):
         closest = closest_pair(led)
         if closest >= params.separation:
-            return led
+            return led, True
     else:
         closest = -math.inf
     here = plan_all(instance, params, specs, poses, min_rho, strict=False)
-    return here if closest_pair(here) > closest else led
+    return (here, False) if closest_pair(here) > closest else (led, True)
 
 
 def _plan_spacetime(

@@ -21,7 +21,10 @@ compute_time   (K,) f8      wall time of the controller at this step [s]
 ============== ============ =======================================================================
 
 ``metadata`` (JSON): ``params``, ``instance`` (its TOML form), ``attempt``, ``specs`` (texts),
-``rho_demonstrations`` (per robot, rho(s, 0) of each of its demonstrations), ``replans``,
+``rho_demonstrations`` (per robot, rho(s, 0) of each of its demonstrations), ``step0_plan``
+(``closest_pair``: the smallest distance [m] between two demonstrations of the step-0 plan at
+one sample, null for one robot; ``led_in``: whether that plan is the
+led-in plan of ``plan_requested_starts``), ``replans``,
 ``replans_failed``, ``executed_rho`` (per robot, rho of the executed trajectory: the K poses and
 the final pose), ``final_pose``, ``final_h``, ``robotarium`` (collisions, boundary, actuator),
 ``iterations``, ``rps``, ``wall_time``. Saved, atomically, either as one .npy (``save_npy``,

@@ -185,5 +185,7 @@ def test_plan_requested_starts_makes_the_separated_plan_the_generator_checked():
         expected = lead_in(requested[i], TRIAL_79_POSES[:, i], specs[i])
         assert np.array_equal(demo.values, expected.values)
         assert demo.values[0, :2] == pytest.approx(TRIAL_79_POSES[:2, i], abs=1e-12)
+    assert controller.step0 == {"closest_pair": closest_pair(controller.demos), "led_in": True}
+    assert at_poses.step0 == {"closest_pair": closest_pair(at_poses.demos), "led_in": False}
     # each tube starts centred on its robot: h = rho^2 at step 0
     assert controller.record.h[0] == pytest.approx([d.rho**2 for d in controller.demos])

@@ -257,7 +257,8 @@ def test_plan_from_requested_is_the_requested_plan_led_in():
     spec = instance.specs()
     planned = plan_all(instance, PARAMS, spec, instance.initial_poses())
     pose = np.array([[-0.98], [0.01], [0.1]])
-    (led,) = plan_from_requested(instance, PARAMS, spec, pose)
+    (led,), led_in = plan_from_requested(instance, PARAMS, spec, pose)
+    assert led_in  # one robot: no pair, so nothing to fall back from
     expected = lead_in(planned[0], pose[:, 0], spec[0])
     assert np.array_equal(led.values, expected.values) and led.rho == expected.rho
 
@@ -280,14 +281,20 @@ def test_plan_from_requested_keeps_separation_or_beats_the_plan_at_the_poses(see
         return  # the generator would redraw
     poses = instance.initial_poses()
     poses[:2] += np.array(offsets).T
-    demos = plan_from_requested(instance, params, specs, poses)
+    demos, led_in = plan_from_requested(instance, params, specs, poses)
     assert all(np.allclose(d.values[0, :2], poses[:2, i]) for i, d in enumerate(demos))
+    led = [lead_in(d, poses[:, i], specs[i]) for i, d in enumerate(requested)]
     closest = closest_pair(demos)
-    if closest < params.separation:
+    if led_in:
+        assert all(np.array_equal(d.values, e.values) for d, e in zip(demos, led, strict=True))
+    else:  # the led-in plan came closer than separation, the plan at the poses less so
+        at_poses = plan_all(instance, params, specs, poses, strict=False)
+        assert all(np.array_equal(d.values, e.values) for d, e in zip(demos, at_poses, strict=True))
+        assert closest_pair(led) < params.separation and closest > closest_pair(led)
+    if closest < params.separation:  # then no plan at the poses is farther apart
         assert closest >= closest_pair(plan_all(instance, params, specs, poses, strict=False))
     # a led-in pair keeps its planned distance minus both offsets (triangle inequality)
     norms = np.hypot(*np.array(offsets).T)
-    led = [lead_in(d, poses[:, i], specs[i]) for i, d in enumerate(requested)]
     for i, j in itertools.combinations(range(3), 2):
         bound = closest_pair([requested[i], requested[j]]) - norms[i] - norms[j]
         assert closest_pair([led[i], led[j]]) >= bound - 1e-12

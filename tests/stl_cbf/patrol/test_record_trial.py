@@ -73,6 +73,9 @@ def test_a_trial_in_the_shim_meets_every_criterion_and_is_bit_identical():
     assert v["spec_ok"] and v["h_ok"] and v["no_events"], v
     assert a.metadata["robotarium"] == {"collisions": 0, "boundary": 0, "actuator": 0}
     assert len(a.metadata["executed_rho"]) == 4 and a.metadata["rps"] == "rps_shim"
+    # the defaults plan at the poses (plan_requested_starts off), every pair 0.3 m apart
+    step0 = a.metadata["step0_plan"]
+    assert step0["led_in"] is False and step0["closest_pair"] >= 0.3
 
 
 def test_crowded_instances_run_safely():
