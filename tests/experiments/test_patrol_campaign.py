@@ -37,7 +37,7 @@ def test_shipped_config_is_the_reported_one():
 def test_ten_robot_config_is_a_reported_patrol_campaign():
     config = load_config("patrol_ten")
     assert config.campaign.scenario == "patrol" and config.campaign.trials >= 200
-    assert config.campaign.seed == 19  # never used for tuning (docs/patrol.md)
+    assert config.campaign.seed == 21  # never used for tuning (docs/patrol.md)
     trial = config.results_key()["trial"]
     assert trial["n_robots"] == 10 and trial["coordination"] == "grid"
     assert trial["robot_alpha"] == 3.0 and trial["turn_rate"] == 2.0
