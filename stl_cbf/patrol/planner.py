@@ -411,6 +411,106 @@ def plan_all(
     return demos
 
 
+#: A demonstration led in from the robot's pose (:func:`lead_in`) takes the offset out at this
+#: many metres per metre it moves along its path: its direction turns by at most
+#: asin(0.1) = 5.7 deg and its speed grows by at most 10 % (0.15 -> 0.165 m/s: inside the
+#: filter's 0.19 m/s)
+LEAD_IN_SLOPE = 0.1
+
+
+def lead_in(demo: Demonstration, pose: np.ndarray, spec: Formula) -> Demonstration:
+    """``demo``, planned from another start, led in from the robot's ``pose`` at sample 0.
+
+    With o = pose - demo(0) (position only) and a(k) the path length ``demo`` has moved by
+    sample k: s'(k) = s(k) + max(0, 1 - a(k) / D) o, D = |o| / LEAD_IN_SLOPE. So s'(0) is the
+    robot's position (its tube starts at h = rho^2); while ``demo`` rests (at its start, turning
+    in place) s' rests at the pose, so the tracker turns the robot in place as planned; a step
+    of s' is the step of s plus at most LEAD_IN_SLOPE times its length, so at most 10 % longer
+    and turned by at most asin(LEAD_IN_SLOPE) = 5.7 deg; from the sample at which ``demo`` has
+    moved D on, s' is ``demo``. (A path shorter than D takes the offset out over its whole
+    length, those bounds then |o| / length; a demonstration that never moves rests at the
+    pose.) The heading column is ``demo``'s (the tube weights position only, Q = diag(1, 1, 0)).
+
+    Args:
+        demo: A demonstration of (T, 3) values.
+        pose: (>= 2,) the robot's pose at sample 0.
+        spec: The robot's parsed spec: rho(s', 0) is computed again.
+
+    Returns:
+        The led-in demonstration (``demo`` itself if the offset is 0); its ``gap`` is ``demo``'s.
+    """
+    values = np.array(demo.values, dtype=float)
+    offset = np.asarray(pose, float)[:2] - values[0, :2]
+    distance = float(np.hypot(*offset))
+    if distance == 0.0:
+        return demo
+    moved = np.r_[0.0, np.cumsum(np.hypot(*np.diff(values[:, :2], axis=0).T))]
+    span = min(distance / LEAD_IN_SLOPE, float(moved[-1]))
+    w = np.clip(1.0 - moved / span, 0.0, 1.0) if span > 0 else np.ones(len(values))
+    values[:, :2] += w[:, None] * offset
+    rho = float(spec.robustness(Signal(values, dt=demo.dt), 0))
+    return Demonstration(values, demo.dt, rho, demo.delays, demo.gap)
+
+
+def closest_pair(demos: Sequence[Demonstration]) -> float:
+    """Smallest distance [m] between two of the demonstrations at one sample (inf: < 2)."""
+    out = math.inf
+    for a, first in enumerate(demos):
+        out = min(out, gap(first.values, [d.values for d in demos[a + 1 :]]))
+    return out
+
+
+def plan_from_requested(
+    instance: PatrolInstance,
+    params: PatrolParameters,
+    specs: Sequence[Formula],
+    poses: np.ndarray,
+    min_rho: float = 0.02,
+) -> tuple[list[Demonstration], bool]:
+    """The plan from the instance's requested starts, led in from ``poses`` (the step 0 plan).
+
+    The generator checked :func:`plan_all` at the requested starts (``strict_separation``: every
+    pair ``separation`` apart); the Robotarium's initialization leaves the robots off them (up
+    to its 0.05 m and 0.2 rad), and a plan made at those poses starts from other grid cells and
+    other start turns, which may not be separated. So the plan made here is the one at the
+    requested starts, each demonstration led in from its robot's pose (:func:`lead_in`: a pair
+    keeps at least its planned distance - |o_i| - |o_j|, o the robots' offsets). If a
+    led-in demonstration has rho(s, 0) < ``min_rho``, its plan has two demonstrations closer
+    than ``separation`` (:func:`closest_pair`) or there is none at the requested starts
+    (``PlanningError``), the plan made at ``poses`` (``plan_all(..., strict=False)``) is made
+    too and the one whose closest pair is farther apart is taken (the led-in one on a tie).
+
+    Args:
+        instance: The instance (its requested starts: ``initial_poses()``).
+        params: Planner parameters.
+        specs: Each robot's parsed spec.
+        poses: (3, N) the poses at t = 0 (after the Robotarium's initialization).
+        min_rho: Smallest acceptable rho(s, 0) [m].
+
+    Returns:
+        One demonstration per robot, and True if they are the led-in plan (False: the plan at
+        ``poses``).
+
+    Raises:
+        PlanningError: As ``plan_all(instance, params, specs, poses, strict=False)`` when the
+            requested starts give no plan either.
+    """
+    poses = np.asarray(poses, float)
+    try:
+        planned = plan_all(instance, params, specs, instance.initial_poses(), min_rho, strict=False)
+    except PlanningError:
+        return plan_all(instance, params, specs, poses, min_rho, strict=False), False
+    led = [lead_in(d, poses[:, i], specs[i]) for i, d in enumerate(planned)]
+    if all(d.rho >= min_rho for d in led):
+        closest = closest_pair(led)
+        if closest >= params.separation:
+            return led, True
+    else:
+        closest = -math.inf
+    here = plan_all(instance, params, specs, poses, min_rho, strict=False)
+    return (here, False) if closest_pair(here) > closest else (led, True)
+
+
 def _plan_spacetime(
     instance: PatrolInstance,
     params: PatrolParameters,

@@ -12,7 +12,18 @@ from hypothesis import strategies as st
 
 from stl_cbf.patrol.instance import PatrolInstance, generate
 from stl_cbf.patrol.parameters import TIME_STEP, PatrolParameters
-from stl_cbf.patrol.planner import GridPlanner, PlanningError, gap, plan_all, timed_signal
+from stl_cbf.patrol.planner import (
+    LEAD_IN_SLOPE,
+    Demonstration,
+    GridPlanner,
+    PlanningError,
+    closest_pair,
+    gap,
+    lead_in,
+    plan_all,
+    plan_from_requested,
+    timed_signal,
+)
 
 PARAMS = PatrolParameters()
 
@@ -154,3 +165,136 @@ def test_the_cause_names_the_whole_always_part_of_a_spec_with_discs():
     with pytest.raises(PlanningError) as info:
         plan_all(instance, params, instance.specs(), instance.initial_poses(), strict=False)
     assert "its spec's G[0,40](!keep_out & arena) gives rho(s, 0) <= 0.01 m" in str(info.value)
+
+
+def one_robot(start=(-1.0, 0.0, 0.0)) -> PatrolInstance:
+    return PatrolInstance.from_dict(
+        {
+            "robots": [
+                {"start": list(start), "A": [0.0, 0.0, 0.12], "B": [0.0, 0.6, 0.12],
+                 "window_A": [0.0, 20.0], "window_B": [20.0, 40.0]},
+            ],
+        }
+    )  # fmt: skip
+
+
+def resting_then_moving(rest: int, n: int = 200) -> Demonstration:
+    """At (-1, 0) up to sample ``rest`` (it leaves at rest + 1), then along +x at 0.15 m/s."""
+    k = np.arange(n)
+    x = -1.0 + 0.15 * TIME_STEP * np.maximum(k - rest, 0)
+    values = np.c_[x, np.zeros(n), np.full(n, math.pi / 2)]
+    return Demonstration(values, TIME_STEP, 0.1, (0.0, 0.0))
+
+
+@pytest.mark.parametrize("rest", [0, 10, 40])
+def test_lead_in_by_hand(rest):
+    # offset o = (0.01, -0.02), |o| = 0.0223607 m: taken out over D = |o| / 0.1 = 0.223607 m
+    # of the path, which moves 0.15 m/s * 0.033 s = 0.00495 m a sample from sample rest + 1:
+    # D is reached after 45.17 samples, so s' = s from sample rest + 46 on
+    demo = resting_then_moving(rest)
+    spec = one_robot().spec(0)
+    pose = np.array([-0.99, -0.02, 0.3])
+    led = lead_in(demo, pose, spec)
+    k = np.arange(len(demo.values))
+    moved = 0.00495 * np.maximum(k - rest, 0)
+    weight = np.clip(1.0 - moved / 0.2236068, 0.0, 1.0)
+    expected = demo.values[:, :2] + weight[:, None] * np.array([0.01, -0.02])
+    assert led.values[:, :2] == pytest.approx(expected, abs=1e-7)
+    assert np.all(led.values[: rest + 1, :2] == pose[:2])  # rests at the robot while s rests
+    assert not np.array_equal(led.values[rest + 45], demo.values[rest + 45])
+    assert np.array_equal(led.values[rest + 46 :], demo.values[rest + 46 :])  # the plan from D
+    assert np.array_equal(led.values[:, 2], demo.values[:, 2])  # the heading column is kept
+    assert led.rho == spec.robustness(led.signal, 0) and led.delays == demo.delays
+    assert lead_in(demo, demo.values[0], spec) is demo  # no offset: the demonstration itself
+
+
+def test_lead_in_over_a_short_path_ends_where_the_demonstration_ends():
+    # the path is 10 samples * 0.00495 m = 0.0495 m < D = 0.2236 m: over the whole path
+    demo = resting_then_moving(20, n=31)
+    led = lead_in(demo, np.array([-0.99, -0.02, 0.0]), one_robot().spec(0))
+    assert np.array_equal(led.values[-1], demo.values[-1])
+    assert led.values[:21, :2] == pytest.approx(np.tile([-0.99, -0.02], (21, 1)))
+    resting = resting_then_moving(40, n=41)  # never moves: rests at the pose
+    still = lead_in(resting, np.array([-0.99, -0.02, 0.0]), one_robot().spec(0))
+    assert np.all(still.values[:, :2] == [-0.99, -0.02])
+
+
+@settings(max_examples=30)
+@given(
+    rest=st.integers(0, 80),
+    dx=st.floats(-0.03, 0.03),
+    dy=st.floats(-0.03, 0.03),
+)
+def test_lead_in_steps_are_at_most_ten_percent_longer_and_turned_by_asin(rest, dx, dy):
+    # D = |o| / 0.1 <= 0.42 m, shorter than the >= 0.59 m the demonstration moves
+    demo = resting_then_moving(rest)
+    pose = demo.values[0] + np.array([dx, dy, 0.0])
+    led = lead_in(demo, pose, one_robot().spec(0))
+    step = np.diff(led.values[:, :2], axis=0)
+    planned = np.diff(demo.values[:, :2], axis=0)
+    length, planned_length = np.hypot(*step.T), np.hypot(*planned.T)
+    assert np.all(length <= (1.0 + LEAD_IN_SLOPE) * planned_length + 1e-12)
+    moving = planned_length > 0
+    cos = np.sum(step[moving] * planned[moving], axis=1) / (length[moving] * planned_length[moving])
+    assert np.all(cos >= math.cos(math.asin(LEAD_IN_SLOPE)) - 1e-9)
+    assert np.allclose(led.values[0, :2], pose[:2], atol=1e-15)
+
+
+def test_closest_pair_by_hand():
+    # two robots resting 0.5 m apart, a third passing 0.2 m from the second at sample 1
+    values = [np.zeros((3, 3)), np.zeros((3, 3)), np.zeros((3, 3))]
+    values[1][:, 0] = 0.5
+    values[2][:, :2] = [[0.5, 1.0], [0.5, 0.2], [0.5, -1.0]]
+    demos = [Demonstration(v, TIME_STEP, 0.1, (0.0, 0.0)) for v in values]
+    assert closest_pair(demos) == pytest.approx(0.2)
+    assert closest_pair(demos[:2]) == pytest.approx(0.5)
+    assert closest_pair(demos[:1]) == math.inf
+
+
+def test_plan_from_requested_is_the_requested_plan_led_in():
+    # one robot 2 cm off its requested start: the plan at the requested start, led in
+    instance = one_robot()
+    spec = instance.specs()
+    planned = plan_all(instance, PARAMS, spec, instance.initial_poses())
+    pose = np.array([[-0.98], [0.01], [0.1]])
+    (led,), led_in = plan_from_requested(instance, PARAMS, spec, pose)
+    assert led_in  # one robot: no pair, so nothing to fall back from
+    expected = lead_in(planned[0], pose[:, 0], spec[0])
+    assert np.array_equal(led.values, expected.values) and led.rho == expected.rho
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    offsets=st.lists(st.tuples(st.floats(-0.035, 0.035), st.floats(-0.035, 0.035)), min_size=3,
+                     max_size=3),
+)  # fmt: skip
+def test_plan_from_requested_keeps_separation_or_beats_the_plan_at_the_poses(seed, offsets):
+    # the rule of plan_from_requested: its closest pair is >= separation, or >= the closest
+    # pair of the plan made at the poses (then it is the farther of the two)
+    params = PatrolParameters(instance_seed=seed, n_robots=3, coordination="grid")
+    try:
+        instance = generate(params)
+        specs = instance.specs()
+        requested = plan_all(instance, params, specs, instance.initial_poses())
+    except PlanningError:
+        return  # the generator would redraw
+    poses = instance.initial_poses()
+    poses[:2] += np.array(offsets).T
+    demos, led_in = plan_from_requested(instance, params, specs, poses)
+    assert all(np.allclose(d.values[0, :2], poses[:2, i]) for i, d in enumerate(demos))
+    led = [lead_in(d, poses[:, i], specs[i]) for i, d in enumerate(requested)]
+    closest = closest_pair(demos)
+    if led_in:
+        assert all(np.array_equal(d.values, e.values) for d, e in zip(demos, led, strict=True))
+    else:  # the led-in plan came closer than separation, the plan at the poses less so
+        at_poses = plan_all(instance, params, specs, poses, strict=False)
+        assert all(np.array_equal(d.values, e.values) for d, e in zip(demos, at_poses, strict=True))
+        assert closest_pair(led) < params.separation and closest > closest_pair(led)
+    if closest < params.separation:  # then no plan at the poses is farther apart
+        assert closest >= closest_pair(plan_all(instance, params, specs, poses, strict=False))
+    # a led-in pair keeps its planned distance minus both offsets (triangle inequality)
+    norms = np.hypot(*np.array(offsets).T)
+    for i, j in itertools.combinations(range(3), 2):
+        bound = closest_pair([requested[i], requested[j]]) - norms[i] - norms[j]
+        assert closest_pair([led[i], led[j]]) >= bound - 1e-12
