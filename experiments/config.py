@@ -672,6 +672,13 @@ def describe_keys() -> str:
             lines.append(f"  {key}: {_type_name(hint)} (default {default!r})")
     except ImportError as exc:  # pragma: no cover - only before the trial module exists
         lines.append(f"  (TrialParameters not importable: {exc})")
+    from experiments.patrol_campaign import _fields as patrol_fields
+
+    lines.append(
+        '[trial] with scenario = "patrol" (docs/patrol.md; the fields of PatrolParameters)'
+    )
+    for key, default in patrol_fields().items():
+        lines.append(f"  {key}: default {default!r}")
     from rps_shim.hardware_like import HardwareLikeParams
 
     lines.append("[hardware_like] (optional; absent: the ideal shim; docs/hardware_like.md)")

@@ -77,8 +77,14 @@ def _as_matrix(A: object, b: object) -> tuple[np.ndarray, np.ndarray]:
         raise FilterError(
             f"A has shape {A.shape} and b has shape {b.shape}; expected A (k, m) and b (k,), k >= 1"
         )
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
-        raise FilterError("A and b must be finite; got non-finite entries")
+    for name, value in (("A", A), ("b", b)):
+        bad = np.argwhere(~np.isfinite(value))
+        if bad.size:
+            where = tuple(int(i) for i in bad[0])
+            raise FilterError(
+                f"{name}[{', '.join(map(str, where))}] = {value[where]}: A and b must be finite "
+                "(an unbounded side is no row at all; drop it)"
+            )
     norms = np.linalg.norm(A, axis=1)
     if np.any(norms == 0.0):
         rows = np.flatnonzero(norms == 0.0).tolist()
@@ -266,12 +272,14 @@ class InputSet:
         if not points:
             raise FilterError(f"input set {self!r} is empty: no point satisfies A u <= b")
         # Points closer than `merge` are one vertex solved from several row subsets (rounding:
-        # ~1e-16 |p| cond(A_S)). 1e-9 (1 + max |b_n|), but at most 1e-3 of the set's extent
-        # (not below 1e-14 (1 + max |b_n|), for a set that is one point), so that a set
-        # narrower than 1e-9 (1 + max |b_n|) (tiny, or narrow far from the origin) keeps its
-        # distinct vertices
-        extent = float(np.max(np.ptp(np.array(points), axis=0)))
-        merge = min(1e-9 * scale, max(1e-3 * extent, 1e-14 * scale))
+        # ~1e-16 |p| cond(A_S)). 1e-9 (1 + max |b_n|), but at most 1e-3 of the set's extent,
+        # so that a set narrower than 1e-9 (1 + max |b_n|) (tiny, or narrow far from the
+        # origin) keeps its distinct vertices; and not below 1e-14 of the largest coordinate
+        # (~50 ulp, the rounding of the solve: a set that is one point, or one narrower than
+        # that, is one vertex)
+        cloud = np.array(points)
+        extent = float(np.max(np.ptp(cloud, axis=0)))
+        merge = min(1e-9 * scale, max(1e-3 * extent, 1e-14 * float(np.max(np.abs(cloud)))))
         unique: list[np.ndarray] = []
         for p in points:
             if all(np.max(np.abs(p - q)) > merge for q in unique):
@@ -710,7 +718,12 @@ class InputSet:
     def __and__(self, other: InputSet) -> InputSet:
         """Intersection U1 & U2 = {u : A1 u <= b1, A2 u <= b2}."""
         if not isinstance(other, InputSet):
-            return NotImplemented
+            # not NotImplemented: numpy's reflected & would then try the set element-wise and
+            # raise a TypeError about floats
+            raise FilterError(
+                f"cannot intersect {self!r} with a {type(other).__name__}; make it an input set "
+                "first, e.g. InputSet(A, b)"
+            )
         if other.m != self.m:
             raise FilterError(
                 f"cannot intersect input sets of dimension {self.m} and {other.m}; "
@@ -835,7 +848,12 @@ class BoxInputSet(InputSet):
         return super().__and__(other)
 
     def __repr__(self) -> str:
-        return f"BoxInputSet(lower={self.lower.tolist()}, upper={self.upper.tolist()})"
+        if self.m <= 8:
+            return f"BoxInputSet(lower={self.lower.tolist()}, upper={self.upper.tolist()})"
+        return (
+            f"BoxInputSet(lower={self.lower[:3].tolist()} ..., upper={self.upper[:3].tolist()}"
+            f" ... (m = {self.m}))"
+        )
 
 
 class WheelSpeedLimit(InputSet):
@@ -864,7 +882,12 @@ class WheelSpeedLimit(InputSet):
             ("wheel_radius", wheel_radius),
             ("base_length", base_length),
         ):
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            if not (
+                isinstance(value, (int, float))
+                and not isinstance(value, bool)  # True is an int, not a speed
+                and math.isfinite(value)
+                and value > 0
+            ):
                 raise FilterError(f"{name} = {value!r}: must be a finite number > 0")
         self.max_wheel_speed = float(max_wheel_speed)
         self.wheel_radius = float(wheel_radius)

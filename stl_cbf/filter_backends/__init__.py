@@ -29,7 +29,9 @@ from stl_cbf.errors import FilterError, STLCBFError
 
 __all__ = ["BACKENDS", "BackendSolveError", "build", "make_backend", "polish"]
 
-#: slack below which polish() treats a constraint as near-active  [input units]
+#: slack below which polish() treats a constraint as near-active, relative to the problem's
+#: size 1 + max(|r|, |u|)  [input units at size 1]: a solver's accuracy is relative, so sets
+#: with inputs of thousands need a proportionally wider band (a wider band costs only subsets)
 ACTIVE_TOL = 1e-5
 
 #: backend name -> module (imported only when that backend is constructed)
@@ -73,8 +75,9 @@ def polish(
 ) -> np.ndarray:
     """Refine a solver's argmin ||u - w||^2 s.t. G u <= r on its near-active set (unit-norm rows).
 
-    Let S be the rows with slack <= ACTIVE_TOL at the solver's u. Every constraint active at the
-    optimum u* is in S (if |u - u*| <= ACTIVE_TOL), and u* is the projection of w onto the affine
+    Let S be the rows with slack <= ACTIVE_TOL (1 + max(|r|, |u|)) at the solver's u. Every
+    constraint active at the optimum u* is in S (if |u - u*| is below that band), and u* is the
+    projection of w onto the affine
     hull of some subset of S; u* is also the closest feasible point to w. So the closest feasible
     point among the projections onto the subsets of S is u*. If S has more than ``max_rows``
     rows (a degenerate vertex, where many rows meet), the subsets are not listed: the exact dual
@@ -92,7 +95,8 @@ def polish(
     Returns:
         the polished point, shape (m,).
     """
-    active = np.flatnonzero(r - G @ u <= ACTIVE_TOL)
+    size = 1.0 + max(float(np.max(np.abs(r))), float(np.max(np.abs(u))))
+    active = np.flatnonzero(r - G @ u <= ACTIVE_TOL * size)
     tol = 1e-12 * (1.0 + float(np.max(np.abs(r))))
     best, best_distance = u, math.inf
     if len(active) <= max_rows:

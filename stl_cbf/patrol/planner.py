@@ -475,10 +475,11 @@ def plan_from_requested(
     other start turns, which may not be separated. So the plan made here is the one at the
     requested starts, each demonstration led in from its robot's pose (:func:`lead_in`: a pair
     keeps at least its planned distance - |o_i| - |o_j|, o the robots' offsets). If a
-    led-in demonstration has rho(s, 0) < ``min_rho``, its plan has two demonstrations closer
-    than ``separation`` (:func:`closest_pair`) or there is none at the requested starts
-    (``PlanningError``), the plan made at ``poses`` (``plan_all(..., strict=False)``) is made
-    too and the one whose closest pair is farther apart is taken (the led-in one on a tie).
+    led-in demonstration has rho(s, 0) < ``min_rho``, or there is no plan at the requested
+    starts (``PlanningError``), the plan made at ``poses`` (``plan_all(..., strict=False)``) is
+    taken. If the led-in plan has two demonstrations closer than ``separation``
+    (:func:`closest_pair`), the plan at ``poses`` is made too and the one whose closest pair is
+    farther apart is taken (the led-in one on a tie, and when no plan at ``poses`` exists).
 
     Args:
         instance: The instance (its requested starts: ``initial_poses()``).
@@ -493,7 +494,8 @@ def plan_from_requested(
 
     Raises:
         PlanningError: As ``plan_all(instance, params, specs, poses, strict=False)`` when the
-            requested starts give no plan either.
+            requested starts give no usable plan either (none, or a led-in rho below
+            ``min_rho``).
     """
     poses = np.asarray(poses, float)
     try:
@@ -507,7 +509,12 @@ def plan_from_requested(
             return led, True
     else:
         closest = -math.inf
-    here = plan_all(instance, params, specs, poses, min_rho, strict=False)
+    try:
+        here = plan_all(instance, params, specs, poses, min_rho, strict=False)
+    except PlanningError:
+        if closest == -math.inf:  # the led-in plan is no plan either (a rho below min_rho)
+            raise
+        return led, True
     return (here, False) if closest_pair(here) > closest else (led, True)
 
 

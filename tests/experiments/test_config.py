@@ -242,3 +242,18 @@ def test_a_bad_key_in_the_file_names_the_file_and_that_key_alone(tmp_path):
         f"{path}: [hardware_like] latency_steps = 1.5: HardwareLikeParams.latency_steps must be "
         "an int (whole steps), got 1.5"
     )
+
+
+def test_keys_lists_the_patrol_trial_keys():
+    # docs/experiments.md: `python -m experiments keys` lists every key; the patrol's [trial]
+    # keys are PatrolParameters' fields but the runner's own
+    import dataclasses
+
+    from experiments.config import describe_keys
+    from experiments.patrol_campaign import RUNNER_OWNED
+    from stl_cbf.patrol.parameters import PatrolParameters
+
+    text = describe_keys()
+    patrol = text[text.index('[trial] with scenario = "patrol"') :]
+    for field in dataclasses.fields(PatrolParameters):
+        assert (f"  {field.name}: default" in patrol) is (field.name not in RUNNER_OWNED)

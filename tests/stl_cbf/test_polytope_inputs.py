@@ -28,6 +28,7 @@ from stl_cbf import (
     PolytopeInputSet,
     SafetyFilter,
     SingleIntegrator,
+    WheelSpeedLimit,
 )
 
 
@@ -579,3 +580,33 @@ def test_repeated_rows_count_once():
     assert U._listed and len(U.vertices) == 8 and U.A.shape == (60, 3)
     assert U.support([1.0, 0.0, 0.0]) == pytest.approx(0.5, abs=1e-15)
     assert U.support([-1.0, 1.0, 1.0]) == pytest.approx(3.0, abs=1e-15)
+
+
+def test_review_findings_on_scaled_sets_wheel_limits_and_intersections():
+    # the docs' U4 shifted by 3 and scaled by 1000 (inputs of thousands): cvxopt and cvxpy were
+    # 9e-4 and 5e-5 off the closed form (polish's near-active band was absolute, 1e-5)
+    A = np.vstack([np.eye(4), -np.eye(4), np.ones((1, 4))])
+    a = np.array([1.0, 2.0, 3.0, 4.0])
+    U = PolytopeInputSet(A, 1000.0 * (np.r_[[1.0] * 8, 2.0] + A @ np.full(4, 3.0)))
+    h = -(U.support(a) - 1e-3) / 2
+    answers = [
+        CBFFilter(SingleIntegrator(4), input_set=U, mode="qp", backend=backend).filter(
+            np.zeros(4), np.zeros(4), h, a, 0.0
+        )
+        for backend in ("closed_form", "cvxopt", "cvxpy")
+    ]
+    for result in answers[1:]:
+        assert result.status is answers[0].status
+        np.testing.assert_allclose(result.u, answers[0].u, atol=1e-6 * 4000)
+    # a square 2e-15 wide at the origin keeps its 4 corners (the merge floor is relative to
+    # the coordinates, 1e-14 of the largest)
+    E2 = np.vstack([np.eye(2), -np.eye(2)])
+    tiny = PolytopeInputSet(E2, np.full(4, 1e-15))
+    assert len(tiny.vertices) == 4 and tiny.support([-1.0, -1.0]) == pytest.approx(2e-15)
+    with pytest.raises(FilterError, match=r"max_wheel_speed = True"):
+        WheelSpeedLimit(max_wheel_speed=True)
+    with pytest.raises(FilterError, match=r"cannot intersect .* with a ndarray"):
+        BoxInputSet([0.0, 0.0], [1.0, 1.0]) & np.ones(2)
+    with pytest.raises(FilterError, match=r"b\[1\] = nan"):
+        InputSet(E2, [1.0, math.nan, 1.0, 1.0])
+    assert "(m = 500)" in repr(BoxInputSet(np.zeros(500), np.ones(500)))

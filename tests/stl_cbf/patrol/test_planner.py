@@ -298,3 +298,27 @@ def test_plan_from_requested_keeps_separation_or_beats_the_plan_at_the_poses(see
     for i, j in itertools.combinations(range(3), 2):
         bound = closest_pair([requested[i], requested[j]]) - norms[i] - norms[j]
         assert closest_pair([led[i], led[j]]) >= bound - 1e-12
+
+
+def test_plan_from_requested_keeps_the_led_in_plan_when_the_poses_give_none(monkeypatch):
+    # a led-in plan closer than separation is compared with the plan at the poses; when the
+    # poses give no plan (PlanningError), the led-in plan is kept, not the error raised
+    from stl_cbf.patrol import planner
+
+    instance = one_robot()
+    spec = instance.specs()
+    pose = np.array([[-0.98], [0.01], [0.1]])
+    real = planner.plan_all
+    calls = []
+
+    def plan_all_then_fail(*args, **kwargs):
+        calls.append(args[3])
+        if len(calls) > 1:
+            raise PlanningError("no plan at the poses")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(planner, "plan_all", plan_all_then_fail)
+    monkeypatch.setattr(planner, "closest_pair", lambda demos: 0.0)  # "closer than separation"
+    (led,), led_in = plan_from_requested(instance, PARAMS, spec, pose)
+    assert led_in and len(calls) == 2  # the poses were tried, and failed
+    assert np.allclose(led.values[0, :2], pose[:2, 0])
