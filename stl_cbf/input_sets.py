@@ -56,12 +56,18 @@ __all__ = ["BoxInputSet", "InputSet", "PolytopeInputSet", "WheelSpeedLimit"]
 _GEOMETRY_TOL = 1e-12
 
 
+def _kind(value: object) -> str:
+    """numpy's dtype kind of ``value`` as an array ("O" if numpy cannot make one, e.g. a ragged
+    nesting): the real numbers are "iuf"; complex, bool and strings are not converted."""
+    try:
+        return np.asarray(value).dtype.kind
+    except Exception:
+        return "O"
+
+
 def _as_matrix(A: object, b: object) -> tuple[np.ndarray, np.ndarray]:
     for name, value in (("A", A), ("b", b)):
-        try:
-            kind = np.asarray(value).dtype.kind
-        except Exception:  # e.g. a ragged nesting
-            kind = "O"
+        kind = _kind(value)
         if kind not in "iuf":  # complex, bool, strings, objects: not silently converted
             shown = repr(value)
             raise FilterError(
@@ -759,11 +765,7 @@ class BoxInputSet(InputSet):
 
     def __init__(self, lower: Sequence[float], upper: Sequence[float]) -> None:
         for name, value in (("lower", lower), ("upper", upper)):
-            try:
-                kind = np.asarray(value).dtype.kind
-            except Exception:  # e.g. a ragged nesting
-                kind = "O"
-            if kind not in "iuf":
+            if _kind(value) not in "iuf":
                 raise FilterError(f"box {name} {value!r} must be real numbers")
         lo = np.array(lower, dtype=float, ndmin=1)
         hi = np.array(upper, dtype=float, ndmin=1)
